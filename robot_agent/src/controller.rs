@@ -1,0 +1,361 @@
+//! The behaviour controller: turns the confidences and the robot's state into the
+//! paper's three commands for the self-localization, and decides when the
+//! background may be learned.
+//!
+//! * *flip pose* when the mirrored pose has held a clear lead for `hold_s`;
+//! * *purge reflection* when the current pose has held a clear lead and the
+//!   self-localization still keeps particles in the reflection;
+//! * *reset orientation* when the robot gets up after a fall.
+//!
+//! At most one command per cycle (flip and purge never together), and none within
+//! `cooldown_s` of the last flip or purge.
+
+use serde::{Deserialize, Serialize};
+
+use crate::confidence::Confidences;
+use crate::params::ParamError;
+
+/// A command for the self-localization.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Command {
+    /// Mirror every pose hypothesis: (x, y, θ) → (−x, −y, θ+π).
+    FlipPose,
+    /// Drop the hypotheses in the mirrored cluster.
+    PurgeReflection,
+    /// Keep the position beliefs, forget the orientation.
+    ResetOrientation,
+}
+
+impl Command {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Command::FlipPose => "flip",
+            Command::PurgeReflection => "purge",
+            Command::ResetOrientation => "reset",
+        }
+    }
+}
+
+/// What the room awareness can tell a self-localization to do.
+pub trait SelfLocalization {
+    fn flip_pose(&mut self);
+    fn purge_reflection(&mut self);
+    fn reset_orientation(&mut self);
+    /// Dispatches a command.
+    fn apply(&mut self, command: Command) {
+        match command {
+            Command::FlipPose => self.flip_pose(),
+            Command::PurgeReflection => self.purge_reflection(),
+            Command::ResetOrientation => self.reset_orientation(),
+        }
+    }
+}
+
+/// The robot's state as the controller needs it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    pub fallen: bool,
+    pub penalised: bool,
+    /// Position spread of the self-localization (standard deviation), metres.
+    pub localization_spread: f64,
+    /// Share of the self-localization's hypotheses nearer the mirrored pose than the
+    /// estimate.
+    pub reflection_share: f64,
+}
+
+/// Controller parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerParams {
+    /// The mirrored pose's confidence needed for a flip.
+    pub flip_confidence: f64,
+    /// The current pose's confidence needed for a purge.
+    pub purge_confidence: f64,
+    /// Lead of the winning confidence over the other one.
+    pub min_lead: f64,
+    /// How long a lead must hold before a command, seconds.
+    pub hold_s: f64,
+    /// No flip or purge within this time of the last one, seconds.
+    pub cooldown_s: f64,
+    /// A purge needs at least this share of hypotheses in the reflection.
+    pub purge_min_reflection_share: f64,
+    /// No learning while the self-localization's spread exceeds this, metres.
+    pub max_train_spread_m: f64,
+    /// Learn only while the current pose is not contradicted (the mirrored pose
+    /// leads by less than `min_lead`); the paper learns whenever the robot stands
+    /// and plays.
+    pub train_only_when_consistent: bool,
+    /// After getting up, no learning until the current pose's confidence reaches
+    /// this (or `post_fall_pause_s` passed).
+    pub post_fall_confidence: f64,
+    /// Longest learning pause after getting up, seconds.
+    pub post_fall_pause_s: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            flip_confidence: 0.5,
+            purge_confidence: 0.5,
+            min_lead: 0.3,
+            hold_s: 0.5,
+            cooldown_s: 3.0,
+            purge_min_reflection_share: 0.05,
+            max_train_spread_m: 0.6,
+            train_only_when_consistent: true,
+            post_fall_confidence: 0.5,
+            post_fall_pause_s: 20.0,
+        }
+    }
+}
+
+impl ControllerParams {
+    pub fn validate(&self) -> Result<(), ParamError> {
+        for (n, v) in [
+            ("flip_confidence", self.flip_confidence),
+            ("purge_confidence", self.purge_confidence),
+            ("min_lead", self.min_lead),
+            ("purge_min_reflection_share", self.purge_min_reflection_share),
+            ("post_fall_confidence", self.post_fall_confidence),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(ParamError::Invalid(format!(
+                    "controller: {n} {v} must lie in [0, 1]"
+                )));
+            }
+        }
+        for (n, v) in [
+            ("hold_s", self.hold_s),
+            ("cooldown_s", self.cooldown_s),
+            ("max_train_spread_m", self.max_train_spread_m),
+            ("post_fall_pause_s", self.post_fall_pause_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ParamError::Invalid(format!(
+                    "controller: {n} {v} must be finite and not negative"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The controller's decision for one cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    pub command: Option<Command>,
+    /// Whether this frame may be learned.
+    pub train: bool,
+}
+
+/// The behaviour controller.
+#[derive(Clone, Debug)]
+pub struct BehaviourController {
+    params: ControllerParams,
+    flip_since: Option<f64>,
+    purge_since: Option<f64>,
+    cooldown_until: f64,
+    was_fallen: bool,
+    got_up_at: Option<f64>,
+}
+
+impl BehaviourController {
+    pub fn new(params: &ControllerParams) -> Self {
+        Self {
+            params: params.clone(),
+            flip_since: None,
+            purge_since: None,
+            cooldown_until: f64::NEG_INFINITY,
+            was_fallen: false,
+            got_up_at: None,
+        }
+    }
+
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// One cycle at time `now` (seconds).
+    pub fn update(&mut self, now: f64, conf: Confidences, state: &RobotState) -> Decision {
+        let p = &self.params;
+        if state.fallen {
+            self.was_fallen = true;
+            self.flip_since = None;
+            self.purge_since = None;
+            return Decision::default();
+        }
+        if self.was_fallen {
+            self.was_fallen = false;
+            self.got_up_at = Some(now);
+            return Decision {
+                command: Some(Command::ResetOrientation),
+                train: false,
+            };
+        }
+        if state.penalised {
+            self.flip_since = None;
+            self.purge_since = None;
+            return Decision::default();
+        }
+        let mirrored_leads = conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead;
+        let current_leads = conf.current >= p.purge_confidence
+            && conf.current - conf.mirrored >= p.min_lead
+            && state.reflection_share >= p.purge_min_reflection_share;
+        self.flip_since = if mirrored_leads {
+            self.flip_since.or(Some(now))
+        } else {
+            None
+        };
+        self.purge_since = if current_leads {
+            self.purge_since.or(Some(now))
+        } else {
+            None
+        };
+        let mut command = None;
+        if now >= self.cooldown_until {
+            if self.flip_since.is_some_and(|t| now - t >= p.hold_s) {
+                command = Some(Command::FlipPose);
+            } else if self.purge_since.is_some_and(|t| now - t >= p.hold_s) {
+                command = Some(Command::PurgeReflection);
+            }
+        }
+        if command.is_some() {
+            self.cooldown_until = now + p.cooldown_s;
+            self.flip_since = None;
+            self.purge_since = None;
+        }
+        if let Some(t) = self.got_up_at {
+            let confirmed = conf.current >= p.post_fall_confidence && conf.current > conf.mirrored;
+            if confirmed || now - t >= p.post_fall_pause_s {
+                self.got_up_at = None;
+            }
+        }
+        let consistent = !p.train_only_when_consistent || conf.mirrored - conf.current < p.min_lead;
+        let train = command.is_none()
+            && self.got_up_at.is_none()
+            && state.localization_spread <= p.max_train_spread_m
+            && consistent;
+        Decision { command, train }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(
+        c: &mut BehaviourController,
+        from: f64,
+        to: f64,
+        conf: Confidences,
+        state: RobotState,
+    ) -> Vec<(f64, Command)> {
+        let mut out = Vec::new();
+        let mut t = from;
+        while t < to {
+            if let Some(cmd) = c.update(t, conf, &state).command {
+                out.push((t, cmd));
+            }
+            t += 0.1;
+        }
+        out
+    }
+
+    const MIRRORED: Confidences = Confidences {
+        current: 0.1,
+        mirrored: 0.8,
+    };
+    const CORRECT: Confidences = Confidences {
+        current: 0.8,
+        mirrored: 0.1,
+    };
+
+    #[test]
+    fn a_lasting_lead_of_the_mirrored_pose_flips_once_per_cooldown() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let cmds = run(&mut c, 0.0, 5.0, MIRRORED, RobotState::default());
+        assert_eq!(cmds.len(), 2);
+        assert!(cmds.iter().all(|(_, c)| *c == Command::FlipPose));
+        assert!(cmds[0].0 >= 0.5 - 1e-9);
+        assert!(cmds[1].0 - cmds[0].0 >= 3.0 - 1e-9);
+    }
+
+    #[test]
+    fn a_short_lead_sends_nothing() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 0.3, MIRRORED, RobotState::default()).is_empty());
+        assert!(run(&mut c, 0.3, 2.0, Confidences::default(), RobotState::default()).is_empty());
+    }
+
+    #[test]
+    fn a_purge_needs_a_reflection_to_purge() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 2.0, CORRECT, RobotState::default()).is_empty());
+        let state = RobotState {
+            reflection_share: 0.3,
+            ..RobotState::default()
+        };
+        let cmds = run(&mut c, 2.0, 3.0, CORRECT, state);
+        assert_eq!(
+            cmds.iter().map(|c| c.1).collect::<Vec<_>>(),
+            vec![Command::PurgeReflection]
+        );
+    }
+
+    #[test]
+    fn getting_up_after_a_fall_resets_the_orientation_and_pauses_learning() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let fallen = RobotState {
+            fallen: true,
+            ..RobotState::default()
+        };
+        let d = c.update(0.0, MIRRORED, &fallen);
+        assert_eq!(d, Decision::default());
+        let d = c.update(0.1, Confidences::default(), &RobotState::default());
+        assert_eq!(d.command, Some(Command::ResetOrientation));
+        assert!(
+            !c.update(0.2, Confidences::default(), &RobotState::default())
+                .train
+        );
+        assert!(c.update(0.3, CORRECT, &RobotState::default()).train);
+    }
+
+    #[test]
+    fn nothing_is_learned_while_penalised_contradicted_or_lost() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let pen = RobotState {
+            penalised: true,
+            ..RobotState::default()
+        };
+        assert!(!c.update(0.0, CORRECT, &pen).train);
+        let lost = RobotState {
+            localization_spread: 2.0,
+            ..RobotState::default()
+        };
+        assert!(!c.update(0.1, CORRECT, &lost).train);
+        assert!(!c.update(0.2, MIRRORED, &RobotState::default()).train);
+        assert!(c.update(0.3, CORRECT, &RobotState::default()).train);
+    }
+
+    #[test]
+    fn flip_and_purge_are_never_sent_in_the_same_cycle() {
+        let params = ControllerParams {
+            min_lead: 0.0,
+            flip_confidence: 0.0,
+            purge_confidence: 0.0,
+            purge_min_reflection_share: 0.0,
+            hold_s: 0.0,
+            cooldown_s: 0.0,
+            ..ControllerParams::default()
+        };
+        let mut c = BehaviourController::new(&params);
+        let even = Confidences {
+            current: 0.5,
+            mirrored: 0.5,
+        };
+        for i in 0..10 {
+            let d = c.update(f64::from(i) * 0.1, even, &RobotState::default());
+            assert!(d.command.is_none() || d.command == Some(Command::FlipPose));
+        }
+    }
+}

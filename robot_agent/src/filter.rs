@@ -1,0 +1,293 @@
+//! The background evaluation: a particle filter over the view direction.
+//!
+//! Each particle is a hypothesis of the view centre, the azimuth on the tile
+//! cylinder that the camera's optical axis really points at. The self-localization
+//! predicts a view centre `α̂`; a particle at `α` says the perceived tiles are really
+//! the model tiles `(α − α̂) / column width` columns further on. Its weight is
+//! `exp(−λ (D(s)/D_min − 1))` with `D(s)` the shift distance of
+//! [`crate::matching`] interpolated between whole columns, so the weighting does
+//! not depend on the distance's scale: a hypothesis 10 % worse than the best one
+//! gets `exp(−λ/10)` of its weight.
+//!
+//! Per frame: motion (the view-centre change caused by the head and body rotation
+//! since the last frame, linearised at the current view centre, plus white noise),
+//! weighting, low-variance resampling, and injection of a share of new particles
+//! at the best-matching shift found by trying every column shift.
+
+use std::f64::consts::TAU;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::frames::wrap_two_pi;
+use crate::params::ParamError;
+
+/// View-direction filter parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterParams {
+    /// Number of particles.
+    pub particles: usize,
+    /// Standard deviation of the white motion noise per frame, degrees.
+    pub motion_noise_deg: f64,
+    /// Share of particles replaced by injected ones per weighted frame.
+    pub injection_share: f64,
+    /// Spread of injected particles around the best shift, in columns.
+    pub injection_spread_columns: f64,
+    /// `λ`, the sharpness of the relative likelihood.
+    pub likelihood_sharpness: f64,
+    /// Seed of the filter's random numbers.
+    pub seed: u64,
+}
+
+impl Default for FilterParams {
+    fn default() -> Self {
+        Self {
+            particles: 300,
+            motion_noise_deg: 1.5,
+            injection_share: 0.05,
+            injection_spread_columns: 0.3,
+            likelihood_sharpness: 8.0,
+            seed: 7,
+        }
+    }
+}
+
+impl FilterParams {
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |m: String| Err(ParamError::Invalid(format!("filter: {m}")));
+        if self.particles == 0 || self.particles > 100_000 {
+            return bad(format!("particles {} must lie in 1..=100000", self.particles));
+        }
+        if !(0.0..=1.0).contains(&self.injection_share) {
+            return bad(format!(
+                "injection_share {} must lie in [0, 1]",
+                self.injection_share
+            ));
+        }
+        for (n, v) in [
+            ("motion_noise_deg", self.motion_noise_deg),
+            ("injection_spread_columns", self.injection_spread_columns),
+            ("likelihood_sharpness", self.likelihood_sharpness),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{n} {v} must be finite and not negative"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The view-direction particle filter. Holds its buffers, so updates do not
+/// allocate.
+#[derive(Clone, Debug)]
+pub struct ViewDirectionFilter {
+    params: FilterParams,
+    rng: ChaCha8Rng,
+    azimuths: Vec<f64>,
+    weights: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl ViewDirectionFilter {
+    pub fn new(params: &FilterParams) -> Self {
+        let mut f = Self {
+            params: params.clone(),
+            rng: ChaCha8Rng::seed_from_u64(params.seed),
+            azimuths: Vec::with_capacity(params.particles),
+            weights: Vec::with_capacity(params.particles),
+            scratch: Vec::with_capacity(params.particles),
+        };
+        f.reset();
+        f
+    }
+
+    /// Spreads the particles uniformly around the cylinder (nothing known).
+    pub fn reset(&mut self) {
+        let n = self.params.particles;
+        self.azimuths.clear();
+        for _ in 0..n {
+            let a = self.rng.random::<f64>() * TAU;
+            self.azimuths.push(a);
+        }
+        self.weights.clear();
+        self.weights.resize(n, 1.0 / n as f64);
+    }
+
+    /// The particles' azimuths in `[0, 2π)`.
+    pub fn azimuths(&self) -> &[f64] {
+        &self.azimuths
+    }
+
+    /// The particles' normalised weights.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Moves every particle by `view_motion` radians plus white noise.
+    pub fn predict(&mut self, view_motion: f64) {
+        let sigma = self.params.motion_noise_deg.to_radians();
+        let noise = Normal::new(0.0, sigma.max(1e-12)).ok();
+        for a in &mut self.azimuths {
+            let n = match &noise {
+                Some(d) if sigma > 0.0 => d.sample(&mut self.rng),
+                _ => 0.0,
+            };
+            *a = wrap_two_pi(*a + view_motion + n);
+        }
+    }
+
+    /// Weights the particles by the shift distances `distances[s]` (see
+    /// [`crate::matching::shift_distances`]) relative to the predicted view centre
+    /// `predicted`, resamples and injects. Returns the best shift, or `None` when no
+    /// shift could be scored (then nothing changes).
+    pub fn correct(&mut self, predicted: f64, distances: &[Option<f32>]) -> Option<i32> {
+        let columns = distances.len();
+        if columns == 0 {
+            return None;
+        }
+        let mut best: Option<(usize, f32)> = None;
+        let mut sum = 0.0f64;
+        let mut count = 0usize;
+        for (s, d) in distances.iter().enumerate() {
+            if let Some(d) = *d {
+                sum += f64::from(d);
+                count += 1;
+                if best.is_none_or(|(_, b)| d < b) {
+                    best = Some((s, d));
+                }
+            }
+        }
+        let (best_shift, best_d) = best?;
+        let unknown = sum / count as f64;
+        let d_min = f64::from(best_d).max(1e-6);
+        let width = TAU / columns as f64;
+        let lambda = self.params.likelihood_sharpness;
+        let d_at = |i: usize| distances[i % columns].map_or(unknown, f64::from);
+        let mut total = 0.0;
+        for (a, w) in self.azimuths.iter().zip(self.weights.iter_mut()) {
+            let x = wrap_two_pi(*a - predicted) / width;
+            let i = x.floor() as usize % columns;
+            let t = x - x.floor();
+            let d = (1.0 - t) * d_at(i) + t * d_at(i + 1);
+            *w *= (-lambda * (d / d_min - 1.0)).exp();
+            total += *w;
+        }
+        if !(total.is_finite() && total > 0.0) {
+            self.weights.fill(1.0 / self.azimuths.len() as f64);
+        } else {
+            self.weights.iter_mut().for_each(|w| *w /= total);
+        }
+        self.resample();
+        self.inject(predicted + best_shift as f64 * width, width);
+        Some(if best_shift > columns / 2 {
+            best_shift as i32 - columns as i32
+        } else {
+            best_shift as i32
+        })
+    }
+
+    /// Low-variance (systematic) resampling.
+    fn resample(&mut self) {
+        let n = self.azimuths.len();
+        let step = 1.0 / n as f64;
+        let mut u = self.rng.random::<f64>() * step;
+        let mut c = self.weights[0];
+        let mut i = 0;
+        self.scratch.clear();
+        for _ in 0..n {
+            while u > c && i + 1 < n {
+                i += 1;
+                c += self.weights[i];
+            }
+            self.scratch.push(self.azimuths[i]);
+            u += step;
+        }
+        std::mem::swap(&mut self.azimuths, &mut self.scratch);
+        self.weights.fill(step);
+    }
+
+    fn inject(&mut self, centre: f64, width: f64) {
+        let n = self.azimuths.len();
+        let k = (self.params.injection_share * n as f64).round() as usize;
+        let spread = (self.params.injection_spread_columns * width).max(1e-12);
+        let Ok(normal) = Normal::new(0.0, spread) else {
+            return;
+        };
+        for _ in 0..k {
+            let i = self.rng.random_range(0..n);
+            self.azimuths[i] = wrap_two_pi(centre + normal.sample(&mut self.rng));
+        }
+    }
+
+    /// Share of particles within `half_width` of `azimuth`.
+    pub fn share_near(&self, azimuth: f64, half_width: f64) -> f64 {
+        let near = self
+            .azimuths
+            .iter()
+            .zip(&self.weights)
+            .filter(|(a, _)| crate::frames::angle_distance(**a, azimuth) <= half_width)
+            .map(|(_, w)| *w)
+            .sum::<f64>();
+        near.min(1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn a_new_filter_spreads_its_particles_around_the_whole_cylinder() {
+        let f = ViewDirectionFilter::new(&FilterParams::default());
+        let front = f.share_near(0.0, PI / 2.0);
+        assert!((front - 0.5).abs() < 0.1, "{front}");
+        assert_relative_eq!(f.weights().iter().sum::<f64>(), 1.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn repeated_evidence_for_one_shift_gathers_the_particles_there() {
+        let mut f = ViewDirectionFilter::new(&FilterParams::default());
+        let columns = 36;
+        let width = TAU / columns as f64;
+        // The best match is 18 columns (half a turn) from the predicted view centre.
+        let distances: Vec<Option<f32>> = (0..columns)
+            .map(|s| {
+                let off = (s - 18).abs() as f32;
+                Some(1.0 + 0.2 * off)
+            })
+            .collect();
+        for _ in 0..30 {
+            f.predict(0.0);
+            assert_eq!(f.correct(0.3, &distances), Some(18));
+        }
+        let at_mirror = f.share_near(0.3 + 18.0 * width, 0.5);
+        assert!(at_mirror > 0.8, "{at_mirror}");
+        assert!(f.share_near(0.3, 0.5) < 0.05);
+    }
+
+    #[test]
+    fn with_no_scored_shift_the_filter_is_left_as_it_was() {
+        let mut f = ViewDirectionFilter::new(&FilterParams::default());
+        let before = f.azimuths().to_vec();
+        assert_eq!(f.correct(0.0, &[None; 36]), None);
+        assert_eq!(f.azimuths(), &before[..]);
+    }
+
+    #[test]
+    fn motion_moves_every_particle_by_the_view_change() {
+        let mut f = ViewDirectionFilter::new(&FilterParams {
+            motion_noise_deg: 0.0,
+            ..FilterParams::default()
+        });
+        let before = f.azimuths().to_vec();
+        f.predict(0.5);
+        for (a, b) in before.iter().zip(f.azimuths()) {
+            assert_relative_eq!(crate::frames::normalize_angle(b - a), 0.5, epsilon = 1e-9);
+        }
+    }
+}

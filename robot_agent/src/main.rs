@@ -1,0 +1,128 @@
+//! `robot_agent`: room awareness on a NAO.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use robot_agent::evaluate::{self, EvaluateOptions};
+use robot_agent::RoomAwarenessParams;
+
+/// Room awareness for NAO robots: tells a pose from its mirror image by the room
+/// around the SPL field.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    /// Configuration file (TOML); unset fields keep their defaults.
+    #[arg(long, global = true, env = "ROBOT_AGENT_CONFIG")]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Leave-one-out test on real images at known poses: learn the background from
+    /// all images but one, then decide for that one between its true and its
+    /// mirrored pose.
+    ///
+    /// Example: robot_agent evaluate-images ../shared/data/physar
+    EvaluateImages {
+        /// Folder with one sub-folder per image (`<name>/imagetop.jpg`).
+        dir: PathBuf,
+        /// Poses file (TOML, `[[image]]` tables); default: the shipped poses of the
+        /// physar data set.
+        #[arg(long)]
+        poses: Option<PathBuf>,
+        /// How far a heading may be off, degrees; column shifts within it are
+        /// searched for both poses alike.
+        #[arg(long, default_value_t = 10.0)]
+        heading_tolerance_deg: f64,
+    },
+    /// Prints the effective configuration as TOML.
+    ///
+    /// Example: robot_agent --config my.toml print-config
+    PrintConfig,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn load_params(path: &Option<PathBuf>) -> anyhow::Result<RoomAwarenessParams> {
+    Ok(match path {
+        Some(p) => RoomAwarenessParams::load(p)?,
+        None => RoomAwarenessParams::shipped_default()?,
+    })
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let params = load_params(&cli.config)?;
+    match cli.command {
+        Cmd::PrintConfig => {
+            print!("{}", params.to_toml());
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::EvaluateImages {
+            dir,
+            poses,
+            heading_tolerance_deg,
+        } => {
+            let poses = match poses {
+                Some(p) => {
+                    let text = std::fs::read_to_string(&p).with_context(|| format!("{}", p.display()))?;
+                    evaluate::parse_poses(&text, &p.display().to_string())?
+                }
+                None => evaluate::parse_poses(evaluate::PHYSAR_POSES_TOML, "physar_poses.toml")?,
+            };
+            if !dir.is_dir() {
+                anyhow::bail!(
+                    "{}: not a folder (expected the physar data set, e.g. ../shared/data/physar)",
+                    dir.display()
+                );
+            }
+            let images = evaluate::load_posed_images(&dir, &poses)?;
+            let options = EvaluateOptions {
+                heading_tolerance_deg,
+            };
+            let verdicts = evaluate::evaluate(&params, &images, &options);
+            println!(
+                "{:<16} {:>5} {:>10} {:>10} {:>8} {:>6}  decision",
+                "image", "tiles", "true", "mirrored", "margin", "shift"
+            );
+            for v in &verdicts {
+                println!(
+                    "{:<16} {:>5} {:>10.4} {:>10.4} {:>8.3} {:>6}  {}",
+                    v.name,
+                    v.tiles,
+                    v.true_score,
+                    v.mirrored_score,
+                    v.margin,
+                    v.shift,
+                    if v.correct() { "true pose" } else { "MIRRORED" }
+                );
+            }
+            let correct = verdicts.iter().filter(|v| v.correct()).count();
+            let smallest = verdicts.iter().map(|v| v.margin).fold(f64::INFINITY, f64::min);
+            println!("smallest margin {smallest:.3}");
+            println!("correct {correct}/{}", verdicts.len());
+            Ok(if correct == verdicts.len() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+    }
+}

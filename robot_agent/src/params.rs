@@ -1,0 +1,185 @@
+//! All parameters of the room awareness, one typed struct per stage, loaded from
+//! TOML. Every field has a default; unknown fields are refused, so a typo in a
+//! config file is an error instead of a silently ignored setting.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::camera::CameraParams;
+use crate::confidence::ConfidenceParams;
+use crate::controller::ControllerParams;
+use crate::filter::FilterParams;
+use crate::histogram::HistogramParams;
+use crate::matching::MatchParams;
+use crate::model::ModelParams;
+use crate::tiles::TileParams;
+
+/// Why parameters were refused.
+#[derive(Debug, Error)]
+pub enum ParamError {
+    #[error("invalid parameter: {0}")]
+    Invalid(String),
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// The shipped default configuration (`robot_agent/config/default.toml`).
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../config/default.toml");
+
+/// Parameters of every stage.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoomAwarenessParams {
+    pub camera: CameraParams,
+    pub tiles: TileParams,
+    pub histogram: HistogramParams,
+    pub model: ModelParams,
+    pub matching: MatchParams,
+    pub filter: FilterParams,
+    pub confidence: ConfidenceParams,
+    pub controller: ControllerParams,
+}
+
+impl RoomAwarenessParams {
+    /// Parses and validates TOML text; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ParamError> {
+        let params: Self = toml::from_str(text).map_err(|e| ParamError::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// Loads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Self, ParamError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// The shipped defaults.
+    pub fn shipped_default() -> Result<Self, ParamError> {
+        Self::from_toml(DEFAULT_CONFIG_TOML, "robot_agent/config/default.toml")
+    }
+
+    /// Checks every stage.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let c = &self.camera;
+        if c.width == 0
+            || c.height == 0
+            || c.width % 2 != 0
+            || c.width > crate::image::MAX_SIDE
+            || c.height > crate::image::MAX_SIDE
+        {
+            return Err(ParamError::Invalid(format!(
+                "camera: size {}x{} must be non-empty, of even width and at most {} per side",
+                c.width,
+                c.height,
+                crate::image::MAX_SIDE
+            )));
+        }
+        for (n, v) in [
+            ("horizontal_fov_deg", c.horizontal_fov_deg),
+            ("vertical_fov_deg", c.vertical_fov_deg),
+        ] {
+            if !(v > 1.0 && v < 179.0) {
+                return Err(ParamError::Invalid(format!(
+                    "camera: {n} {v} must lie in (1, 179)"
+                )));
+            }
+        }
+        if !(c.height_m.is_finite() && c.mount_pitch_deg.is_finite()) {
+            return Err(ParamError::Invalid(
+                "camera: height_m and mount_pitch_deg must be finite".into(),
+            ));
+        }
+        self.tiles.validate()?;
+        self.histogram.validate()?;
+        if !(self.model.n.is_finite() && self.model.n >= 0.0) {
+            return Err(ParamError::Invalid(format!(
+                "model: n {} must be finite and not negative",
+                self.model.n
+            )));
+        }
+        self.matching.validate()?;
+        self.filter.validate()?;
+        self.confidence.validate()?;
+        self.controller.validate()
+    }
+
+    /// The effective configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print the configuration: {e}\n"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_shipped_config_file_loads_and_validates() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml")
+                && !path
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().contains("poses"))
+            {
+                RoomAwarenessParams::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 1, "no config files in {}", dir.display());
+    }
+
+    #[test]
+    fn the_shipped_default_file_equals_the_defaults_in_code() {
+        assert_eq!(
+            RoomAwarenessParams::shipped_default().unwrap(),
+            RoomAwarenessParams::default()
+        );
+    }
+
+    #[test]
+    fn an_unknown_field_is_an_error_that_names_it() {
+        let err = RoomAwarenessParams::from_toml("[filter]\nparticels = 3\n", "test.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("particels") && msg.contains("test.toml"), "{msg}");
+    }
+
+    #[test]
+    fn an_invalid_value_is_refused() {
+        let err = RoomAwarenessParams::from_toml("[tiles]\ncolumns = 35\n", "t").unwrap_err();
+        assert!(err.to_string().contains("columns"));
+    }
+
+    #[test]
+    fn a_partial_file_keeps_the_defaults_for_the_rest() {
+        let p = RoomAwarenessParams::from_toml("[filter]\nparticles = 100\n", "t").unwrap();
+        assert_eq!(p.filter.particles, 100);
+        assert_eq!(p.tiles, TileParams::default());
+    }
+
+    #[test]
+    fn the_printed_configuration_parses_back_to_itself() {
+        let p = RoomAwarenessParams::default();
+        assert_eq!(
+            RoomAwarenessParams::from_toml(&p.to_toml(), "printed").unwrap(),
+            p
+        );
+    }
+}

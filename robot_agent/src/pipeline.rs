@@ -1,0 +1,184 @@
+//! One robot's room awareness per camera frame: histograms, view-direction filter,
+//! confidences, behaviour controller and learning, wired together. No I/O: the
+//! robot's node or the simulator feeds frames in and applies the commands.
+
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{
+    camera_pose_at_height, cylinder_azimuth, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt,
+};
+use crate::confidence::{ConfidenceTracker, Confidences};
+use crate::controller::{BehaviourController, Command, RobotState};
+use crate::filter::ViewDirectionFilter;
+use crate::frames::{normalize_angle, RobotPose};
+use crate::histogram::{HistogramExtractor, PixelRect};
+use crate::image::YuyvImage;
+use crate::matching::shift_distances;
+use crate::model::BackgroundModel;
+use crate::params::RoomAwarenessParams;
+
+/// What one frame brings.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameInput<'a> {
+    /// Time of the frame, seconds.
+    pub time: f64,
+    pub image: YuyvImage<'a>,
+    /// The self-localization's current estimate.
+    pub pose: RobotPose,
+    pub head: HeadAngles,
+    pub torso: TorsoTilt,
+    /// Camera height for this frame; `None` uses the configured height.
+    pub camera_height: Option<f64>,
+    /// Body rotation since the previous frame from odometry (not from the
+    /// self-localization), radians.
+    pub odometry_rotation: f64,
+    /// Image regions hidden by robots or people.
+    pub occluders: &'a [PixelRect],
+    pub state: RobotState,
+}
+
+/// What one frame yields.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrameOutput {
+    pub confidences: Confidences,
+    pub command: Option<Command>,
+    /// Whether this frame was learned.
+    pub trained: bool,
+    /// The view centre the pose predicts, radians.
+    pub view_centre: f64,
+    /// Number of tiles whose histograms were used.
+    pub percepts: usize,
+    /// Best column shift against the model, if any could be scored.
+    pub best_shift: Option<i32>,
+}
+
+/// The room-awareness module of one robot.
+#[derive(Clone, Debug)]
+pub struct RoomAwareness {
+    params: RoomAwarenessParams,
+    intrinsics: Intrinsics,
+    extractor: HistogramExtractor,
+    model: BackgroundModel,
+    filter: ViewDirectionFilter,
+    confidence: ConfidenceTracker,
+    controller: BehaviourController,
+    distances: Vec<Option<f32>>,
+    last_head_yaw: Option<f64>,
+    was_fallen: bool,
+    training_enabled: bool,
+}
+
+impl RoomAwareness {
+    /// A module with an empty model. `params` must be validated.
+    pub fn new(params: &RoomAwarenessParams) -> Self {
+        Self {
+            params: params.clone(),
+            intrinsics: Intrinsics::from_params(&params.camera),
+            extractor: HistogramExtractor::new(&params.histogram, &params.tiles),
+            model: BackgroundModel::new(&params.tiles),
+            filter: ViewDirectionFilter::new(&params.filter),
+            confidence: ConfidenceTracker::new(&params.confidence),
+            controller: BehaviourController::new(&params.controller),
+            distances: Vec::with_capacity(usize::from(params.tiles.columns)),
+            last_head_yaw: None,
+            was_fallen: false,
+            training_enabled: true,
+        }
+    }
+
+    pub fn params(&self) -> &RoomAwarenessParams {
+        &self.params
+    }
+
+    pub fn model(&self) -> &BackgroundModel {
+        &self.model
+    }
+
+    /// Replaces the model (a venue's saved model, or the team's merged one).
+    pub fn set_model(&mut self, model: BackgroundModel) -> Result<(), crate::model::ModelError> {
+        model.check_geometry(&self.params.tiles)?;
+        self.model = model;
+        Ok(())
+    }
+
+    pub fn filter(&self) -> &ViewDirectionFilter {
+        &self.filter
+    }
+
+    pub fn extractor(&self) -> &HistogramExtractor {
+        &self.extractor
+    }
+
+    /// Stops or resumes learning regardless of the controller (e.g. the game is not
+    /// being played).
+    pub fn set_training_enabled(&mut self, enabled: bool) {
+        self.training_enabled = enabled;
+    }
+
+    /// Processes one frame.
+    pub fn update(&mut self, input: &FrameInput<'_>) -> FrameOutput {
+        let height = input.camera_height.unwrap_or(self.params.camera.height_m);
+        let camera = camera_pose_at_height(
+            &input.pose,
+            input.head,
+            input.torso,
+            height,
+            self.params.camera.mount_pitch_deg.to_radians(),
+        );
+        let radius = self.params.tiles.radius;
+        let position = crate::frames::Point2::new(input.pose.x(), input.pose.y());
+        let heading = optical_axis_heading(&camera);
+        let view_centre = cylinder_azimuth(position, heading, radius);
+
+        // A fall loses the view direction: start the filter afresh.
+        if input.state.fallen && !self.was_fallen {
+            self.filter.reset();
+            self.confidence.reset();
+        }
+        self.was_fallen = input.state.fallen;
+
+        // Motion: head and body rotation since the last frame, linearised at the
+        // current view centre.
+        let yaw_change = self.last_head_yaw.map_or(0.0, |y| input.head.yaw - y);
+        self.last_head_yaw = Some(input.head.yaw);
+        let rotation = input.odometry_rotation + yaw_change;
+        let view_motion =
+            normalize_angle(view_centre - cylinder_azimuth(position, heading - rotation, radius));
+        self.filter.predict(view_motion);
+
+        let mut out = FrameOutput {
+            view_centre,
+            ..FrameOutput::default()
+        };
+        if input.state.fallen {
+            out.confidences = self.confidence.get();
+            let _ = self.controller.update(input.time, out.confidences, &input.state);
+            return out;
+        }
+
+        let percepts = self
+            .extractor
+            .extract(&input.image, &self.intrinsics, &camera, input.occluders);
+        out.percepts = percepts.len();
+        shift_distances(
+            &self.params.matching,
+            self.params.model.n,
+            &self.model,
+            percepts,
+            &mut self.distances,
+        );
+        out.best_shift = self.filter.correct(view_centre, &self.distances);
+        out.confidences = self.confidence.update(&self.filter, view_centre);
+
+        let decision = self.controller.update(input.time, out.confidences, &input.state);
+        out.command = decision.command;
+        if decision.command == Some(Command::FlipPose) {
+            self.confidence.swap();
+        }
+        if decision.train && self.training_enabled {
+            self.model.update(self.extractor.percepts(), &self.params.model);
+            out.trained = true;
+        }
+        out
+    }
+}

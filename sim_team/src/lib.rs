@@ -1,0 +1,1 @@
+//! Simulated team (filled by the simulator issue).

@@ -1,0 +1,1 @@
+//! Team server (filled by the team-service issue).
