@@ -257,7 +257,7 @@ mod tests {
         // The best match is 18 columns (half a turn) from the predicted view centre.
         let distances: Vec<Option<f32>> = (0..columns)
             .map(|s| {
-                let off = (s - 18).abs() as f32;
+                let off = (s - 18i32).abs() as f32;
                 Some(1.0 + 0.2 * off)
             })
             .collect();
