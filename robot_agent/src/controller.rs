@@ -63,6 +63,11 @@ pub struct RobotState {
     pub reflection_share: f64,
 }
 
+/// What the current frame alone says: the ratio of the model distance at the
+/// mirrored pose to the one at the current pose (above 1: the frame supports the
+/// current pose); `None` where the model cannot score both.
+pub type FrameMargin = Option<f64>;
+
 /// Controller parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,10 +86,14 @@ pub struct ControllerParams {
     pub purge_min_reflection_share: f64,
     /// No learning while the self-localization's spread exceeds this, metres.
     pub max_train_spread_m: f64,
-    /// Learn only while the current pose is not contradicted (the mirrored pose
-    /// leads by less than `min_lead`); the paper learns whenever the robot stands
-    /// and plays.
+    /// Learn only while the current pose is not contradicted: the mirrored pose
+    /// leads by less than `min_lead` and the frame itself matches the model at the
+    /// current pose at least `train_min_frame_margin` times better than at the
+    /// mirrored one (or cannot be scored at both). The paper learns whenever the
+    /// robot stands and plays, which lets a mirrored robot learn a mirrored room.
     pub train_only_when_consistent: bool,
+    /// See `train_only_when_consistent`.
+    pub train_min_frame_margin: f64,
     /// After getting up, no learning until the current pose's confidence reaches
     /// this (or `post_fall_pause_s` passed).
     pub post_fall_confidence: f64,
@@ -103,6 +112,7 @@ impl Default for ControllerParams {
             purge_min_reflection_share: 0.05,
             max_train_spread_m: 0.6,
             train_only_when_consistent: true,
+            train_min_frame_margin: 1.05,
             post_fall_confidence: 0.5,
             post_fall_pause_s: 20.0,
         }
@@ -129,6 +139,7 @@ impl ControllerParams {
             ("cooldown_s", self.cooldown_s),
             ("max_train_spread_m", self.max_train_spread_m),
             ("post_fall_pause_s", self.post_fall_pause_s),
+            ("train_min_frame_margin", self.train_min_frame_margin),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ParamError::Invalid(format!(
@@ -176,7 +187,13 @@ impl BehaviourController {
     }
 
     /// One cycle at time `now` (seconds).
-    pub fn update(&mut self, now: f64, conf: Confidences, state: &RobotState) -> Decision {
+    pub fn update(
+        &mut self,
+        now: f64,
+        conf: Confidences,
+        frame: FrameMargin,
+        state: &RobotState,
+    ) -> Decision {
         let p = &self.params;
         if state.fallen {
             self.was_fallen = true;
@@ -230,7 +247,9 @@ impl BehaviourController {
                 self.got_up_at = None;
             }
         }
-        let consistent = !p.train_only_when_consistent || conf.mirrored - conf.current < p.min_lead;
+        let consistent = !p.train_only_when_consistent
+            || (conf.mirrored - conf.current < p.min_lead
+                && frame.is_none_or(|m| m >= p.train_min_frame_margin));
         let train = command.is_none()
             && self.got_up_at.is_none()
             && state.localization_spread <= p.max_train_spread_m
@@ -253,7 +272,7 @@ mod tests {
         let mut out = Vec::new();
         let mut t = from;
         while t < to {
-            if let Some(cmd) = c.update(t, conf, &state).command {
+            if let Some(cmd) = c.update(t, conf, None, &state).command {
                 out.push((t, cmd));
             }
             t += 0.1;
@@ -309,15 +328,15 @@ mod tests {
             fallen: true,
             ..RobotState::default()
         };
-        let d = c.update(0.0, MIRRORED, &fallen);
+        let d = c.update(0.0, MIRRORED, None, &fallen);
         assert_eq!(d, Decision::default());
-        let d = c.update(0.1, Confidences::default(), &RobotState::default());
+        let d = c.update(0.1, Confidences::default(), None, &RobotState::default());
         assert_eq!(d.command, Some(Command::ResetOrientation));
         assert!(
-            !c.update(0.2, Confidences::default(), &RobotState::default())
+            !c.update(0.2, Confidences::default(), None, &RobotState::default())
                 .train
         );
-        assert!(c.update(0.3, CORRECT, &RobotState::default()).train);
+        assert!(c.update(0.3, CORRECT, None, &RobotState::default()).train);
     }
 
     #[test]
@@ -327,18 +346,23 @@ mod tests {
             penalised: true,
             ..RobotState::default()
         };
-        assert!(!c.update(0.0, CORRECT, &pen).train);
+        assert!(!c.update(0.0, CORRECT, None, &pen).train);
         let lost = RobotState {
             localization_spread: 2.0,
             ..RobotState::default()
         };
-        assert!(!c.update(0.1, CORRECT, &lost).train);
-        assert!(!c.update(0.2, MIRRORED, &RobotState::default()).train);
-        assert!(c.update(0.3, CORRECT, &RobotState::default()).train);
+        assert!(!c.update(0.1, CORRECT, None, &lost).train);
+        assert!(!c.update(0.2, MIRRORED, None, &RobotState::default()).train);
+        assert!(c.update(0.3, CORRECT, None, &RobotState::default()).train);
+        assert!(
+            !c.update(0.4, CORRECT, Some(0.9), &RobotState::default()).train,
+            "the frame contradicts the pose"
+        );
+        assert!(c.update(0.5, CORRECT, Some(1.5), &RobotState::default()).train);
     }
 
     #[test]
-    fn flip_and_purge_are_never_sent_in_the_same_cycle() {
+    fn when_flip_and_purge_are_both_due_the_flip_is_sent_alone() {
         let params = ControllerParams {
             min_lead: 0.0,
             flip_confidence: 0.0,
@@ -353,9 +377,12 @@ mod tests {
             current: 0.5,
             mirrored: 0.5,
         };
-        for i in 0..10 {
-            let d = c.update(f64::from(i) * 0.1, even, &RobotState::default());
-            assert!(d.command.is_none() || d.command == Some(Command::FlipPose));
-        }
+        let state = RobotState {
+            reflection_share: 1.0,
+            ..RobotState::default()
+        };
+        let d = c.update(0.0, even, None, &state);
+        assert_eq!(d.command, Some(Command::FlipPose));
+        assert!(!d.train, "no learning in the cycle of a command");
     }
 }

@@ -13,7 +13,7 @@ use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
 use crate::histogram::{HistogramExtractor, PixelRect};
 use crate::image::YuyvImage;
-use crate::matching::shift_distances;
+use crate::matching::{best_in_window, shift_distances};
 use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
 
@@ -50,6 +50,9 @@ pub struct FrameOutput {
     pub percepts: usize,
     /// Best column shift against the model, if any could be scored.
     pub best_shift: Option<i32>,
+    /// This frame's distance ratio mirrored / current (see
+    /// [`crate::controller::FrameMargin`]).
+    pub frame_margin: Option<f64>,
 }
 
 /// The room-awareness module of one robot.
@@ -105,6 +108,11 @@ impl RoomAwareness {
         &self.filter
     }
 
+    /// `D(s)` of the last frame for every column shift.
+    pub fn distances(&self) -> &[Option<f32>] {
+        &self.distances
+    }
+
     pub fn extractor(&self) -> &HistogramExtractor {
         &self.extractor
     }
@@ -152,7 +160,9 @@ impl RoomAwareness {
         };
         if input.state.fallen {
             out.confidences = self.confidence.get();
-            let _ = self.controller.update(input.time, out.confidences, &input.state);
+            let _ = self
+                .controller
+                .update(input.time, out.confidences, None, &input.state);
             return out;
         }
 
@@ -169,8 +179,22 @@ impl RoomAwareness {
         );
         out.best_shift = self.filter.correct(view_centre, &self.distances);
         out.confidences = self.confidence.update(&self.filter, view_centre);
+        let half_turn = i32::from(self.params.tiles.columns / 2);
+        let frame_margin = match (
+            best_in_window(&self.distances, 0, 1),
+            best_in_window(&self.distances, half_turn, 1),
+        ) {
+            (Some((_, here)), Some((_, there))) => Some(f64::from(there) / f64::from(here).max(1e-9)),
+            // The model cannot score the current pose (new ground) but the best of
+            // all shifts is the half turn: the frame contradicts the pose.
+            (None, Some(_)) if out.best_shift.is_some_and(|s| (s.abs() - half_turn).abs() <= 1) => Some(0.0),
+            _ => None,
+        };
+        out.frame_margin = frame_margin;
 
-        let decision = self.controller.update(input.time, out.confidences, &input.state);
+        let decision = self
+            .controller
+            .update(input.time, out.confidences, frame_margin, &input.state);
         out.command = decision.command;
         if decision.command == Some(Command::FlipPose) {
             self.confidence.swap();

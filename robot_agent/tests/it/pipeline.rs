@@ -1,0 +1,139 @@
+//! The whole per-frame pipeline on synthetic images.
+
+use robot_agent::camera::{HeadAngles, TorsoTilt};
+use robot_agent::frames::RobotPose;
+use robot_agent::{Command, FrameInput, RobotState, RoomAwareness, RoomAwarenessParams, SelfLocalization};
+
+use crate::alloc_counter::allocations;
+use crate::synthetic::Room;
+
+/// A self-localization that only holds one pose and obeys the commands.
+struct PoseOnly {
+    pose: RobotPose,
+    flips: usize,
+}
+
+impl SelfLocalization for PoseOnly {
+    fn flip_pose(&mut self) {
+        self.pose = self.pose.mirrored();
+        self.flips += 1;
+    }
+    fn purge_reflection(&mut self) {}
+    fn reset_orientation(&mut self) {}
+}
+
+fn head_at(t: f64) -> HeadAngles {
+    // A head scan: ±1.2 rad in 4 s.
+    let phase = (t / 4.0).fract();
+    let tri = if phase < 0.5 {
+        4.0 * phase - 1.0
+    } else {
+        3.0 - 4.0 * phase
+    };
+    HeadAngles {
+        yaw: 1.2 * tri,
+        pitch: 0.1,
+    }
+}
+
+fn step(
+    ra: &mut RoomAwareness,
+    room: &Room,
+    truth: &RobotPose,
+    estimate: &RobotPose,
+    t: f64,
+) -> robot_agent::FrameOutput {
+    let head = head_at(t);
+    let img = room.render(&ra.params().camera, truth, head, 320, 240);
+    ra.update(&FrameInput {
+        time: t,
+        image: img.view(),
+        pose: *estimate,
+        head,
+        torso: TorsoTilt::default(),
+        camera_height: None,
+        odometry_rotation: 0.0,
+        occluders: &[],
+        state: RobotState::default(),
+    })
+}
+
+#[test]
+fn a_robot_that_learned_its_room_flips_a_mirrored_pose_back_and_then_stays() {
+    let params = RoomAwarenessParams::default();
+    let room = Room::asymmetric(11);
+    let mut ra = RoomAwareness::new(&params);
+    let truth = RobotPose::new(-2.0, 1.0, 0.4);
+    let mut t = 0.0;
+    // Learning phase at the correct pose: no command may be sent.
+    while t < 12.0 {
+        let out = step(&mut ra, &room, &truth, &truth, t);
+        assert_eq!(out.command, None, "command at {t:.1} s while the pose was right");
+        t += 0.1;
+    }
+    assert!(ra.model().known_tiles() > 20);
+    let out = step(&mut ra, &room, &truth, &truth, t);
+    assert!(
+        out.confidences.current > 0.5 && out.confidences.mirrored < 0.2,
+        "{:?}",
+        out.confidences
+    );
+
+    // The self-localization is now mirrored.
+    let mut sl = PoseOnly {
+        pose: truth.mirrored(),
+        flips: 0,
+    };
+    let start = t;
+    let mut fixed_at = None;
+    while t < start + 20.0 {
+        let out = step(&mut ra, &room, &truth, &sl.pose, t);
+        if let Some(c) = out.command {
+            sl.apply(c);
+            if c == Command::FlipPose && fixed_at.is_none() {
+                fixed_at = Some(t - start);
+            }
+        }
+        t += 0.1;
+    }
+    let fixed_at = fixed_at.expect("the mirrored pose was flipped back");
+    assert!(fixed_at < 5.0, "flip after {fixed_at:.1} s");
+    assert_eq!(sl.flips, 1, "exactly one flip");
+    assert!((sl.pose.x() - truth.x()).abs() < 1e-9);
+}
+
+#[test]
+fn per_frame_work_allocates_nothing_after_warm_up() {
+    let params = RoomAwarenessParams::default();
+    let room = Room::asymmetric(5);
+    let mut ra = RoomAwareness::new(&params);
+    let truth = RobotPose::new(1.0, -1.0, 2.0);
+    let frames: Vec<_> = (0..20)
+        .map(|i| {
+            let head = head_at(f64::from(i) * 0.2);
+            (head, room.render(&params.camera, &truth, head, 320, 240))
+        })
+        .collect();
+    let run = |ra: &mut RoomAwareness, k: usize| {
+        let (head, img) = &frames[k % frames.len()];
+        ra.update(&FrameInput {
+            time: k as f64 * 0.1,
+            image: img.view(),
+            pose: truth,
+            head: *head,
+            torso: TorsoTilt::default(),
+            camera_height: None,
+            odometry_rotation: 0.0,
+            occluders: &[],
+            state: RobotState::default(),
+        })
+    };
+    for k in 0..40 {
+        run(&mut ra, k);
+    }
+    let before = allocations();
+    for k in 40..100 {
+        run(&mut ra, k);
+    }
+    assert_eq!(allocations() - before, 0);
+}
