@@ -275,50 +275,46 @@ impl HistogramExtractor {
     }
 
     fn count(&self, image: &YuyvImage<'_>) -> (Histogram, u32) {
-        let mut even = [0u32; CLASSES];
-        let mut odd = [0u32; CLASSES];
+        // Four counter banks, indexed by a byte so no bounds check is needed, break
+        // the store-to-load dependency when neighbouring pairs share a class.
+        let mut banks = [[0u32; 256]; 4];
         let stride = self.params.stride as usize;
         let data = image.data();
         let row_bytes = image.width() as usize * 2;
         let (t0, t1, tu, tv) = (&self.y0_table, &self.y1_table, &self.u_table, &self.v_table);
+        let class = |p: &[u8]| -> u8 {
+            t0[usize::from(p[0])] + t1[usize::from(p[2])] + tu[usize::from(p[1])] + tv[usize::from(p[3])]
+        };
         for &(v, k0, k1) in &self.spans {
             let start = v as usize * row_bytes + k0 as usize * 4;
             let end = v as usize * row_bytes + k1 as usize * 4;
             let row = &data[start..end];
             if stride == 1 {
-                let mut pairs = row.chunks_exact(8);
-                for p in &mut pairs {
-                    let a = usize::from(
-                        t0[p[0] as usize] + t1[p[2] as usize] + tu[p[1] as usize] + tv[p[3] as usize],
-                    );
-                    let b = usize::from(
-                        t0[p[4] as usize] + t1[p[6] as usize] + tu[p[5] as usize] + tv[p[7] as usize],
-                    );
-                    even[a] += 1;
-                    odd[b] += 1;
+                let mut quads = row.chunks_exact(16);
+                for q in &mut quads {
+                    let [a, b, c, d] = [
+                        class(&q[0..4]),
+                        class(&q[4..8]),
+                        class(&q[8..12]),
+                        class(&q[12..16]),
+                    ];
+                    banks[0][usize::from(a)] += 1;
+                    banks[1][usize::from(b)] += 1;
+                    banks[2][usize::from(c)] += 1;
+                    banks[3][usize::from(d)] += 1;
                 }
-                let rest = pairs.remainder();
-                if rest.len() == 4 {
-                    let a = usize::from(
-                        t0[rest[0] as usize]
-                            + t1[rest[2] as usize]
-                            + tu[rest[1] as usize]
-                            + tv[rest[3] as usize],
-                    );
-                    even[a] += 1;
+                for p in quads.remainder().chunks_exact(4) {
+                    banks[0][usize::from(class(p))] += 1;
                 }
             } else {
                 for p in row.chunks_exact(4).step_by(stride) {
-                    let a = usize::from(
-                        t0[p[0] as usize] + t1[p[2] as usize] + tu[p[1] as usize] + tv[p[3] as usize],
-                    );
-                    even[a] += 1;
+                    banks[0][usize::from(class(p))] += 1;
                 }
             }
         }
         let mut bins = [0u32; BINS];
         for class in 0..CLASSES {
-            let n = even[class] + odd[class];
+            let n = banks[0][class] + banks[1][class] + banks[2][class] + banks[3][class];
             if n > 0 {
                 let [a, b] = self.fold[class];
                 bins[usize::from(a)] += n;
