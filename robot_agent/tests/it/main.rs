@@ -1,6 +1,7 @@
 //! Integration tests of the room-awareness library (one test binary).
 
 mod alloc_counter;
+mod cli;
 mod pipeline;
 mod properties;
 mod real_data;

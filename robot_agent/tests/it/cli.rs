@@ -1,0 +1,74 @@
+//! The `robot_agent` binary as a user runs it.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use robot_agent::RoomAwarenessParams;
+
+fn agent() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_robot_agent"))
+}
+
+#[test]
+fn help_explains_each_command_with_an_example() {
+    let out = agent().arg("--help").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("evaluate-images") && text.contains("print-config"),
+        "{text}"
+    );
+    let out = agent().args(["evaluate-images", "--help"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Example: robot_agent evaluate-images"));
+}
+
+#[test]
+fn print_config_prints_the_defaults_as_toml_that_loads_back() {
+    let out = agent().arg("print-config").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        RoomAwarenessParams::from_toml(&text, "printed").unwrap(),
+        RoomAwarenessParams::default()
+    );
+}
+
+#[test]
+fn a_bad_config_file_or_folder_is_a_clear_error_with_exit_code_two() {
+    let dir = std::env::temp_dir().join(format!("ra-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("robot5.toml");
+    std::fs::write(&cfg, "[tiles]\ncolums = 36\n").unwrap();
+    let out = agent()
+        .arg("--config")
+        .arg(&cfg)
+        .arg("print-config")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("robot5.toml") && err.contains("colums"), "{err}");
+    let out = agent()
+        .args(["evaluate-images", "/nonexistent/physar"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a folder"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn evaluate_images_prints_a_line_per_image_and_the_count_last() {
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/physar");
+    if !data.is_dir() {
+        eprintln!("skipped: {} is absent", data.display());
+        return;
+    }
+    let out = agent().arg("evaluate-images").arg(&data).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1 + 10 + 2, "{text}");
+    assert!(lines[lines.len() - 2].starts_with("smallest margin "));
+    assert_eq!(*lines.last().unwrap(), "correct 10/10");
+    assert!(out.status.success());
+}
