@@ -203,3 +203,27 @@ pub fn evaluate(
     }
     verdicts
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_poses_file_holds_the_ten_images_on_the_field() {
+        let poses = parse_poses(PHYSAR_POSES_TOML, "shipped").unwrap();
+        assert_eq!(poses.len(), 10);
+        for p in &poses {
+            assert!(p.x.abs() < 4.5 && p.y.abs() < 3.0, "{} is off the field", p.name);
+            assert!((0.3..0.7).contains(&p.camera_height));
+        }
+    }
+
+    #[test]
+    fn a_poses_file_with_a_typo_is_refused() {
+        let text = "[[image]]\nname = \"a\"\nx = 0.0\ny = 0.0\nheading = 0.0\ncamera_height = 0.5\nhead_yaw = 0.0\nhead_pitch = 0.0\n";
+        assert!(parse_poses(text, "typo.toml")
+            .unwrap_err()
+            .to_string()
+            .contains("typo.toml"));
+    }
+}

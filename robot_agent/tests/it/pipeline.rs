@@ -137,3 +137,21 @@ fn per_frame_work_allocates_nothing_after_warm_up() {
     }
     assert_eq!(allocations() - before, 0);
 }
+
+#[test]
+fn training_can_be_stopped_and_resumed() {
+    let params = RoomAwarenessParams::default();
+    let room = Room::asymmetric(2);
+    let mut ra = RoomAwareness::new(&params);
+    let truth = RobotPose::new(0.5, 0.5, 1.0);
+    ra.set_training_enabled(false);
+    for k in 0..5 {
+        let out = step(&mut ra, &room, &truth, &truth, f64::from(k) * 0.1);
+        assert!(!out.trained);
+    }
+    assert_eq!(ra.model().known_tiles(), 0);
+    ra.set_training_enabled(true);
+    let out = step(&mut ra, &room, &truth, &truth, 0.5);
+    assert!(out.trained && out.percepts > 0);
+    assert_eq!(ra.model().known_tiles(), out.percepts);
+}
