@@ -1,0 +1,180 @@
+//! The SPL field (see `../shared/reference/spl-field-and-nao.md`): lines, centre
+//! circle, penalty and goal areas, penalty marks, goals. Point-symmetric.
+
+/// Field dimensions, metres (SPL indoor field).
+pub mod dims {
+    pub const HALF_LENGTH: f64 = 4.5;
+    pub const HALF_WIDTH: f64 = 3.0;
+    pub const LINE_WIDTH: f64 = 0.05;
+    pub const CARPET_HALF_LENGTH: f64 = 5.2;
+    pub const CARPET_HALF_WIDTH: f64 = 3.7;
+    pub const CENTRE_CIRCLE_RADIUS: f64 = 0.75;
+    pub const PENALTY_AREA_X: f64 = 2.85;
+    pub const PENALTY_AREA_HALF_WIDTH: f64 = 2.0;
+    pub const GOAL_AREA_X: f64 = 3.9;
+    pub const GOAL_AREA_HALF_WIDTH: f64 = 1.1;
+    pub const PENALTY_MARK_X: f64 = 3.2;
+    pub const PENALTY_MARK_SIZE: f64 = 0.1;
+    pub const GOAL_POST_X: f64 = 4.525;
+    pub const GOAL_POST_Y: f64 = 0.8;
+    pub const GOAL_POST_RADIUS: f64 = 0.05;
+    pub const GOAL_HEIGHT: f64 = 0.85;
+}
+
+use dims::*;
+
+/// What lies on the floor at a point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Floor {
+    Line,
+    Carpet,
+    Beyond,
+}
+
+fn on_segment_x(x: f64, y: f64, x0: f64, y_lo: f64, y_hi: f64) -> bool {
+    (x - x0).abs() <= LINE_WIDTH / 2.0 && y >= y_lo - LINE_WIDTH / 2.0 && y <= y_hi + LINE_WIDTH / 2.0
+}
+
+fn on_segment_y(x: f64, y: f64, y0: f64, x_lo: f64, x_hi: f64) -> bool {
+    (y - y0).abs() <= LINE_WIDTH / 2.0 && x >= x_lo - LINE_WIDTH / 2.0 && x <= x_hi + LINE_WIDTH / 2.0
+}
+
+/// The floor at a field point.
+pub fn floor_at(x: f64, y: f64) -> Floor {
+    if x.abs() > CARPET_HALF_LENGTH || y.abs() > CARPET_HALF_WIDTH {
+        return Floor::Beyond;
+    }
+    // Point symmetry: fold onto the +x half for the half-specific markings.
+    let (fx, fy) = if x < 0.0 { (-x, -y) } else { (x, y) };
+    let line = on_segment_y(x, y, HALF_WIDTH, -HALF_LENGTH, HALF_LENGTH)
+        || on_segment_y(x, y, -HALF_WIDTH, -HALF_LENGTH, HALF_LENGTH)
+        || on_segment_x(x, y, 0.0, -HALF_WIDTH, HALF_WIDTH)
+        || on_segment_x(fx, fy, HALF_LENGTH, -HALF_WIDTH, HALF_WIDTH)
+        || on_segment_x(
+            fx,
+            fy,
+            PENALTY_AREA_X,
+            -PENALTY_AREA_HALF_WIDTH,
+            PENALTY_AREA_HALF_WIDTH,
+        )
+        || on_segment_y(fx, fy, PENALTY_AREA_HALF_WIDTH, PENALTY_AREA_X, HALF_LENGTH)
+        || on_segment_y(fx, fy, -PENALTY_AREA_HALF_WIDTH, PENALTY_AREA_X, HALF_LENGTH)
+        || on_segment_x(fx, fy, GOAL_AREA_X, -GOAL_AREA_HALF_WIDTH, GOAL_AREA_HALF_WIDTH)
+        || on_segment_y(fx, fy, GOAL_AREA_HALF_WIDTH, GOAL_AREA_X, HALF_LENGTH)
+        || on_segment_y(fx, fy, -GOAL_AREA_HALF_WIDTH, GOAL_AREA_X, HALF_LENGTH)
+        || ((x * x + y * y).sqrt() - CENTRE_CIRCLE_RADIUS).abs() <= LINE_WIDTH / 2.0
+        || ((fx - PENALTY_MARK_X).abs() <= PENALTY_MARK_SIZE / 2.0 && fy.abs() <= PENALTY_MARK_SIZE / 2.0);
+    if line {
+        Floor::Line
+    } else {
+        Floor::Carpet
+    }
+}
+
+/// Goal posts as (x, y) of their axes.
+pub const GOAL_POSTS: [(f64, f64); 4] = [
+    (GOAL_POST_X, GOAL_POST_Y),
+    (GOAL_POST_X, -GOAL_POST_Y),
+    (-GOAL_POST_X, GOAL_POST_Y),
+    (-GOAL_POST_X, -GOAL_POST_Y),
+];
+
+/// The line segments of the field, for percepts: (x0, y0, x1, y1).
+pub fn line_segments() -> Vec<[f64; 4]> {
+    let mut s = vec![
+        [-HALF_LENGTH, HALF_WIDTH, HALF_LENGTH, HALF_WIDTH],
+        [-HALF_LENGTH, -HALF_WIDTH, HALF_LENGTH, -HALF_WIDTH],
+        [0.0, -HALF_WIDTH, 0.0, HALF_WIDTH],
+    ];
+    for sign in [1.0, -1.0] {
+        let half = [
+            [HALF_LENGTH, -HALF_WIDTH, HALF_LENGTH, HALF_WIDTH],
+            [
+                PENALTY_AREA_X,
+                -PENALTY_AREA_HALF_WIDTH,
+                PENALTY_AREA_X,
+                PENALTY_AREA_HALF_WIDTH,
+            ],
+            [
+                PENALTY_AREA_X,
+                PENALTY_AREA_HALF_WIDTH,
+                HALF_LENGTH,
+                PENALTY_AREA_HALF_WIDTH,
+            ],
+            [
+                PENALTY_AREA_X,
+                -PENALTY_AREA_HALF_WIDTH,
+                HALF_LENGTH,
+                -PENALTY_AREA_HALF_WIDTH,
+            ],
+            [
+                GOAL_AREA_X,
+                -GOAL_AREA_HALF_WIDTH,
+                GOAL_AREA_X,
+                GOAL_AREA_HALF_WIDTH,
+            ],
+            [
+                GOAL_AREA_X,
+                GOAL_AREA_HALF_WIDTH,
+                HALF_LENGTH,
+                GOAL_AREA_HALF_WIDTH,
+            ],
+            [
+                GOAL_AREA_X,
+                -GOAL_AREA_HALF_WIDTH,
+                HALF_LENGTH,
+                -GOAL_AREA_HALF_WIDTH,
+            ],
+        ];
+        for l in half {
+            s.push([sign * l[0], sign * l[1], sign * l[2], sign * l[3]]);
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_markings_are_where_the_rules_put_them() {
+        assert_eq!(floor_at(0.3, 0.3), Floor::Carpet);
+        assert_eq!(
+            floor_at(0.0, 0.0),
+            Floor::Line,
+            "the centre spot lies on the halfway line"
+        );
+        assert_eq!(floor_at(0.75, 0.0), Floor::Line);
+        assert_eq!(floor_at(0.0, 1.5), Floor::Line, "halfway line");
+        assert_eq!(floor_at(4.5, 1.0), Floor::Line, "goal line");
+        assert_eq!(floor_at(3.2, 0.0), Floor::Line, "penalty mark");
+        assert_eq!(floor_at(2.85, 1.9), Floor::Line, "penalty area");
+        assert_eq!(floor_at(2.0, 2.5), Floor::Carpet);
+        assert_eq!(floor_at(5.0, 3.5), Floor::Carpet, "border");
+        assert_eq!(floor_at(5.3, 0.0), Floor::Beyond);
+    }
+
+    #[test]
+    fn the_field_is_point_symmetric() {
+        let mut k = 0u32;
+        for i in -60..=60 {
+            for j in -45..=45 {
+                let (x, y) = (f64::from(i) * 0.087, f64::from(j) * 0.083);
+                assert_eq!(floor_at(x, y), floor_at(-x, -y), "at {x}, {y}");
+                k += 1;
+            }
+        }
+        assert!(k > 10_000);
+        let segs = line_segments();
+        for s in &segs {
+            let m = [-s[0], -s[1], -s[2], -s[3]];
+            let mr = [m[2], m[3], m[0], m[1]];
+            let same = |a: &[f64; 4], b: &[f64; 4]| (0..4).all(|i| (a[i] - b[i]).abs() < 1e-12);
+            assert!(
+                segs.iter().any(|t| same(t, &m) || same(t, &mr)),
+                "{s:?} has no mirror image"
+            );
+        }
+    }
+}

@@ -1,0 +1,256 @@
+//! The venue around the field: textured walls, floor and ceiling. The default is a
+//! procedural hall from a seed: walls with posters, windows, doors, banners, tables
+//! and spectator blocks in realistic, partly shared colours, so the two ends of the
+//! hall differ without being trivially different.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_agent::image::rgb_to_ycbcr_u8;
+
+/// Texel size of procedural textures, metres.
+pub const TEXEL: f64 = 0.05;
+
+/// A raster of YCbCr texels; row 0 is the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    pub width: usize,
+    pub height: usize,
+    pub texels: Vec<[u8; 3]>,
+}
+
+impl Texture {
+    pub fn filled(width: usize, height: usize, ycbcr: [u8; 3]) -> Self {
+        Self {
+            width: width.max(1),
+            height: height.max(1),
+            texels: vec![ycbcr; width.max(1) * height.max(1)],
+        }
+    }
+    /// The texel at relative coordinates `u, v` in `[0, 1]` (v = 0 at the top).
+    pub fn sample(&self, u: f64, v: f64) -> [u8; 3] {
+        let x = ((u * self.width as f64) as usize).min(self.width - 1);
+        let y = ((v * self.height as f64) as usize).min(self.height - 1);
+        self.texels[y * self.width + x]
+    }
+    /// Paints a rectangle given in texels (clipped).
+    fn rect(&mut self, x0: i64, y0: i64, x1: i64, y1: i64, c: [u8; 3]) {
+        let (w, h) = (self.width as i64, self.height as i64);
+        for y in y0.max(0)..y1.min(h) {
+            for x in x0.max(0)..x1.min(w) {
+                self.texels[(y * w + x) as usize] = c;
+            }
+        }
+    }
+}
+
+/// A vertical textured quad; its texture's left edge is at `from`, seen from inside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Wall {
+    pub from: [f64; 2],
+    pub to: [f64; 2],
+    pub bottom: f64,
+    pub top: f64,
+    pub texture: Texture,
+}
+
+/// The room around the field.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Venue {
+    pub walls: Vec<Wall>,
+    /// Height and colour of the ceiling; rays that meet no wall end there.
+    pub ceiling_height: f64,
+    pub ceiling: [u8; 3],
+    /// Colour of the floor beyond the carpet.
+    pub floor: [u8; 3],
+}
+
+/// Shared palette (RGB): what halls are made of.
+const PALETTE: [[u8; 3]; 14] = [
+    [200, 40, 40],   // red
+    [30, 70, 160],   // blue
+    [240, 200, 40],  // yellow
+    [40, 140, 70],   // green
+    [240, 240, 235], // white
+    [30, 30, 35],    // black
+    [230, 120, 30],  // orange
+    [120, 60, 150],  // purple
+    [90, 160, 210],  // sky
+    [150, 100, 60],  // wood
+    [128, 128, 128], // grey
+    [210, 190, 160], // beige
+    [180, 30, 110],  // magenta
+    [20, 110, 120],  // teal
+];
+
+fn palette(rng: &mut ChaCha8Rng) -> [u8; 3] {
+    let c = PALETTE[rng.random_range(0..PALETTE.len())];
+    let j = |v: u8, rng: &mut ChaCha8Rng| (i32::from(v) + rng.random_range(-15..=15)).clamp(0, 255) as u8;
+    rgb_to_ycbcr_u8([j(c[0], rng), j(c[1], rng), j(c[2], rng)])
+}
+
+impl Venue {
+    /// A procedural hall of `half_x` by `half_y` metres around the centre spot.
+    pub fn procedural(seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (hx, hy, height): (f64, f64, f64) = (9.0, 7.0, 4.5);
+        // Walls seen from inside, counter-clockwise: +x end, +y side, -x end, -y side.
+        let corners = [[hx, -hy], [hx, hy], [-hx, hy], [-hx, -hy]];
+        let bases = [
+            [215u8, 205, 185],
+            [200, 200, 200],
+            [225, 220, 205],
+            [190, 195, 200],
+        ];
+        let mut walls = Vec::new();
+        for i in 0..4 {
+            let from = corners[i];
+            let to = corners[(i + 1) % 4];
+            let len = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
+            let (w, h) = ((len / TEXEL) as usize, (height / TEXEL) as usize);
+            let mut base = bases[i];
+            for c in &mut base {
+                *c = (i32::from(*c) + rng.random_range(-10..=10)).clamp(0, 255) as u8;
+            }
+            let mut t = Texture::filled(w, h, rgb_to_ycbcr_u8(base));
+            paint_wall(&mut t, &mut rng, i);
+            walls.push(Wall {
+                from,
+                to,
+                bottom: 0.0,
+                top: height,
+                texture: t,
+            });
+        }
+        Self {
+            walls,
+            ceiling_height: height,
+            ceiling: rgb_to_ycbcr_u8([235, 235, 230]),
+            floor: rgb_to_ycbcr_u8([120, 118, 112]),
+        }
+    }
+}
+
+/// Metres to texels.
+fn m(v: f64) -> i64 {
+    (v / TEXEL).round() as i64
+}
+
+fn paint_wall(t: &mut Texture, rng: &mut ChaCha8Rng, index: usize) {
+    let w = t.width as f64 * TEXEL;
+    let h = t.height as f64 * TEXEL;
+    let row = |z: f64| m(h - z);
+    // A skirting strip and, on two walls, a band of windows high up.
+    let skirting = palette(rng);
+    t.rect(0, row(0.3), m(w), row(0.0), skirting);
+    if index % 2 == 1 || rng.random_bool(0.3) {
+        let frame = rgb_to_ycbcr_u8([60, 60, 65]);
+        let glass = rgb_to_ycbcr_u8([225, 235, 245]);
+        let mut x = rng.random_range(0.5..2.0);
+        let (lo, hi) = (rng.random_range(2.0..2.6), rng.random_range(3.6..4.3));
+        while x + 1.5 < w {
+            let ww = rng.random_range(1.2..2.5);
+            t.rect(m(x), row(hi), m(x + ww), row(lo), frame);
+            t.rect(
+                m(x + 0.08),
+                row(hi - 0.08),
+                m(x + ww - 0.08),
+                row(lo + 0.08),
+                glass,
+            );
+            x += ww + rng.random_range(0.3..1.5);
+        }
+    }
+    // Doors.
+    for _ in 0..rng.random_range(1..3) {
+        let x = rng.random_range(0.5..w - 1.5);
+        let c = palette(rng);
+        t.rect(m(x), row(2.1), m(x + 1.0), row(0.0), c);
+    }
+    // Posters and banners.
+    for _ in 0..rng.random_range(4..9) {
+        let pw = rng.random_range(0.6..2.0);
+        let ph = rng.random_range(0.6..1.4);
+        let x = rng.random_range(0.0..(w - pw).max(0.1));
+        let z = rng.random_range(0.9..2.4);
+        let (a, b) = (palette(rng), palette(rng));
+        t.rect(m(x), row(z + ph), m(x + pw), row(z), a);
+        t.rect(
+            m(x + pw * 0.15),
+            row(z + ph * 0.6),
+            m(x + pw * 0.85),
+            row(z + ph * 0.3),
+            b,
+        );
+    }
+    if rng.random_bool(0.6) {
+        let x = rng.random_range(0.0..w / 2.0);
+        let bw = rng.random_range(3.0..w / 2.0);
+        let (a, b) = (palette(rng), palette(rng));
+        let z = rng.random_range(2.6..3.4);
+        t.rect(m(x), row(z + 0.6), m(x + bw), row(z), a);
+        let mut s = x;
+        while s < x + bw {
+            t.rect(m(s), row(z + 0.4), m(s + 0.3), row(z + 0.2), b);
+            s += 0.8;
+        }
+    }
+    // Tables with team laptops.
+    for _ in 0..rng.random_range(0..3) {
+        let x = rng.random_range(0.0..w - 2.0);
+        let top = palette(rng);
+        t.rect(m(x), row(0.75), m(x + 1.8), row(0.7), top);
+        t.rect(m(x + 0.05), row(0.7), m(x + 0.1), row(0.0), top);
+        t.rect(m(x + 1.7), row(0.7), m(x + 1.75), row(0.0), top);
+        t.rect(
+            m(x + 0.4),
+            row(1.0),
+            m(x + 0.8),
+            row(0.75),
+            rgb_to_ycbcr_u8([40, 40, 45]),
+        );
+    }
+    // A block of spectators: many small figures in varied clothes.
+    if rng.random_bool(0.5) {
+        let x0 = rng.random_range(0.0..w / 2.0);
+        let bw = rng.random_range(2.0..5.0);
+        let mut x = x0;
+        while x < x0 + bw {
+            let c = palette(rng);
+            let z = rng.random_range(0.8..1.2);
+            t.rect(m(x), row(z + 0.6), m(x + 0.35), row(z), c);
+            t.rect(
+                m(x + 0.1),
+                row(z + 0.85),
+                m(x + 0.25),
+                row(z + 0.6),
+                rgb_to_ycbcr_u8([200, 160, 130]),
+            );
+            x += rng.random_range(0.35..0.6);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_same_seed_gives_the_same_hall_and_another_seed_another() {
+        assert_eq!(Venue::procedural(4), Venue::procedural(4));
+        assert_ne!(Venue::procedural(4), Venue::procedural(5));
+    }
+
+    #[test]
+    fn the_two_ends_of_the_hall_differ_but_are_alike_in_brightness() {
+        let v = Venue::procedural(1);
+        let a = &v.walls[0].texture;
+        let b = &v.walls[2].texture;
+        assert_eq!((a.width, a.height), (b.width, b.height));
+        let differing = a.texels.iter().zip(&b.texels).filter(|(x, y)| x != y).count();
+        assert!(differing > a.texels.len() / 10, "ends too alike: {differing}");
+        // Not trivially different: their mean brightness is alike.
+        let mean =
+            |t: &Texture| t.texels.iter().map(|c| f64::from(c[0])).sum::<f64>() / t.texels.len() as f64;
+        assert!((mean(a) - mean(b)).abs() < 40.0, "{} vs {}", mean(a), mean(b));
+    }
+}
