@@ -1,10 +1,12 @@
-//! A simulated SPL field in a room: the field, the venue and a ray caster that
-//! renders what a robot's top camera sees, for driving `robot_agent` in tests and
-//! experiments.
+//! A simulated SPL field in a room: the field, the venue, a ray caster that renders
+//! what a robot's top camera sees, symmetric field percepts and a Monte Carlo
+//! self-localization, for driving `robot_agent` in tests and experiments.
 //!
-//! Status: field, venue and renderer. The self-localization, robot motion, the
-//! paper's experiments and the game are not built yet.
+//! Status: field, venue, renderer, percepts and self-localization. Robot motion
+//! with falls and penalties, the paper's experiments and the game are not built yet.
 
 pub mod field;
+pub mod localization;
+pub mod perception;
 pub mod render;
 pub mod venue;

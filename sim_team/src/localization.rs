@@ -1,0 +1,384 @@
+//! A Monte Carlo self-localization over (x, y, θ) from symmetric field percepts and
+//! odometry, as SPL teams run it, fooled by the field's symmetry exactly as a real
+//! one is: nothing it sees tells the two halves apart. It obeys the room
+//! awareness's commands through [`SelfLocalization`].
+
+use std::f64::consts::{PI, TAU};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use robot_agent::frames::{normalize_angle, Point2, Robot, RobotPose};
+use robot_agent::SelfLocalization;
+
+use crate::field::{dims, line_segments, GOAL_POSTS};
+
+/// Kinds of point features.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Feature {
+    /// A point somewhere on a line (or the centre circle).
+    LinePoint,
+    /// A line crossing or corner (L, T or X).
+    Intersection,
+    PenaltyMark,
+    GoalPost,
+    /// The centre of the centre circle (seen as the circle).
+    CentreCircle,
+}
+
+/// One percept relative to the robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Percept {
+    pub kind: Feature,
+    pub position: Point2<Robot>,
+}
+
+/// Known positions of the point features, by kind.
+pub fn feature_positions(kind: Feature) -> Vec<[f64; 2]> {
+    use dims::*;
+    match kind {
+        Feature::LinePoint => Vec::new(),
+        Feature::GoalPost => GOAL_POSTS.iter().map(|&(x, y)| [x, y]).collect(),
+        Feature::PenaltyMark => vec![[PENALTY_MARK_X, 0.0], [-PENALTY_MARK_X, 0.0]],
+        Feature::CentreCircle => vec![[0.0, 0.0]],
+        Feature::Intersection => {
+            let mut v = vec![
+                [0.0, HALF_WIDTH],
+                [0.0, -HALF_WIDTH],
+                [0.0, CENTRE_CIRCLE_RADIUS],
+                [0.0, -CENTRE_CIRCLE_RADIUS],
+            ];
+            for s in [1.0, -1.0] {
+                for p in [
+                    [HALF_LENGTH, HALF_WIDTH],
+                    [HALF_LENGTH, -HALF_WIDTH],
+                    [HALF_LENGTH, PENALTY_AREA_HALF_WIDTH],
+                    [HALF_LENGTH, -PENALTY_AREA_HALF_WIDTH],
+                    [PENALTY_AREA_X, PENALTY_AREA_HALF_WIDTH],
+                    [PENALTY_AREA_X, -PENALTY_AREA_HALF_WIDTH],
+                    [HALF_LENGTH, GOAL_AREA_HALF_WIDTH],
+                    [HALF_LENGTH, -GOAL_AREA_HALF_WIDTH],
+                    [GOAL_AREA_X, GOAL_AREA_HALF_WIDTH],
+                    [GOAL_AREA_X, -GOAL_AREA_HALF_WIDTH],
+                ] {
+                    v.push([s * p[0], s * p[1]]);
+                }
+            }
+            v
+        }
+    }
+}
+
+/// Distance from a field point to the nearest line (segments and centre circle).
+pub fn distance_to_lines(segments: &[[f64; 4]], x: f64, y: f64) -> f64 {
+    let mut best = ((x * x + y * y).sqrt() - dims::CENTRE_CIRCLE_RADIUS).abs();
+    for s in segments {
+        let (dx, dy) = (s[2] - s[0], s[3] - s[1]);
+        let len2 = dx * dx + dy * dy;
+        let t = (((x - s[0]) * dx + (y - s[1]) * dy) / len2).clamp(0.0, 1.0);
+        let d = (x - s[0] - t * dx).hypot(y - s[1] - t * dy);
+        best = best.min(d);
+    }
+    best
+}
+
+/// Self-localization parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LocalizationParams {
+    pub particles: usize,
+    /// Odometry noise: share of the distance walked, and radians per radian turned.
+    pub odometry_noise: [f64; 2],
+    /// Noise added per update, metres and radians.
+    pub diffusion: [f64; 2],
+    /// Measurement standard deviation of a percept, metres.
+    pub sigma: f64,
+    /// Share of particles replaced at random when the percepts fit badly.
+    pub sensor_reset_share: f64,
+    pub seed: u64,
+}
+
+impl Default for LocalizationParams {
+    fn default() -> Self {
+        Self {
+            particles: 200,
+            odometry_noise: [0.1, 0.1],
+            diffusion: [0.01, 0.01],
+            sigma: 0.25,
+            sensor_reset_share: 0.02,
+            seed: 1,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Particle {
+    x: f64,
+    y: f64,
+    theta: f64,
+    w: f64,
+}
+
+/// The Monte Carlo localization.
+#[derive(Clone, Debug)]
+pub struct MonteCarloLocalization {
+    params: LocalizationParams,
+    rng: ChaCha8Rng,
+    particles: Vec<Particle>,
+    scratch: Vec<Particle>,
+    segments: Vec<[f64; 4]>,
+    features: Vec<(Feature, Vec<[f64; 2]>)>,
+    fit: f64,
+}
+
+impl MonteCarloLocalization {
+    /// Starts with every particle around `pose`.
+    pub fn new(params: &LocalizationParams, pose: RobotPose) -> Self {
+        let mut s = Self {
+            params: params.clone(),
+            rng: ChaCha8Rng::seed_from_u64(params.seed),
+            particles: Vec::with_capacity(params.particles),
+            scratch: Vec::with_capacity(params.particles),
+            segments: line_segments(),
+            features: [
+                Feature::Intersection,
+                Feature::PenaltyMark,
+                Feature::GoalPost,
+                Feature::CentreCircle,
+            ]
+            .into_iter()
+            .map(|k| (k, feature_positions(k)))
+            .collect(),
+            fit: 1.0,
+        };
+        s.reset_to(pose, 0.05, 0.05);
+        s
+    }
+
+    /// Puts every particle around `pose` with the given spreads.
+    pub fn reset_to(&mut self, pose: RobotPose, spread_m: f64, spread_rad: f64) {
+        let n = self.params.particles;
+        let pos = Normal::new(0.0, spread_m.max(1e-9)).ok();
+        let rot = Normal::new(0.0, spread_rad.max(1e-9)).ok();
+        self.particles.clear();
+        for _ in 0..n {
+            let (dx, dy, dt) = match (&pos, &rot) {
+                (Some(p), Some(r)) => (
+                    p.sample(&mut self.rng),
+                    p.sample(&mut self.rng),
+                    r.sample(&mut self.rng),
+                ),
+                _ => (0.0, 0.0, 0.0),
+            };
+            self.particles.push(Particle {
+                x: pose.x() + dx,
+                y: pose.y() + dy,
+                theta: normalize_angle(pose.theta() + dt),
+                w: 1.0 / n as f64,
+            });
+        }
+    }
+
+    /// Moves every particle by the odometry `(forward, left, turn)` in the robot frame.
+    pub fn predict(&mut self, forward: f64, left: f64, turn: f64) {
+        let [kd, kt] = self.params.odometry_noise;
+        let [dm, dr] = self.params.diffusion;
+        let dist = forward.hypot(left);
+        let pos = Normal::new(0.0, (kd * dist + dm).max(1e-9)).ok();
+        let rot = Normal::new(0.0, (kt * turn.abs() + dr).max(1e-9)).ok();
+        for p in &mut self.particles {
+            let (nf, nl, nt) = match (&pos, &rot) {
+                (Some(a), Some(b)) => (
+                    a.sample(&mut self.rng),
+                    a.sample(&mut self.rng),
+                    b.sample(&mut self.rng),
+                ),
+                _ => (0.0, 0.0, 0.0),
+            };
+            let (s, c) = p.theta.sin_cos();
+            let (f, l) = (forward + nf, left + nl);
+            p.x += c * f - s * l;
+            p.y += s * f + c * l;
+            p.theta = normalize_angle(p.theta + turn + nt);
+        }
+    }
+
+    /// Weights the particles by the percepts, resamples, and resets a few particles
+    /// at random when the percepts fit badly.
+    pub fn correct(&mut self, percepts: &[Percept]) {
+        if percepts.is_empty() {
+            return;
+        }
+        let inv = 1.0 / (2.0 * self.params.sigma * self.params.sigma);
+        let mut total = 0.0;
+        let mut mean_fit = 0.0;
+        for p in &mut self.particles {
+            let (s, c) = p.theta.sin_cos();
+            let mut log_w = 0.0;
+            let mut fit = 0.0;
+            for q in percepts {
+                let fx = p.x + c * q.position.x - s * q.position.y;
+                let fy = p.y + s * q.position.x + c * q.position.y;
+                let d =
+                    match q.kind {
+                        Feature::LinePoint => distance_to_lines(&self.segments, fx, fy),
+                        kind => self.features.iter().find(|(k, _)| *k == kind).map_or(
+                            f64::INFINITY,
+                            |(_, pts)| {
+                                pts.iter()
+                                    .map(|f| (f[0] - fx).hypot(f[1] - fy))
+                                    .fold(f64::INFINITY, f64::min)
+                            },
+                        ),
+                    };
+                // Robust: a Gaussian plus a floor for false positives.
+                let l = (-d * d * inv).exp();
+                fit += l;
+                log_w += (0.05 + l).ln();
+            }
+            p.w *= log_w.exp();
+            total += p.w;
+            mean_fit += fit / percepts.len() as f64;
+        }
+        self.fit = 0.8 * self.fit + 0.2 * mean_fit / self.particles.len() as f64;
+        let n = self.particles.len();
+        if !(total.is_finite() && total > 0.0) {
+            self.particles.iter_mut().for_each(|p| p.w = 1.0 / n as f64);
+        } else {
+            self.particles.iter_mut().for_each(|p| p.w /= total);
+        }
+        self.resample();
+        if self.fit < 0.3 {
+            let k = (self.params.sensor_reset_share * n as f64).ceil() as usize;
+            for _ in 0..k {
+                let i = self.rng.random_range(0..n);
+                self.particles[i] = Particle {
+                    x: self.rng.random_range(-dims::HALF_LENGTH..dims::HALF_LENGTH),
+                    y: self
+                        .rng
+                        .random_range(-dims::HALF_WIDTH - 0.5..dims::HALF_WIDTH + 0.5),
+                    theta: self.rng.random_range(-PI..PI),
+                    w: 1.0 / n as f64,
+                };
+            }
+        }
+    }
+
+    fn resample(&mut self) {
+        let n = self.particles.len();
+        let step = 1.0 / n as f64;
+        let mut u = self.rng.random::<f64>() * step;
+        let mut c = self.particles[0].w;
+        let mut i = 0;
+        self.scratch.clear();
+        for _ in 0..n {
+            while u > c && i + 1 < n {
+                i += 1;
+                c += self.particles[i].w;
+            }
+            let mut p = self.particles[i];
+            p.w = step;
+            self.scratch.push(p);
+            u += step;
+        }
+        std::mem::swap(&mut self.particles, &mut self.scratch);
+    }
+
+    /// The estimate: the mean of the particles near the best-supported particle.
+    pub fn estimate(&self) -> RobotPose {
+        let best = self.densest();
+        let (mut sx, mut sy, mut ss, mut sc, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for p in &self.particles {
+            if (p.x - best.x).hypot(p.y - best.y) < 0.7 && normalize_angle(p.theta - best.theta).abs() < 0.7 {
+                sx += p.x;
+                sy += p.y;
+                ss += p.theta.sin();
+                sc += p.theta.cos();
+                n += 1.0;
+            }
+        }
+        if n == 0.0 {
+            return RobotPose::new(best.x, best.y, best.theta);
+        }
+        RobotPose::new(sx / n, sy / n, ss.atan2(sc))
+    }
+
+    fn densest(&self) -> Particle {
+        // The particle with the most neighbours on a coarse grid of a few candidates.
+        let mut best = self.particles[0];
+        let mut best_n = 0;
+        for cand in self.particles.iter().step_by((self.particles.len() / 20).max(1)) {
+            let n = self
+                .particles
+                .iter()
+                .filter(|p| {
+                    (p.x - cand.x).hypot(p.y - cand.y) < 0.5
+                        && normalize_angle(p.theta - cand.theta).abs() < 0.5
+                })
+                .count();
+            if n > best_n {
+                best_n = n;
+                best = *cand;
+            }
+        }
+        best
+    }
+
+    /// Position spread (standard deviation around the estimate), metres.
+    pub fn spread(&self) -> f64 {
+        let e = self.estimate();
+        let var = self
+            .particles
+            .iter()
+            .map(|p| (p.x - e.x()).powi(2) + (p.y - e.y()).powi(2))
+            .sum::<f64>()
+            / self.particles.len() as f64;
+        var.sqrt()
+    }
+
+    /// Share of particles nearer the mirrored estimate than the estimate.
+    pub fn reflection_share(&self) -> f64 {
+        let e = self.estimate();
+        let m = e.mirrored();
+        let near_m = self
+            .particles
+            .iter()
+            .filter(|p| (p.x - m.x()).hypot(p.y - m.y()) < (p.x - e.x()).hypot(p.y - e.y()))
+            .count();
+        near_m as f64 / self.particles.len() as f64
+    }
+}
+
+impl SelfLocalization for MonteCarloLocalization {
+    fn flip_pose(&mut self) {
+        for p in &mut self.particles {
+            p.x = -p.x;
+            p.y = -p.y;
+            p.theta = normalize_angle(p.theta + PI);
+        }
+    }
+
+    fn purge_reflection(&mut self) {
+        let e = self.estimate();
+        let m = e.mirrored();
+        let keep: Vec<Particle> = self
+            .particles
+            .iter()
+            .copied()
+            .filter(|p| (p.x - m.x()).hypot(p.y - m.y()) >= (p.x - e.x()).hypot(p.y - e.y()))
+            .collect();
+        if keep.is_empty() {
+            return;
+        }
+        let n = self.particles.len();
+        for i in 0..n {
+            self.particles[i] = keep[i % keep.len()];
+            self.particles[i].w = 1.0 / n as f64;
+        }
+    }
+
+    fn reset_orientation(&mut self) {
+        for p in &mut self.particles {
+            p.theta = self.rng.random_range(0.0..TAU) - PI;
+        }
+    }
+}
