@@ -1,0 +1,3 @@
+//! Integration tests of the simulator driving the room awareness.
+
+mod head_only;
