@@ -21,6 +21,7 @@ pub mod frames;
 pub mod histogram;
 pub mod image;
 pub mod io;
+pub mod logging;
 pub mod matching;
 pub mod model;
 pub mod params;
