@@ -5,6 +5,7 @@
 //! Status: field, venue, renderer, percepts and self-localization. Robot motion
 //! with falls and penalties, the paper's experiments and the game are not built yet.
 
+pub mod experiment;
 pub mod field;
 pub mod localization;
 pub mod perception;
