@@ -12,10 +12,10 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, Criterion};
 use robot_agent::camera::{camera_pose, HeadAngles, Intrinsics, TorsoTilt};
-use robot_agent::frames::RobotPose;
+use robot_agent::frames::{CameraToField, RobotPose};
 use robot_agent::histogram::{HistogramExtractor, HistogramParams};
 use robot_agent::image::YuyvBuffer;
-use robot_agent::{FrameInput, RobotState, RoomAwareness, RoomAwarenessParams};
+use robot_agent::{FrameInput, RoomAwareness, RoomAwarenessParams};
 
 fn frame() -> Option<YuyvBuffer> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/htwk/image.yuv422");
@@ -56,27 +56,25 @@ fn params(stride: u32) -> RoomAwarenessParams {
 fn step(ra: &mut RoomAwareness, img: &YuyvBuffer, k: u64) {
     let (pose, mut head) = pose();
     head.yaw = 0.02 * ((k % 40) as f64 - 20.0);
-    let out = ra.update(&FrameInput {
-        time: k as f64 / 30.0,
-        image: img.view(),
-        pose,
-        head,
-        torso: TorsoTilt::default(),
-        camera_height: None,
-        odometry_rotation: 0.0,
-        occluders: &[],
-        state: RobotState::default(),
-    });
+    let out = ra.update(&FrameInput::new(k as f64 / 30.0, img.view(), pose, head));
     black_box(out);
+}
+
+/// Camera, intrinsics and a stride-1 extractor for (a).
+fn histogram_setup() -> (CameraToField, Intrinsics, HistogramExtractor) {
+    let p1 = params(1);
+    let (pose, head) = pose();
+    let cam = camera_pose(&pose, head, TorsoTilt::default(), &p1.camera);
+    (
+        cam,
+        Intrinsics::from_params(&p1.camera),
+        HistogramExtractor::new(&p1.histogram, &p1.tiles),
+    )
 }
 
 fn benches(c: &mut Criterion) {
     let Some(img) = frame() else { return };
-    let p1 = params(1);
-    let (pose, head) = pose();
-    let cam = camera_pose(&pose, head, TorsoTilt::default(), &p1.camera);
-    let intr = Intrinsics::from_params(&p1.camera);
-    let mut ex = HistogramExtractor::new(&p1.histogram, &p1.tiles);
+    let (cam, intr, mut ex) = histogram_setup();
 
     c.bench_function("a_histograms_stride1", |b| {
         b.iter(|| black_box(ex.extract(&img.view(), &intr, &cam, &[]).len()))
@@ -116,11 +114,7 @@ fn median_time(mut f: impl FnMut(), n: u32, repeats: usize) -> Duration {
 
 fn ratios() {
     let Some(img) = frame() else { return };
-    let p1 = params(1);
-    let (pose, head) = pose();
-    let cam = camera_pose(&pose, head, TorsoTilt::default(), &p1.camera);
-    let intr = Intrinsics::from_params(&p1.camera);
-    let mut ex = HistogramExtractor::new(&p1.histogram, &p1.tiles);
+    let (cam, intr, mut ex) = histogram_setup();
     let pixels: u64 = ex
         .extract(&img.view(), &intr, &cam, &[])
         .iter()

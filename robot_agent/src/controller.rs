@@ -26,16 +26,6 @@ pub enum Command {
     ResetOrientation,
 }
 
-impl Command {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Command::FlipPose => "flip",
-            Command::PurgeReflection => "purge",
-            Command::ResetOrientation => "reset",
-        }
-    }
-}
-
 /// What the room awareness can tell a self-localization to do.
 pub trait SelfLocalization {
     fn flip_pose(&mut self);

@@ -118,13 +118,6 @@ impl BackgroundModel {
         &self.tiles[usize::from(id)]
     }
 
-    /// Replaces one tile's statistics (used when merging team models).
-    pub fn set_tile(&mut self, id: TileId, stats: TileStats) {
-        if let Some(t) = self.tiles.get_mut(usize::from(id)) {
-            *t = stats;
-        }
-    }
-
     /// Number of tiles learned at least once.
     pub fn known_tiles(&self) -> usize {
         self.tiles.iter().filter(|t| t.count > 0).count()

@@ -37,6 +37,25 @@ pub struct FrameInput<'a> {
     pub state: RobotState,
 }
 
+impl<'a> FrameInput<'a> {
+    /// A frame of a robot standing upright: no torso tilt, the configured camera
+    /// height, no odometry rotation, no occluders, not fallen or penalised. Set the
+    /// other fields with struct update syntax.
+    pub fn new(time: f64, image: YuyvImage<'a>, pose: RobotPose, head: HeadAngles) -> Self {
+        Self {
+            time,
+            image,
+            pose,
+            head,
+            torso: TorsoTilt::default(),
+            camera_height: None,
+            odometry_rotation: 0.0,
+            occluders: &[],
+            state: RobotState::default(),
+        }
+    }
+}
+
 /// What one frame yields.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FrameOutput {
@@ -134,7 +153,7 @@ impl RoomAwareness {
             self.params.camera.mount_pitch_deg.to_radians(),
         );
         let radius = self.params.tiles.radius;
-        let position = crate::frames::Point2::new(input.pose.x(), input.pose.y());
+        let position = input.pose.position();
         let heading = optical_axis_heading(&camera);
         let view_centre = cylinder_azimuth(position, heading, radius);
 

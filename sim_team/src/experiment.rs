@@ -115,21 +115,15 @@ pub fn run_head_only(trial: &HeadOnlyTrial, params: &RoomAwarenessParams) -> Tri
         perceive(&perception, &truth, head.yaw, &mut rng, &mut percepts);
         mcl.predict(0.0, 0.0, 0.0);
         mcl.correct(&percepts);
-        let estimate = mcl.estimate();
+        let belief = mcl.summary();
+        let estimate = belief.estimate;
         let out = ra.update(&FrameInput {
-            time: t,
-            image: img.view(),
-            pose: estimate,
-            head,
-            torso: TorsoTilt::default(),
-            camera_height: None,
-            odometry_rotation: 0.0,
-            occluders: &[],
             state: RobotState {
-                localization_spread: mcl.spread(),
-                reflection_share: mcl.reflection_share(),
+                localization_spread: belief.spread,
+                reflection_share: belief.reflection_share,
                 ..RobotState::default()
             },
+            ..FrameInput::new(t, img.view(), estimate, head)
         });
         if let Some(c) = out.command {
             let since = t - steps_learn as f64 * dt;

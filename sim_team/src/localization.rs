@@ -118,6 +118,16 @@ struct Particle {
     w: f64,
 }
 
+/// What the localization believes, as the room awareness needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Summary {
+    pub estimate: RobotPose,
+    /// Position spread around the estimate, metres.
+    pub spread: f64,
+    /// Share of particles nearer the mirrored estimate than the estimate.
+    pub reflection_share: f64,
+}
+
 /// The Monte Carlo localization.
 #[derive(Clone, Debug)]
 pub struct MonteCarloLocalization {
@@ -323,28 +333,24 @@ impl MonteCarloLocalization {
         best
     }
 
-    /// Position spread (standard deviation around the estimate), metres.
-    pub fn spread(&self) -> f64 {
-        let e = self.estimate();
-        let var = self
-            .particles
-            .iter()
-            .map(|p| (p.x - e.x()).powi(2) + (p.y - e.y()).powi(2))
-            .sum::<f64>()
-            / self.particles.len() as f64;
-        var.sqrt()
-    }
-
-    /// Share of particles nearer the mirrored estimate than the estimate.
-    pub fn reflection_share(&self) -> f64 {
-        let e = self.estimate();
-        let m = e.mirrored();
-        let near_m = self
-            .particles
-            .iter()
-            .filter(|p| (p.x - m.x()).hypot(p.y - m.y()) < (p.x - e.x()).hypot(p.y - e.y()))
-            .count();
-        near_m as f64 / self.particles.len() as f64
+    /// The estimate with its position spread (standard deviation around it, metres)
+    /// and the share of particles nearer the mirrored estimate than the estimate.
+    pub fn summary(&self) -> Summary {
+        let estimate = self.estimate();
+        let m = estimate.mirrored();
+        let mut var = 0.0;
+        let mut near_mirror = 0usize;
+        for p in &self.particles {
+            let d = (p.x - estimate.x()).hypot(p.y - estimate.y());
+            var += d * d;
+            near_mirror += usize::from((p.x - m.x()).hypot(p.y - m.y()) < d);
+        }
+        let n = self.particles.len() as f64;
+        Summary {
+            estimate,
+            spread: (var / n).sqrt(),
+            reflection_share: near_mirror as f64 / n,
+        }
     }
 }
 

@@ -89,7 +89,7 @@ fn palette(rng: &mut ChaCha8Rng) -> [u8; 3] {
 }
 
 impl Venue {
-    /// A procedural hall of `half_x` by `half_y` metres around the centre spot.
+    /// A procedural hall from a seed: 18 m by 14 m around the centre spot, 4.5 m high.
     pub fn procedural(seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (hx, hy, height): (f64, f64, f64) = (9.0, 7.0, 4.5);

@@ -1,8 +1,8 @@
 //! The whole per-frame pipeline on synthetic images.
 
-use robot_agent::camera::{HeadAngles, TorsoTilt};
+use robot_agent::camera::HeadAngles;
 use robot_agent::frames::RobotPose;
-use robot_agent::{Command, FrameInput, RobotState, RoomAwareness, RoomAwarenessParams, SelfLocalization};
+use robot_agent::{Command, FrameInput, RoomAwareness, RoomAwarenessParams, SelfLocalization};
 
 use crate::alloc_counter::allocations;
 use crate::synthetic::Room;
@@ -45,17 +45,7 @@ fn step(
 ) -> robot_agent::FrameOutput {
     let head = head_at(t);
     let img = room.render(&ra.params().camera, truth, head, 320, 240);
-    ra.update(&FrameInput {
-        time: t,
-        image: img.view(),
-        pose: *estimate,
-        head,
-        torso: TorsoTilt::default(),
-        camera_height: None,
-        odometry_rotation: 0.0,
-        occluders: &[],
-        state: RobotState::default(),
-    })
+    ra.update(&FrameInput::new(t, img.view(), *estimate, head))
 }
 
 #[test]
@@ -116,17 +106,7 @@ fn per_frame_work_allocates_nothing_after_warm_up() {
         .collect();
     let run = |ra: &mut RoomAwareness, k: usize| {
         let (head, img) = &frames[k % frames.len()];
-        ra.update(&FrameInput {
-            time: k as f64 * 0.1,
-            image: img.view(),
-            pose: truth,
-            head: *head,
-            torso: TorsoTilt::default(),
-            camera_height: None,
-            odometry_rotation: 0.0,
-            occluders: &[],
-            state: RobotState::default(),
-        })
+        ra.update(&FrameInput::new(k as f64 * 0.1, img.view(), truth, *head))
     };
     for k in 0..40 {
         run(&mut ra, k);
