@@ -76,7 +76,7 @@ pub fn head_scan(t: f64) -> HeadAngles {
 /// Runs one head-only trial with the given room-awareness parameters.
 pub fn run_head_only(trial: &HeadOnlyTrial, params: &RoomAwarenessParams) -> TrialRecord {
     let venue = Venue::procedural(trial.venue_seed);
-    let renderer =
+    let mut renderer =
         Renderer::new(Intrinsics::from_params(&params.camera).scaled_to(trial.width, trial.height));
     let mut ra = RoomAwareness::new(params);
     let truth = trial.pose;
@@ -112,7 +112,7 @@ pub fn run_head_only(trial: &HeadOnlyTrial, params: &RoomAwarenessParams) -> Tri
         let head = head_scan(t);
         let cam = camera_pose(&truth, head, TorsoTilt::default(), &params.camera);
         renderer.render(&venue, &cam, &[], &Effects::default(), &mut img);
-        perceive(&perception, &truth, head.yaw, &mut rng, &mut percepts);
+        perceive(&perception, &truth, head.yaw, &[], &mut rng, &mut percepts);
         mcl.predict(0.0, 0.0, 0.0);
         mcl.correct(&percepts);
         let belief = mcl.summary();

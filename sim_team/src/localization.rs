@@ -82,6 +82,52 @@ pub fn distance_to_lines(segments: &[[f64; 4]], x: f64, y: f64) -> f64 {
     best
 }
 
+/// Distances to the nearest line on a grid, for the particle weights (the exact
+/// distance costs a pass over every segment; this is a lookup). Built once.
+struct LineDistanceMap {
+    values: Vec<f32>,
+}
+
+impl std::fmt::Debug for LineDistanceMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "LineDistanceMap({}x{} cells)", Self::COLUMNS, Self::ROWS)
+    }
+}
+
+impl LineDistanceMap {
+    const CELL: f64 = 0.025;
+    const HALF_X: f64 = 6.0;
+    const HALF_Y: f64 = 4.5;
+    const COLUMNS: usize = (2.0 * Self::HALF_X / Self::CELL) as usize;
+    const ROWS: usize = (2.0 * Self::HALF_Y / Self::CELL) as usize;
+
+    fn shared() -> &'static Self {
+        static MAP: std::sync::OnceLock<LineDistanceMap> = std::sync::OnceLock::new();
+        MAP.get_or_init(|| {
+            let segments = line_segments();
+            let mut values = Vec::with_capacity(Self::COLUMNS * Self::ROWS);
+            for r in 0..Self::ROWS {
+                let y = -Self::HALF_Y + (r as f64 + 0.5) * Self::CELL;
+                for c in 0..Self::COLUMNS {
+                    let x = -Self::HALF_X + (c as f64 + 0.5) * Self::CELL;
+                    values.push(distance_to_lines(&segments, x, y) as f32);
+                }
+            }
+            Self { values }
+        })
+    }
+
+    /// The distance at a field point; `None` off the grid.
+    fn get(&self, x: f64, y: f64) -> Option<f64> {
+        let c = (x + Self::HALF_X) / Self::CELL;
+        let r = (y + Self::HALF_Y) / Self::CELL;
+        if c < 0.0 || r < 0.0 || c >= Self::COLUMNS as f64 || r >= Self::ROWS as f64 {
+            return None;
+        }
+        Some(f64::from(self.values[r as usize * Self::COLUMNS + c as usize]))
+    }
+}
+
 /// Self-localization parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LocalizationParams {
@@ -136,6 +182,7 @@ pub struct MonteCarloLocalization {
     particles: Vec<Particle>,
     scratch: Vec<Particle>,
     segments: Vec<[f64; 4]>,
+    line_map: &'static LineDistanceMap,
     features: Vec<(Feature, Vec<[f64; 2]>)>,
     fit: f64,
 }
@@ -149,6 +196,7 @@ impl MonteCarloLocalization {
             particles: Vec::with_capacity(params.particles),
             scratch: Vec::with_capacity(params.particles),
             segments: line_segments(),
+            line_map: LineDistanceMap::shared(),
             features: [
                 Feature::Intersection,
                 Feature::PenaltyMark,
@@ -166,11 +214,21 @@ impl MonteCarloLocalization {
 
     /// Puts every particle around `pose` with the given spreads.
     pub fn reset_to(&mut self, pose: RobotPose, spread_m: f64, spread_rad: f64) {
+        self.reset_to_any(&[pose], spread_m, spread_rad);
+    }
+
+    /// Spreads the particles evenly over several hypotheses (e.g. both touchline
+    /// positions a penalised robot may be put back at).
+    pub fn reset_to_any(&mut self, poses: &[RobotPose], spread_m: f64, spread_rad: f64) {
         let n = self.params.particles;
+        if poses.is_empty() {
+            return;
+        }
         let pos = Normal::new(0.0, spread_m.max(1e-9)).ok();
         let rot = Normal::new(0.0, spread_rad.max(1e-9)).ok();
         self.particles.clear();
-        for _ in 0..n {
+        for i in 0..n {
+            let pose = poses[i % poses.len()];
             let (dx, dy, dt) = match (&pos, &rot) {
                 (Some(p), Some(r)) => (
                     p.sample(&mut self.rng),
@@ -230,7 +288,10 @@ impl MonteCarloLocalization {
                 let fy = p.y + s * q.position.x + c * q.position.y;
                 let d =
                     match q.kind {
-                        Feature::LinePoint => distance_to_lines(&self.segments, fx, fy),
+                        Feature::LinePoint => self
+                            .line_map
+                            .get(fx, fy)
+                            .unwrap_or_else(|| distance_to_lines(&self.segments, fx, fy)),
                         kind => self.features.iter().find(|(k, _)| *k == kind).map_or(
                             f64::INFINITY,
                             |(_, pts)| {
@@ -386,5 +447,39 @@ impl SelfLocalization for MonteCarloLocalization {
         for p in &mut self.particles {
             p.theta = self.rng.random_range(0.0..TAU) - PI;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_line_distance_map_agrees_with_the_exact_distance_within_half_a_cell() {
+        let map = LineDistanceMap::shared();
+        let segments = line_segments();
+        let tolerance = LineDistanceMap::CELL * std::f64::consts::FRAC_1_SQRT_2 + 1e-6;
+        for i in -55..55 {
+            for j in -40..40 {
+                let (x, y) = (f64::from(i) * 0.1037, f64::from(j) * 0.1049);
+                let exact = distance_to_lines(&segments, x, y);
+                let looked_up = map.get(x, y).expect("on the grid");
+                assert!(
+                    (exact - looked_up).abs() <= tolerance,
+                    "at {x}, {y}: {exact} vs {looked_up}"
+                );
+            }
+        }
+        assert_eq!(map.get(7.0, 0.0), None);
+    }
+
+    #[test]
+    fn a_reset_to_two_hypotheses_splits_the_particles_between_them() {
+        let a = RobotPose::new(-3.2, 3.5, -PI / 2.0);
+        let b = RobotPose::new(-3.2, -3.5, PI / 2.0);
+        let mut mcl = MonteCarloLocalization::new(&LocalizationParams::default(), a);
+        mcl.reset_to_any(&[a, b], 0.01, 0.01);
+        let near_a = mcl.particles.iter().filter(|p| p.y > 0.0).count();
+        assert_eq!(near_a, mcl.particles.len() / 2);
     }
 }

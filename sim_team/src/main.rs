@@ -79,7 +79,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 anyhow::bail!("image size {width}x{height}: width must be even and both in 1..=4096");
             }
             let params = CameraParams::default();
-            let renderer = Renderer::new(Intrinsics::from_params(&params).scaled_to(width, height));
+            let mut renderer = Renderer::new(Intrinsics::from_params(&params).scaled_to(width, height));
             let pose = RobotPose::new(x, y, heading_deg.to_radians());
             let head = HeadAngles {
                 yaw: yaw_deg.to_radians(),

@@ -5,7 +5,7 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use robot_agent::frames::{normalize_angle, Point2, RobotPose};
+use robot_agent::frames::{normalize_angle, Field, Point2, RobotPose};
 
 use crate::field::line_segments;
 use crate::localization::{feature_positions, Feature, Percept};
@@ -40,16 +40,29 @@ impl Default for PerceptionParams {
     }
 }
 
-/// Produces the percepts of one frame.
+/// Radius around another robot's axis within which it hides what lies behind it.
+pub const OCCLUSION_RADIUS: f64 = 0.15;
+
+/// Produces the percepts of one frame. `obstacles` are the positions of other
+/// robots (same frame as `truth`); they hide the features behind them.
 pub fn perceive(
     params: &PerceptionParams,
     truth: &RobotPose,
     head_yaw: f64,
+    obstacles: &[Point2<Field>],
     rng: &mut ChaCha8Rng,
     out: &mut Vec<Percept>,
 ) {
     out.clear();
     let inverse = truth.inverse();
+    let hidden = |fx: f64, fy: f64, d: f64| {
+        obstacles.iter().any(|o| {
+            let (ox, oy) = (o.x - truth.x(), o.y - truth.y());
+            let (dx, dy) = ((fx - truth.x()) / d, (fy - truth.y()) / d);
+            let along = ox * dx + oy * dy;
+            along > 0.0 && along < d && (ox * dy - oy * dx).abs() < OCCLUSION_RADIUS
+        })
+    };
     let push = |kind: Feature, fx: f64, fy: f64, rng: &mut ChaCha8Rng, out: &mut Vec<Percept>| {
         let rel = inverse.transform(Point2::new(fx, fy));
         let d = rel.norm();
@@ -57,6 +70,9 @@ pub fn perceive(
             return false;
         }
         if normalize_angle(rel.angle() - head_yaw).abs() > params.fov / 2.0 {
+            return false;
+        }
+        if hidden(fx, fy, d) {
             return false;
         }
         if rng.random::<f64>() > params.detection_probability {
@@ -151,7 +167,7 @@ mod tests {
             );
             mcl.predict(fwd * 1.05, 0.0, turn * 0.95);
             let yaw = 1.0 * (k as f64 * 0.05).sin();
-            perceive(&params, &truth, yaw, &mut rng, &mut percepts);
+            perceive(&params, &truth, yaw, &[], &mut rng, &mut percepts);
             mcl.correct(&percepts);
             if flip_at == Some(k) {
                 mcl.flip_pose();
@@ -178,6 +194,28 @@ mod tests {
             mirrored_err < 0.4 && err > 3.0,
             "truth {err}, mirrored {mirrored_err}"
         );
+    }
+
+    #[test]
+    fn a_robot_in_the_line_of_sight_hides_the_features_behind_it() {
+        let params = PerceptionParams {
+            detection_probability: 1.0,
+            false_positive_rate: 0.0,
+            ..PerceptionParams::default()
+        };
+        // In front of the own goal looking at it: both posts in view.
+        let truth = RobotPose::new(-2.0, 0.0, std::f64::consts::PI);
+        let posts = |obstacles: &[Point2<Field>]| {
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            let mut out = Vec::new();
+            perceive(&params, &truth, 0.0, obstacles, &mut rng, &mut out);
+            out.iter().filter(|p| p.kind == Feature::GoalPost).count()
+        };
+        assert_eq!(posts(&[]), 2);
+        // A robot half-way to one post hides that one only.
+        assert_eq!(posts(&[Point2::new(-3.2625, 0.4)]), 1);
+        // A robot behind the camera hides nothing.
+        assert_eq!(posts(&[Point2::new(-1.5, 0.3)]), 2);
     }
 
     #[test]

@@ -36,6 +36,13 @@ pub struct Effects {
     pub noise: f64,
     /// Seed of this frame's noise.
     pub noise_seed: u64,
+    /// Share of the venue's walking spectators that are present (0: none, 1: all).
+    pub spectators: f64,
+    /// Time of the frame, seconds (where the spectators are).
+    pub time: f64,
+    /// Horizontal motion blur, pixels (the distance the image moves while the
+    /// shutter is open; below 1: none).
+    pub blur_px: f64,
 }
 
 impl Default for Effects {
@@ -45,6 +52,9 @@ impl Default for Effects {
             white_balance: [0.0, 0.0],
             noise: 0.0,
             noise_seed: 0,
+            spectators: 0.0,
+            time: 0.0,
+            blur_px: 0.0,
         }
     }
 }
@@ -53,10 +63,23 @@ const NAO_RADIUS: f64 = 0.14;
 const NAO_HEIGHT: f64 = 0.57;
 const BALL_RADIUS: f64 = 0.05;
 
+/// A spectator where one frame sees it: wall, span along it, heights, colour.
+#[derive(Clone, Copy, Debug)]
+struct FigureAt {
+    wall: usize,
+    s0: f64,
+    s1: f64,
+    bottom: f64,
+    top: f64,
+    colour: [u8; 3],
+}
+
 /// Renders images; holds the camera rays of one resolution.
 #[derive(Clone, Debug)]
 pub struct Renderer {
     intrinsics: Intrinsics,
+    /// Scratch: the spectators of the frame being rendered.
+    figures: Vec<FigureAt>,
     rays: Vec<[f64; 3]>,
     carpet: [u8; 3],
     line: [u8; 3],
@@ -74,6 +97,7 @@ impl Renderer {
         }
         Self {
             intrinsics,
+            figures: Vec::new(),
             rays,
             carpet: rgb_to_ycbcr_u8([40, 120, 50]),
             line: rgb_to_ycbcr_u8([235, 240, 235]),
@@ -88,7 +112,7 @@ impl Renderer {
 
     /// Renders into `out` (resized to the renderer's resolution).
     pub fn render(
-        &self,
+        &mut self,
         venue: &Venue,
         camera: &CameraToField,
         bodies: &[Body],
@@ -106,6 +130,20 @@ impl Renderer {
             camera.rotate([0.0, 1.0, 0.0]),
             camera.rotate([0.0, 0.0, 1.0]),
         ];
+        let mut figures = std::mem::take(&mut self.figures);
+        figures.clear();
+        let present = (fx.spectators.clamp(0.0, 1.0) * venue.figures.len() as f64).round() as usize;
+        for f in venue.figures.iter().take(present) {
+            let (s0, s1) = f.span_at(fx.time);
+            figures.push(FigureAt {
+                wall: f.wall,
+                s0,
+                s1,
+                bottom: f.bottom,
+                top: f.top,
+                colour: f.colour,
+            });
+        }
         let mut noise = fx.noise_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
         for (pair, chunk) in out.data.chunks_exact_mut(4).enumerate() {
             let mut ys = [0u8; 2];
@@ -118,7 +156,7 @@ impl Renderer {
                     r[0][1] * ray[0] + r[1][1] * ray[1] + r[2][1] * ray[2],
                     r[0][2] * ray[0] + r[1][2] * ray[1] + r[2][2] * ray[2],
                 ];
-                let c = self.trace(venue, origin, d, bodies);
+                let c = self.trace(venue, &figures, origin, d, bodies);
                 let mut y = f64::from(c[0]) * fx.gain;
                 if fx.noise > 0.0 {
                     // xorshift: cheap, seeded, reproducible.
@@ -139,10 +177,21 @@ impl Renderer {
             chunk[2] = ys[1];
             chunk[3] = cr.round().clamp(0.0, 255.0) as u8;
         }
+        self.figures = figures;
+        if fx.blur_px >= 1.0 {
+            motion_blur(out, fx.blur_px);
+        }
     }
 
     /// The colour seen along one ray.
-    fn trace(&self, venue: &Venue, o: [f64; 3], d: [f64; 3], bodies: &[Body]) -> [u8; 3] {
+    fn trace(
+        &self,
+        venue: &Venue,
+        figures: &[FigureAt],
+        o: [f64; 3],
+        d: [f64; 3],
+        bodies: &[Body],
+    ) -> [u8; 3] {
         let mut best = f64::INFINITY;
         let mut colour = venue.ceiling;
         // Ceiling and floor.
@@ -159,7 +208,7 @@ impl Renderer {
             };
         }
         // Walls.
-        for wall in &venue.walls {
+        for (index, wall) in venue.walls.iter().enumerate() {
             let ex = wall.to[0] - wall.from[0];
             let ey = wall.to[1] - wall.from[1];
             // Normal of the wall's vertical plane.
@@ -181,7 +230,20 @@ impl Renderer {
                 continue;
             }
             best = t;
-            colour = wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom));
+            colour = figures
+                .iter()
+                .find(|f| f.wall == index && (f.s0..f.s1).contains(&s) && (f.bottom..f.top).contains(&z))
+                .map_or_else(
+                    || wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom)),
+                    |f| {
+                        // A head above the clothes.
+                        if z > f.top - 0.25 {
+                            [150, 110, 150]
+                        } else {
+                            f.colour
+                        }
+                    },
+                );
         }
         // Goal posts and crossbars.
         for (gx, gy) in GOAL_POSTS {
@@ -251,6 +313,38 @@ impl Renderer {
     }
 }
 
+/// Blurs every row horizontally with a box of `length` pixels (a camera panning
+/// while its shutter is open).
+pub fn motion_blur(img: &mut YuyvBuffer, length: f64) {
+    let k = (length.round() as usize).max(1);
+    if k < 2 {
+        return;
+    }
+    let w = img.width as usize;
+    let mut row = vec![0u8; w * 2];
+    for line in img.data.chunks_exact_mut(w * 2) {
+        row.copy_from_slice(line);
+        // Y of each pixel: a box of k pixels centred on it.
+        let half = k / 2;
+        for x in 0..w {
+            let (a, b) = (x.saturating_sub(half), (x + k - half).min(w));
+            let sum: u32 = (a..b).map(|i| u32::from(row[2 * i])).sum();
+            line[2 * x] = (sum / (b - a) as u32) as u8;
+        }
+        // Cb and Cr of each pixel pair: a box of k / 2 pairs.
+        let pairs = w / 2;
+        let kp = (k / 2).max(1);
+        let halfp = kp / 2;
+        for p in 0..pairs {
+            let (a, b) = (p.saturating_sub(halfp), (p + kp - halfp).min(pairs));
+            for off in [1, 3] {
+                let sum: u32 = (a..b).map(|i| u32::from(row[4 * i + off])).sum();
+                line[4 * p + off] = (sum / (b - a) as u32) as u8;
+            }
+        }
+    }
+}
+
 /// Nearest hit of a ray with an upright cylinder standing on the floor.
 fn cylinder_hit(o: [f64; 3], d: [f64; 3], cx: f64, cy: f64, radius: f64, height: f64) -> Option<f64> {
     let (ox, oy) = (o[0] - cx, o[1] - cy);
@@ -293,7 +387,7 @@ mod tests {
 
     fn render(pose: RobotPose, head: HeadAngles, bodies: &[Body]) -> YuyvBuffer {
         let params = CameraParams::default();
-        let r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
+        let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
         let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
         let mut out = YuyvBuffer::filled(2, 2, [0, 0, 0]).unwrap();
         r.render(&Venue::procedural(1), &cam, bodies, &Effects::default(), &mut out);
@@ -343,6 +437,53 @@ mod tests {
         let p = blocked.view().pixel(80, 70);
         assert_eq!(p, red);
         assert_ne!(free.view().pixel(80, 70), red);
+    }
+
+    #[test]
+    fn walking_spectators_change_the_view_of_a_wall_over_time() {
+        let params = CameraParams::default();
+        let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
+        let venue = Venue::procedural(1);
+        let cam = camera_pose(
+            &RobotPose::new(0.0, 0.0, 0.0),
+            HeadAngles {
+                yaw: 0.0,
+                pitch: -0.2,
+            },
+            TorsoTilt::default(),
+            &params,
+        );
+        let mut shot = |spectators: f64, time: f64| {
+            let mut out = YuyvBuffer::filled(2, 2, [0, 0, 0]).unwrap();
+            let fx = Effects {
+                spectators,
+                time,
+                ..Effects::default()
+            };
+            r.render(&venue, &cam, &[], &fx, &mut out);
+            out
+        };
+        assert_eq!(shot(0.0, 0.0), shot(0.0, 17.0), "no spectators: a still hall");
+        let mut changed = false;
+        for t in [5.0, 10.0, 15.0, 20.0, 25.0] {
+            changed |= shot(1.0, 0.0) != shot(1.0, t);
+        }
+        assert!(changed, "the spectators never moved in view");
+    }
+
+    #[test]
+    fn motion_blur_keeps_flat_regions_and_smears_edges() {
+        let mut img = YuyvBuffer::filled(16, 2, [100, 128, 128]).unwrap();
+        for x in 8..16 {
+            img.set_pixel(x, 0, [200, 128, 128]);
+            img.set_pixel(x, 1, [200, 128, 128]);
+        }
+        motion_blur(&mut img, 4.0);
+        let v = img.view();
+        assert_eq!(v.pixel(1, 0)[0], 100);
+        assert_eq!(v.pixel(14, 1)[0], 200);
+        let edge = v.pixel(8, 0)[0];
+        assert!(edge > 100 && edge < 200, "{edge}");
     }
 
     #[test]

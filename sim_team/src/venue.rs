@@ -53,10 +53,40 @@ pub struct Wall {
     pub texture: Texture,
 }
 
+/// A person in front of a wall who walks to and fro: the part of the venue that
+/// changes during a run (drawn when the spectator disturbance is on).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Figure {
+    /// Index of the wall in [`Venue::walls`].
+    pub wall: usize,
+    /// Centre of the walk along the wall, share of its length in `[0, 1]`.
+    pub centre: f64,
+    /// Half the walk, share of the wall's length.
+    pub amplitude: f64,
+    /// Width as a share of the wall's length; bottom and top heights, metres.
+    pub width: f64,
+    pub bottom: f64,
+    pub top: f64,
+    /// Period of the walk, seconds, and its phase, radians.
+    pub period: f64,
+    pub phase: f64,
+    pub colour: [u8; 3],
+}
+
+impl Figure {
+    /// Left and right edge along the wall at time `t`, shares of its length.
+    pub fn span_at(&self, t: f64) -> (f64, f64) {
+        let c = self.centre + self.amplitude * (std::f64::consts::TAU * t / self.period + self.phase).sin();
+        (c - self.width / 2.0, c + self.width / 2.0)
+    }
+}
+
 /// The room around the field.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Venue {
     pub walls: Vec<Wall>,
+    /// People who move in front of the walls.
+    pub figures: Vec<Figure>,
     /// Height and colour of the ceiling; rays that meet no wall end there.
     pub ceiling_height: f64,
     pub ceiling: [u8; 3],
@@ -121,13 +151,41 @@ impl Venue {
                 texture: t,
             });
         }
+        let figures = spectators(&mut rng, &walls, 24);
         Self {
             walls,
+            figures,
             ceiling_height: height,
             ceiling: rgb_to_ycbcr_u8([235, 235, 230]),
             floor: rgb_to_ycbcr_u8([120, 118, 112]),
         }
     }
+}
+
+/// `n` walking spectators in front of the walls, in clothes from the palette.
+pub fn spectators(rng: &mut ChaCha8Rng, walls: &[Wall], n: usize) -> Vec<Figure> {
+    if walls.is_empty() {
+        return Vec::new();
+    }
+    (0..n)
+        .map(|i| {
+            let wall = i % walls.len();
+            let w = &walls[wall];
+            let len = (w.to[0] - w.from[0]).hypot(w.to[1] - w.from[1]).max(0.5);
+            let bottom = w.bottom + rng.random_range(0.0..0.4);
+            Figure {
+                wall,
+                centre: rng.random_range(0.1..0.9),
+                amplitude: rng.random_range(0.5..3.0) / len,
+                width: 0.45 / len,
+                bottom,
+                top: bottom + rng.random_range(1.5..1.85),
+                period: rng.random_range(20.0..60.0),
+                phase: rng.random_range(0.0..std::f64::consts::TAU),
+                colour: palette(rng),
+            }
+        })
+        .collect()
 }
 
 /// Metres to texels.
