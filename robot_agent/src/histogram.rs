@@ -18,6 +18,7 @@ use crate::camera::Intrinsics;
 use crate::frames::CameraToField;
 use crate::image::YuyvImage;
 use crate::params::ParamError;
+use crate::photometric::Correction;
 use crate::tiles::{for_each_row_span, project_tiles, TileId, TileParams, TileView};
 
 /// Number of histogram bins.
@@ -152,22 +153,11 @@ pub struct HistogramExtractor {
     views: Vec<TileView>,
     percepts: Vec<Percept>,
     spans: Vec<(u32, u32, u32)>,
+    correction: Correction,
 }
 
 impl HistogramExtractor {
     pub fn new(params: &HistogramParams, tiles: &TileParams) -> Self {
-        let near = |c: usize| (c as i32 - 128).unsigned_abs() <= u32::from(params.c3);
-        let mut y0_table = [0u8; 256];
-        let mut y1_table = [0u8; 256];
-        let mut u_table = [0u8; 256];
-        let mut v_table = [0u8; 256];
-        for i in 0..256 {
-            let s = slice_of(params, i as u8) as u8;
-            y0_table[i] = s * 48;
-            y1_table[i] = s * 16;
-            u_table[i] = u8::from(i < 128) | (u8::from(near(i)) << 1);
-            v_table[i] = (u8::from(i < 128) << 2) | (u8::from(near(i)) << 3);
-        }
         let mut fold = [[0u8; 2]; CLASSES];
         for (class, f) in fold.iter_mut().enumerate() {
             let s0 = class / 48;
@@ -186,17 +176,48 @@ impl HistogramExtractor {
             };
             *f = [bin(s0), bin(s1)];
         }
-        Self {
+        let mut e = Self {
             params: params.clone(),
             tiles: tiles.clone(),
-            y0_table,
-            y1_table,
-            u_table,
-            v_table,
+            y0_table: [0; 256],
+            y1_table: [0; 256],
+            u_table: [0; 256],
+            v_table: [0; 256],
             fold,
             views: Vec::with_capacity(tiles.count()),
             percepts: Vec::with_capacity(tiles.count()),
             spans: Vec::with_capacity(1024),
+            correction: Correction::IDENTITY,
+        };
+        e.build_tables();
+        e
+    }
+
+    /// Counts the following frames as if their colours were mapped back by
+    /// `correction` (see [`crate::photometric`]): the thresholds move, not the pixels.
+    pub fn set_correction(&mut self, correction: Correction) {
+        if correction != self.correction {
+            self.correction = correction;
+            self.build_tables();
+        }
+    }
+
+    fn build_tables(&mut self) {
+        let p = &self.params;
+        let k = self.correction;
+        let scale = k.y_scale.max(1e-3);
+        let (cb0, cr0) = (128.0 + k.cb_shift, 128.0 + k.cr_shift);
+        let c3 = f64::from(p.c3);
+        for i in 0..256 {
+            // The Y this pixel would have under the model's lighting.
+            let y = (i as f64 / scale).round().clamp(0.0, 255.0) as u8;
+            let s = slice_of(p, y) as u8;
+            self.y0_table[i] = s * 48;
+            self.y1_table[i] = s * 16;
+            let c = i as f64;
+            let (cb, cr) = ((c - cb0).round(), (c - cr0).round());
+            self.u_table[i] = u8::from(cb < 0.0) | (u8::from(cb.abs() <= c3) << 1);
+            self.v_table[i] = (u8::from(cr < 0.0) << 2) | (u8::from(cr.abs() <= c3) << 3);
         }
     }
 

@@ -25,9 +25,10 @@ pub mod logging;
 pub mod matching;
 pub mod model;
 pub mod params;
+pub mod photometric;
 pub mod pipeline;
 pub mod tiles;
 
 pub use controller::{Command, RobotState, SelfLocalization};
-pub use params::RoomAwarenessParams;
+pub use params::{ParamError, RoomAwarenessParams};
 pub use pipeline::{FrameInput, FrameOutput, RoomAwareness};

@@ -86,7 +86,7 @@ pub enum ModelError {
 /// Magic bytes at the start of a model file.
 pub const MODEL_MAGIC: [u8; 4] = *b"RAWM";
 /// The model file format this build writes and reads.
-pub const MODEL_FORMAT_VERSION: u16 = 1;
+pub const MODEL_FORMAT_VERSION: u16 = 2;
 /// Largest model file accepted, bytes.
 pub const MAX_MODEL_BYTES: usize = 4 << 20;
 
@@ -95,6 +95,9 @@ pub const MAX_MODEL_BYTES: usize = 4 << 20;
 pub struct BackgroundModel {
     geometry: TileParams,
     tiles: Vec<TileStats>,
+    /// The carpet's colour (Y, Cb, Cr) under the lighting the model was learned
+    /// in: the reference of the photometric normalisation.
+    carpet: Option<[f32; 3]>,
 }
 
 impl BackgroundModel {
@@ -103,6 +106,7 @@ impl BackgroundModel {
         Self {
             geometry: geometry.clone(),
             tiles: vec![TileStats::default(); geometry.count()],
+            carpet: None,
         }
     }
 
@@ -116,6 +120,16 @@ impl BackgroundModel {
 
     pub fn tile(&self, id: TileId) -> &TileStats {
         &self.tiles[usize::from(id)]
+    }
+
+    /// The carpet colour the model was learned under, if known.
+    pub fn carpet(&self) -> Option<[f32; 3]> {
+        self.carpet
+    }
+
+    /// Sets the carpet colour the model is learned under.
+    pub fn set_carpet(&mut self, carpet: Option<[f32; 3]>) {
+        self.carpet = carpet;
     }
 
     /// Number of tiles learned at least once.
@@ -208,6 +222,13 @@ impl BackgroundModel {
             if !ok {
                 return Err(ModelError::Corrupt(format!(
                     "tile {i} holds values outside [0, 1]"
+                )));
+            }
+        }
+        if let Some(c) = self.carpet {
+            if !c.iter().all(|v| v.is_finite() && (0.0..=255.0).contains(v)) {
+                return Err(ModelError::Corrupt(format!(
+                    "carpet colour {c:?} outside 0..=255"
                 )));
             }
         }

@@ -14,6 +14,7 @@ use crate::filter::FilterParams;
 use crate::histogram::HistogramParams;
 use crate::matching::MatchParams;
 use crate::model::ModelParams;
+use crate::photometric::PhotometricParams;
 use crate::tiles::TileParams;
 
 /// Why parameters were refused.
@@ -34,6 +35,10 @@ pub enum ParamError {
 /// The shipped default configuration (`robot_agent/config/default.toml`).
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../config/default.toml");
 
+/// The room awareness as published (`robot_agent/config/paper.toml`): the
+/// baseline this project is measured against.
+pub const PAPER_CONFIG_TOML: &str = include_str!("../config/paper.toml");
+
 /// Parameters of every stage.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -41,6 +46,7 @@ pub struct RoomAwarenessParams {
     pub camera: CameraParams,
     pub tiles: TileParams,
     pub histogram: HistogramParams,
+    pub photometric: PhotometricParams,
     pub model: ModelParams,
     pub matching: MatchParams,
     pub filter: FilterParams,
@@ -71,6 +77,11 @@ impl RoomAwarenessParams {
     /// The shipped defaults.
     pub fn shipped_default() -> Result<Self, ParamError> {
         Self::from_toml(DEFAULT_CONFIG_TOML, "robot_agent/config/default.toml")
+    }
+
+    /// The room awareness as published, for comparison.
+    pub fn paper() -> Result<Self, ParamError> {
+        Self::from_toml(PAPER_CONFIG_TOML, "robot_agent/config/paper.toml")
     }
 
     /// Checks every stage.
@@ -106,6 +117,7 @@ impl RoomAwarenessParams {
         }
         self.tiles.validate()?;
         self.histogram.validate()?;
+        self.photometric.validate()?;
         if !(self.model.n.is_finite() && self.model.n >= 0.0) {
             return Err(ParamError::Invalid(format!(
                 "model: n {} must be finite and not negative",
@@ -152,6 +164,20 @@ mod tests {
             RoomAwarenessParams::shipped_default().unwrap(),
             RoomAwarenessParams::default()
         );
+    }
+
+    #[test]
+    fn the_paper_preset_differs_from_the_defaults_only_where_the_paper_does() {
+        let paper = RoomAwarenessParams::paper().unwrap();
+        let default = RoomAwarenessParams::default();
+        assert_eq!(paper.matching.distance, crate::matching::DistanceKind::ChiSquare);
+        assert!(!paper.controller.train_only_when_consistent);
+        assert!(!paper.photometric.enabled);
+        assert_eq!(
+            (paper.tiles, paper.histogram),
+            (default.tiles.clone(), default.histogram.clone())
+        );
+        assert_eq!(paper.filter, default.filter);
     }
 
     #[test]

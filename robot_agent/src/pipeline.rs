@@ -16,6 +16,7 @@ use crate::image::YuyvImage;
 use crate::matching::{best_in_window, shift_distances};
 use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
+use crate::photometric::{CarpetTracker, Correction};
 
 /// What one frame brings.
 #[derive(Clone, Copy, Debug)]
@@ -72,6 +73,8 @@ pub struct FrameOutput {
     /// This frame's distance ratio mirrored / current (see
     /// [`crate::controller::FrameMargin`]).
     pub frame_margin: Option<f64>,
+    /// The photometric correction applied to this frame.
+    pub correction: Correction,
 }
 
 /// The room-awareness module of one robot.
@@ -80,6 +83,7 @@ pub struct RoomAwareness {
     params: RoomAwarenessParams,
     intrinsics: Intrinsics,
     extractor: HistogramExtractor,
+    carpet: CarpetTracker,
     model: BackgroundModel,
     filter: ViewDirectionFilter,
     confidence: ConfidenceTracker,
@@ -97,6 +101,7 @@ impl RoomAwareness {
             params: params.clone(),
             intrinsics: Intrinsics::from_params(&params.camera),
             extractor: HistogramExtractor::new(&params.histogram, &params.tiles),
+            carpet: CarpetTracker::new(&params.photometric),
             model: BackgroundModel::new(&params.tiles),
             filter: ViewDirectionFilter::new(&params.filter),
             confidence: ConfidenceTracker::new(&params.confidence),
@@ -185,9 +190,21 @@ impl RoomAwareness {
             return out;
         }
 
+        // Photometric normalisation against the model's carpet colour.
+        let intrinsics = self
+            .intrinsics
+            .scaled_to(input.image.width(), input.image.height());
+        let measured = if self.params.photometric.enabled {
+            self.carpet
+                .measure(&input.image, &intrinsics, &camera, input.occluders)
+        } else {
+            None
+        };
+        out.correction = self.carpet.update(self.model.carpet(), measured);
+        self.extractor.set_correction(out.correction);
         let percepts = self
             .extractor
-            .extract(&input.image, &self.intrinsics, &camera, input.occluders);
+            .extract(&input.image, &intrinsics, &camera, input.occluders);
         out.percepts = percepts.len();
         shift_distances(
             &self.params.matching,
@@ -219,6 +236,10 @@ impl RoomAwareness {
             self.confidence.swap();
         }
         if decision.train && self.training_enabled {
+            if self.model.carpet().is_none() && self.params.photometric.enabled {
+                // The first frame learned sets the lighting the model is kept in.
+                self.model.set_carpet(measured);
+            }
             self.model.update(self.extractor.percepts(), &self.params.model);
             out.trained = true;
         }

@@ -1,145 +1,379 @@
-//! Trials of the paper's experiments. So far: the head-only test (the robot beside
-//! the field moves only its head).
+//! The paper's experiments (its Table 1) on the simulated world: a learning phase
+//! at the correct pose, then the self-localization set to the mirrored
+//! ("incorrect") pose, sides switched after half the trials, 200 s limit.
+//!
+//! * test 1, [`Test::HeadOnly`]: the robot beside the field moves only its head;
+//! * test 2, [`Test::Walking`]: it walks from one penalty position to the other and
+//!   back on its own localization.
+//!
+//! Modes run side by side: [`Mode::SlOnly`] (no room awareness), [`Mode::Paper`]
+//! (the room awareness as published) and [`Mode::Solo`] (this project's room
+//! awareness on one robot).
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use robot_agent::camera::{camera_pose, HeadAngles, Intrinsics, TorsoTilt};
+use std::f64::consts::FRAC_PI_2;
+
 use robot_agent::frames::RobotPose;
-use robot_agent::image::YuyvBuffer;
-use robot_agent::{Command, FrameInput, RobotState, RoomAwareness, RoomAwarenessParams, SelfLocalization};
+use robot_agent::{Command, ParamError, RoomAwarenessParams};
+use serde::Serialize;
 
-use crate::localization::{LocalizationParams, MonteCarloLocalization};
-use crate::perception::{perceive, PerceptionParams};
-use crate::render::{Effects, Renderer};
+use crate::field::dims;
 use crate::venue::Venue;
+use crate::world::{EventKind, Plan, RobotSetup, World, WorldParams};
 
-/// Settings of one head-only trial.
-#[derive(Clone, Debug)]
-pub struct HeadOnlyTrial {
-    pub seed: u64,
-    pub venue_seed: u64,
-    /// The robot's true pose (beside the field).
-    pub pose: RobotPose,
-    /// Learning time at the correct pose before the self-localization is mirrored, s.
-    pub learn_s: f64,
-    /// Time after the mirroring, s.
-    pub test_s: f64,
-    /// Image size.
-    pub width: u32,
-    pub height: u32,
-    /// Room-awareness rate, Hz.
-    pub rate_hz: f64,
+/// What runs on the robot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Self-localization only, no room awareness.
+    SlOnly,
+    /// Room awareness as published (`robot_agent/config/paper.toml`).
+    Paper,
+    /// This project's room awareness on one robot (the default configuration).
+    Solo,
 }
 
-impl Default for HeadOnlyTrial {
+impl Mode {
+    pub const ALL: [Mode; 3] = [Mode::SlOnly, Mode::Paper, Mode::Solo];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::SlOnly => "sl-only",
+            Mode::Paper => "paper",
+            Mode::Solo => "solo",
+        }
+    }
+
+    /// The room-awareness parameters of the mode; `None` for self-localization only.
+    pub fn awareness(self) -> Result<Option<RoomAwarenessParams>, ParamError> {
+        Ok(match self {
+            Mode::SlOnly => None,
+            Mode::Paper => Some(RoomAwarenessParams::paper()?),
+            Mode::Solo => Some(RoomAwarenessParams::default()),
+        })
+    }
+}
+
+/// Which of the paper's tests.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Test {
+    /// Test 1: the robot moves only its head.
+    HeadOnly,
+    /// Test 2: the robot walks from one penalty position to the other and back.
+    Walking,
+}
+
+impl Test {
+    pub fn name(self) -> &'static str {
+        match self {
+            Test::HeadOnly => "head-only",
+            Test::Walking => "walking",
+        }
+    }
+}
+
+/// Settings of the protocol.
+#[derive(Clone, Debug)]
+pub struct Protocol {
+    /// Learning time at the correct pose, seconds.
+    pub learn_s: f64,
+    /// Time limit after the mirroring, seconds.
+    pub limit_s: f64,
+    /// A trial ends early once the pose has been right this long (and, walking,
+    /// the route is done): enough to see a wrong signal after the fix.
+    pub settle_s: f64,
+    /// Position and heading error within which the pose counts as correct.
+    pub correct_m: f64,
+    pub correct_rad: f64,
+    pub world: WorldParams,
+}
+
+impl Default for Protocol {
     fn default() -> Self {
         Self {
-            seed: 1,
-            venue_seed: 1,
-            pose: RobotPose::new(-3.2, -3.5, std::f64::consts::FRAC_PI_2),
             learn_s: 20.0,
-            test_s: 30.0,
-            width: 320,
-            height: 240,
-            rate_hz: 10.0,
+            limit_s: 200.0,
+            settle_s: 20.0,
+            correct_m: 0.5,
+            correct_rad: 30f64.to_radians(),
+            world: WorldParams::default(),
         }
     }
 }
 
-/// What a trial recorded.
-#[derive(Clone, Debug, PartialEq)]
-pub struct TrialRecord {
+/// What one trial gave.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrialOutcome {
+    /// The command after which the pose became and stayed correct, if any.
+    pub resolved_by: Option<Command>,
+    /// Time from the mirroring to that command, seconds.
+    pub signal_s: Option<f64>,
+    /// Time from the mirroring after which the pose stayed correct to the end, if
+    /// it was correct at the end.
+    pub correct_s: Option<f64>,
+    /// Flips sent while the pose was right (during learning or after the fix).
+    pub wrong_signals: u32,
+    /// Position error at the end of the trial, metres.
+    pub final_error_m: f64,
     /// Every command with its time since the mirroring (negative: before it).
     pub commands: Vec<(f64, Command)>,
-    /// Time from the mirroring to the first flip that made the pose right, s.
-    pub first_fix_s: Option<f64>,
-    /// Flips sent while the pose was right.
-    pub wrong_signals: usize,
-    /// Distance of the final estimate from the truth, metres.
-    pub final_error_m: f64,
+    /// Simulated time of the trial, seconds (learning included).
+    pub simulated_s: f64,
 }
 
-/// A scanning head: ±1.5 rad in 6 s.
-pub fn head_scan(t: f64) -> HeadAngles {
-    let phase = (t / 6.0).fract();
-    let tri = if phase < 0.5 {
-        4.0 * phase - 1.0
+/// The start pose of trial `index` of `trials` (team frame): beside the field at
+/// the touchline, looking in; the other side of the field for the second half.
+pub fn start_pose(index: usize, trials: usize) -> RobotPose {
+    let switched = index >= trials.div_ceil(2);
+    let p = RobotPose::new(-dims::PENALTY_MARK_X, -3.5, FRAC_PI_2);
+    if switched {
+        p.mirrored()
     } else {
-        3.0 - 4.0 * phase
-    };
-    HeadAngles {
-        yaw: 1.5 * tri,
-        pitch: 0.15,
+        p
     }
 }
 
-/// Runs one head-only trial with the given room-awareness parameters.
-pub fn run_head_only(trial: &HeadOnlyTrial, params: &RoomAwarenessParams) -> TrialRecord {
-    let venue = Venue::procedural(trial.venue_seed);
-    let mut renderer =
-        Renderer::new(Intrinsics::from_params(&params.camera).scaled_to(trial.width, trial.height));
-    let mut ra = RoomAwareness::new(params);
-    let truth = trial.pose;
-    let mut mcl = MonteCarloLocalization::new(
-        &LocalizationParams {
-            seed: trial.seed,
-            ..LocalizationParams::default()
-        },
-        truth,
+/// Runs trial `index` of `trials`.
+pub fn run_trial(
+    test: Test,
+    awareness: Option<&RoomAwarenessParams>,
+    protocol: &Protocol,
+    venue: &Venue,
+    index: usize,
+    trials: usize,
+) -> TrialOutcome {
+    let start = start_pose(index, trials);
+    // The route, in the frame of the robot's belief after the mirroring: from the
+    // penalty position of the half it believes it is in to the other and back.
+    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
+    let far = [-near[0], 0.0];
+    let world_params = WorldParams {
+        seed: protocol
+            .world
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(index as u64),
+        ..protocol.world.clone()
+    };
+    let mut world = World::new(
+        &world_params,
+        venue.clone(),
+        &[RobotSetup {
+            team: 0,
+            player: 1,
+            start,
+            believed_start: start,
+            plan: Plan::Stand,
+            awareness: awareness.cloned(),
+            accidents: false,
+        }],
     );
-    let mut rng = ChaCha8Rng::seed_from_u64(trial.seed);
-    let mut percepts = Vec::new();
-    let mut img = YuyvBuffer {
-        width: 0,
-        height: 0,
-        data: Vec::new(),
-    };
-    let perception = PerceptionParams::default();
-    let dt = 1.0 / trial.rate_hz;
-    let steps_learn = (trial.learn_s * trial.rate_hz).round() as u64;
-    let steps = steps_learn + (trial.test_s * trial.rate_hz).round() as u64;
-    let mut record = TrialRecord {
-        commands: Vec::new(),
-        first_fix_s: None,
-        wrong_signals: 0,
-        final_error_m: f64::NAN,
-    };
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        if k == steps_learn {
-            mcl.reset_to(truth.mirrored(), 0.05, 0.05);
+    let learn_steps = (protocol.learn_s * world_params.rate_hz).round() as u64;
+    for _ in 0..learn_steps {
+        world.step();
+    }
+    let t0 = world.time();
+    if let Some(r) = world.robot_mut(0) {
+        r.mislocalize();
+        if test == Test::Walking {
+            r.plan = Plan::Route(vec![near, far, near]);
         }
-        let head = head_scan(t);
-        let cam = camera_pose(&truth, head, TorsoTilt::default(), &params.camera);
-        renderer.render(&venue, &cam, &[], &Effects::default(), &mut img);
-        perceive(&perception, &truth, head.yaw, &[], &mut rng, &mut percepts);
-        mcl.predict(0.0, 0.0, 0.0);
-        mcl.correct(&percepts);
-        let belief = mcl.summary();
-        let estimate = belief.estimate;
-        let out = ra.update(&FrameInput {
-            state: RobotState {
-                localization_spread: belief.spread,
-                reflection_share: belief.reflection_share,
-                ..RobotState::default()
-            },
-            ..FrameInput::new(t, img.view(), estimate, head)
-        });
-        if let Some(c) = out.command {
-            let since = t - steps_learn as f64 * dt;
-            let was_right = (estimate.x() - truth.x()).hypot(estimate.y() - truth.y()) < 1.0;
-            if c == Command::FlipPose {
-                if was_right {
-                    record.wrong_signals += 1;
-                } else if record.first_fix_s.is_none() && since >= 0.0 {
-                    record.first_fix_s = Some(since);
+    }
+    let mut commands = Vec::new();
+    let mut wrong_signals = 0;
+    let mut last_signal: Option<(f64, Command)> = None;
+    let mut streak: Option<(f64, Option<(f64, Command)>)> = None;
+    let limit_steps = (protocol.limit_s * world_params.rate_hz).round() as u64;
+    let collect = |world: &mut World, commands: &mut Vec<(f64, Command)>, wrong: &mut u32| {
+        let mut latest = None;
+        for e in world.drain_events() {
+            if let EventKind::Command {
+                command,
+                pose_was_right,
+            } = e.kind
+            {
+                commands.push((e.time - t0, command));
+                if command == Command::FlipPose && pose_was_right {
+                    *wrong += 1;
+                }
+                if matches!(command, Command::FlipPose | Command::PurgeReflection) {
+                    latest = Some((e.time - t0, command));
                 }
             }
-            record.commands.push((since, c));
-            mcl.apply(c);
+        }
+        latest
+    };
+    // Commands of the learning phase.
+    let _ = collect(&mut world, &mut commands, &mut wrong_signals);
+    for _ in 0..limit_steps {
+        world.step();
+        if let Some(s) = collect(&mut world, &mut commands, &mut wrong_signals) {
+            last_signal = Some(s);
+        }
+        let since = world.time() - t0;
+        let Some(r) = world.robots().first() else {
+            break;
+        };
+        let (pos, heading) = r.pose_error();
+        let right = pos < protocol.correct_m && heading < protocol.correct_rad;
+        match (right, streak) {
+            (true, None) => {
+                // A signal in the last few seconds is what made the pose right.
+                let cause = last_signal.filter(|(t, _)| since - t <= 5.0);
+                streak = Some((since, cause));
+            }
+            (false, Some(_)) => streak = None,
+            _ => {}
+        }
+        let route_done = test == Test::HeadOnly || world.route_done(0);
+        if let Some((from, _)) = streak {
+            if route_done && since - from >= protocol.settle_s {
+                break;
+            }
         }
     }
-    let e = mcl.estimate();
-    record.final_error_m = (e.x() - truth.x()).hypot(e.y() - truth.y());
-    record
+    let final_error_m = world.robots().first().map_or(f64::NAN, |r| r.pose_error().0);
+    let (correct_s, cause) = match streak {
+        Some((from, cause)) => (Some(from), cause),
+        None => (None, None),
+    };
+    TrialOutcome {
+        resolved_by: cause.map(|(_, c)| c),
+        signal_s: cause.map(|(t, _)| t),
+        correct_s,
+        wrong_signals,
+        final_error_m,
+        commands,
+        simulated_s: world.time(),
+    }
+}
+
+/// The summary of one mode and test, as in the paper's Table 1 and beyond.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub mode: Mode,
+    pub test: Test,
+    pub trials: usize,
+    /// Trials that ended with the correct pose.
+    pub correct: usize,
+    /// Trials resolved by a flip, by a purge, and not resolved.
+    pub flip: usize,
+    pub purge: usize,
+    pub failed: usize,
+    pub wrong_signals: u32,
+    /// Median and 95th percentile of the time until the pose is correct (failed
+    /// trials count as never); `None` where that percentile is a failed trial.
+    pub median_s: Option<f64>,
+    pub p95_s: Option<f64>,
+    /// Mean time from the mirroring to the resolving signal.
+    pub mean_signal_s: Option<f64>,
+    /// Mean position error at the end of the correct trials, metres.
+    pub mean_error_m: Option<f64>,
+    /// Simulated seconds in all trials.
+    pub simulated_s: f64,
+}
+
+/// Nearest-rank percentile of `values` with `None` as infinity.
+pub fn percentile(values: &[Option<f64>], q: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v: Vec<f64> = values.iter().map(|x| x.unwrap_or(f64::INFINITY)).collect();
+    v.sort_by(f64::total_cmp);
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    let x = v[rank - 1];
+    x.is_finite().then_some(x)
+}
+
+pub fn summarize(mode: Mode, test: Test, outcomes: &[TrialOutcome]) -> Summary {
+    let correct_times: Vec<Option<f64>> = outcomes.iter().map(|o| o.correct_s).collect();
+    let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let flip = outcomes
+        .iter()
+        .filter(|o| o.resolved_by == Some(Command::FlipPose))
+        .count();
+    let purge = outcomes
+        .iter()
+        .filter(|o| o.resolved_by == Some(Command::PurgeReflection))
+        .count();
+    let correct = outcomes.iter().filter(|o| o.correct_s.is_some()).count();
+    Summary {
+        mode,
+        test,
+        trials: outcomes.len(),
+        correct,
+        flip,
+        purge,
+        failed: outcomes.len() - correct,
+        wrong_signals: outcomes.iter().map(|o| o.wrong_signals).sum(),
+        median_s: percentile(&correct_times, 0.5),
+        p95_s: percentile(&correct_times, 0.95),
+        mean_signal_s: mean(outcomes.iter().filter_map(|o| o.signal_s).collect()),
+        mean_error_m: mean(
+            outcomes
+                .iter()
+                .filter(|o| o.correct_s.is_some())
+                .map(|o| o.final_error_m)
+                .collect(),
+        ),
+        simulated_s: outcomes.iter().map(|o| o.simulated_s).sum(),
+    }
+}
+
+/// Runs `trials` trials on up to `jobs` threads; the outcomes come back in trial
+/// order, so the result does not depend on `jobs`.
+pub fn run_trials(
+    test: Test,
+    awareness: Option<&RoomAwarenessParams>,
+    protocol: &Protocol,
+    venue: &Venue,
+    trials: usize,
+    jobs: usize,
+    on_done: &(dyn Fn(usize) + Sync),
+) -> Vec<TrialOutcome> {
+    let jobs = jobs.clamp(1, trials.max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results = std::sync::Mutex::new(vec![None; trials]);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if i >= trials {
+                    break;
+                }
+                let outcome = run_trial(test, awareness, protocol, venue, i, trials);
+                if let Ok(mut r) = results.lock() {
+                    r[i] = Some(outcome);
+                }
+                on_done(i);
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_count_failed_trials_as_never() {
+        let v = [Some(1.0), Some(3.0), None, Some(2.0)];
+        assert_eq!(percentile(&v, 0.5), Some(2.0));
+        assert_eq!(percentile(&v, 0.95), None);
+        assert_eq!(percentile(&[], 0.5), None);
+    }
+
+    #[test]
+    fn the_second_half_of_the_trials_starts_on_the_other_side() {
+        assert!(start_pose(0, 20).y() < 0.0);
+        assert!(start_pose(9, 20).y() < 0.0);
+        assert!(start_pose(10, 20).y() > 0.0);
+        assert!(start_pose(2, 5).y() < 0.0 && start_pose(3, 5).y() > 0.0);
+    }
 }

@@ -71,6 +71,53 @@ pub fn floor_at(x: f64, y: f64) -> Floor {
     }
 }
 
+/// [`floor_at`] on a 1 cm raster for the ray caster (one lookup per ray).
+pub struct FloorMap {
+    cells: Vec<u8>,
+}
+
+impl std::fmt::Debug for FloorMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "FloorMap({}x{} cells)", Self::COLUMNS, Self::ROWS)
+    }
+}
+
+impl FloorMap {
+    const CELL: f64 = 0.01;
+    const COLUMNS: usize = (2.0 * CARPET_HALF_LENGTH / Self::CELL + 0.5) as usize;
+    const ROWS: usize = (2.0 * CARPET_HALF_WIDTH / Self::CELL + 0.5) as usize;
+
+    /// The raster, built once.
+    pub fn shared() -> &'static Self {
+        static MAP: std::sync::OnceLock<FloorMap> = std::sync::OnceLock::new();
+        MAP.get_or_init(|| {
+            let mut cells = Vec::with_capacity(Self::COLUMNS * Self::ROWS);
+            for r in 0..Self::ROWS {
+                let y = -CARPET_HALF_WIDTH + (r as f64 + 0.5) * Self::CELL;
+                for c in 0..Self::COLUMNS {
+                    let x = -CARPET_HALF_LENGTH + (c as f64 + 0.5) * Self::CELL;
+                    cells.push(u8::from(floor_at(x, y) == Floor::Line));
+                }
+            }
+            Self { cells }
+        })
+    }
+
+    /// The floor at a field point (to the nearest centimetre).
+    pub fn get(&self, x: f64, y: f64) -> Floor {
+        if x.abs() >= CARPET_HALF_LENGTH || y.abs() >= CARPET_HALF_WIDTH {
+            return Floor::Beyond;
+        }
+        let c = (((x + CARPET_HALF_LENGTH) / Self::CELL) as usize).min(Self::COLUMNS - 1);
+        let r = (((y + CARPET_HALF_WIDTH) / Self::CELL) as usize).min(Self::ROWS - 1);
+        if self.cells[r * Self::COLUMNS + c] != 0 {
+            Floor::Line
+        } else {
+            Floor::Carpet
+        }
+    }
+}
+
 /// Goal posts as (x, y) of their axes.
 pub const GOAL_POSTS: [(f64, f64); 4] = [
     (GOAL_POST_X, GOAL_POST_Y),
@@ -153,6 +200,24 @@ mod tests {
         assert_eq!(floor_at(2.0, 2.5), Floor::Carpet);
         assert_eq!(floor_at(5.0, 3.5), Floor::Carpet, "border");
         assert_eq!(floor_at(5.3, 0.0), Floor::Beyond);
+    }
+
+    #[test]
+    fn the_floor_raster_agrees_with_the_exact_floor_away_from_edges() {
+        let map = FloorMap::shared();
+        let mut differ = 0;
+        let mut n = 0;
+        for i in -150..150 {
+            for j in -100..100 {
+                let (x, y) = (f64::from(i) * 0.0347, f64::from(j) * 0.0367);
+                n += 1;
+                differ += usize::from(map.get(x, y) != floor_at(x, y));
+            }
+        }
+        // Only points within half a centimetre of a line's edge can differ.
+        assert!(differ * 200 < n, "{differ} of {n} differ");
+        assert_eq!(map.get(0.0, 1.5), Floor::Line);
+        assert_eq!(map.get(5.3, 0.0), Floor::Beyond);
     }
 
     #[test]

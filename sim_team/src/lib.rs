@@ -2,12 +2,18 @@
 //! what a robot's top camera sees, symmetric field percepts and a Monte Carlo
 //! self-localization, for driving `robot_agent` in tests and experiments.
 //!
-//! Status: field, venue, renderer, percepts and self-localization. Robot motion
-//! with falls and penalties, the paper's experiments and the game are not built yet.
+//! Layers: [`field`] and [`venue`] (or [`venue_file`]) describe the world,
+//! [`render`] draws it, [`perception`] and [`localization`] are the robot's
+//! self-localization, [`world`] moves robots and ball on a simulated clock and
+//! drives `robot_agent` on the rendered images, [`experiment`] runs the paper's
+//! protocol and [`game`] plays a match.
 
 pub mod experiment;
 pub mod field;
+pub mod game;
 pub mod localization;
 pub mod perception;
 pub mod render;
 pub mod venue;
+pub mod venue_file;
+pub mod world;

@@ -1,6 +1,7 @@
-//! `sim_team`: the simulated SPL team. For now it renders what a robot's top camera
-//! sees in the procedural hall.
+//! `sim_team`: the simulated SPL team: renders what a robot's top camera sees, runs
+//! the paper's experiments side by side with this project's modes, and plays games.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -8,8 +9,11 @@ use clap::{Parser, Subcommand};
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
 use robot_agent::image::YuyvBuffer;
+use sim_team::experiment::{run_trials, summarize, Mode, Protocol, Summary, Test};
+use sim_team::game::{play, GameSettings};
 use sim_team::render::{Effects, Renderer};
 use sim_team::venue::Venue;
+use sim_team::world::{Disturbances, WorldParams};
 
 /// Simulated SPL field in a room.
 #[derive(Parser, Debug)]
@@ -19,9 +23,145 @@ struct Cli {
     command: Cmd,
 }
 
+/// Disturbance presets.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum DisturbanceLevel {
+    /// A still hall, clean images.
+    None,
+    /// Lighting drift, half the walking spectators, camera noise, 8 ms exposure.
+    Competition,
+}
+
+impl DisturbanceLevel {
+    fn get(self) -> Disturbances {
+        match self {
+            DisturbanceLevel::None => Disturbances::NONE,
+            DisturbanceLevel::Competition => Disturbances::COMPETITION,
+        }
+    }
+}
+
+/// Options of the world shared by the experiments and the game.
+#[derive(clap::Args, Debug)]
+struct WorldArgs {
+    /// Seed of everything random (the hall too, unless --venue is given).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// A venue file (TOML, see the README) instead of the procedural hall.
+    #[arg(long)]
+    venue: Option<PathBuf>,
+    /// Rendered image size (the room awareness runs on it).
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Frames per second per robot (camera, localization, room awareness).
+    #[arg(long, default_value_t = 10.0)]
+    rate_hz: f64,
+    /// Image disturbances.
+    #[arg(long, value_enum, default_value_t = DisturbanceLevel::Competition)]
+    disturbances: DisturbanceLevel,
+}
+
+impl WorldArgs {
+    fn venue(&self) -> anyhow::Result<Venue> {
+        match &self.venue {
+            Some(path) => Ok(sim_team::venue_file::load(path)?),
+            None => Ok(Venue::procedural(self.seed)),
+        }
+    }
+
+    fn params(&self) -> anyhow::Result<WorldParams> {
+        check_size(self.width, self.height)?;
+        if !(self.rate_hz.is_finite() && (1.0..=100.0).contains(&self.rate_hz)) {
+            anyhow::bail!("--rate-hz {} must lie in 1..=100", self.rate_hz);
+        }
+        Ok(WorldParams {
+            width: self.width,
+            height: self.height,
+            rate_hz: self.rate_hz,
+            disturbances: self.disturbances.get(),
+            seed: self.seed,
+            ..WorldParams::default()
+        })
+    }
+}
+
+fn check_size(width: u32, height: u32) -> anyhow::Result<()> {
+    if width < 16 || height < 12 || width % 2 != 0 || width > 4096 || height > 4096 {
+        anyhow::bail!("image size {width}x{height}: width must be even, 16..=4096 by 12..=4096");
+    }
+    Ok(())
+}
+
 #[derive(Subcommand, Debug)]
 enum Cmd {
-    /// Renders one robot's top-camera image of the procedural hall as a PNG.
+    /// Plays a five-against-five game in the hall and reports, per robot, the time
+    /// spent mirrored, flips, purges, orientation resets and wrong signals.
+    ///
+    /// A warm-up lets every robot learn the hall at its correct kick-off pose;
+    /// at kick-off some field players are put down mirrored (a bad start); then
+    /// robots walk on their own localization, fall (and get up with an unknown
+    /// heading) and are penalised (and put back at a touchline).
+    ///
+    /// Example: sim_team game --duration-s 180 --mode sl-only
+    Game {
+        /// Playing time, simulated seconds.
+        #[arg(long, default_value_t = 120.0)]
+        duration_s: f64,
+        /// Warm-up before kick-off, simulated seconds.
+        #[arg(long, default_value_t = 20.0)]
+        warm_up_s: f64,
+        /// What runs on every robot.
+        #[arg(long, value_enum, default_value_t = Mode::Solo)]
+        mode: Mode,
+        /// Field players of each team put down mirrored at kick-off.
+        #[arg(long, default_value_t = 1)]
+        mirrored_starts: usize,
+        /// Falls per minute of a walking robot.
+        #[arg(long, default_value_t = 0.5)]
+        falls_per_minute: f64,
+        /// Penalties per minute of a field player (30 s each).
+        #[arg(long, default_value_t = 0.25)]
+        penalties_per_minute: f64,
+        /// Print the report as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        world: WorldArgs,
+    },
+    /// Runs the paper's experiments (its Table 1) with the modes side by side.
+    ///
+    /// Protocol: a learning phase at the correct pose beside the field, then the
+    /// self-localization is set to the mirrored pose; sides switch after half the
+    /// trials; 200 s limit. Test 1 (head-only): the robot moves only its head.
+    /// Test 2 (walking): it walks from one penalty position to the other and back
+    /// on its own localization. A pose is correct within 0.5 m and 30°.
+    ///
+    /// Example: sim_team paper --trials 20 --walking-trials 10 --json > table.json
+    Paper {
+        /// Trials of test 1 (the paper: 20).
+        #[arg(long, default_value_t = 20)]
+        trials: usize,
+        /// Trials of test 2 (the paper: 10).
+        #[arg(long, default_value_t = 10)]
+        walking_trials: usize,
+        /// Modes to run (repeat the option); all when not given.
+        #[arg(long, value_enum)]
+        mode: Vec<Mode>,
+        /// Tests to run (repeat the option); both when not given.
+        #[arg(long, value_enum)]
+        test: Vec<Test>,
+        /// Print a machine-readable summary on stdout (the table goes to stderr).
+        #[arg(long)]
+        json: bool,
+        /// Worker threads (trials run in parallel; results do not depend on it).
+        #[arg(long, default_value_t = default_jobs())]
+        jobs: usize,
+        #[command(flatten)]
+        world: WorldArgs,
+    },
+    /// Renders one robot's top-camera image of the hall as a PNG.
     ///
     /// Example: sim_team render --x -3 --y -2 --heading-deg 30 --out view.png
     Render {
@@ -41,6 +181,9 @@ enum Cmd {
         /// Seed of the procedural hall.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// A venue file (TOML) instead of the procedural hall.
+        #[arg(long)]
+        venue: Option<PathBuf>,
         #[arg(long, default_value_t = 640)]
         width: u32,
         #[arg(long, default_value_t = 480)]
@@ -62,8 +205,224 @@ fn main() -> ExitCode {
     }
 }
 
+fn default_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn fmt_s(v: Option<f64>) -> String {
+    v.map_or_else(|| "never".to_string(), |x| format!("{x:.1}"))
+}
+
+fn pct(k: usize, n: usize) -> String {
+    if n == 0 {
+        "-".to_string()
+    } else {
+        format!("{:.0}%", 100.0 * k as f64 / n as f64)
+    }
+}
+
+/// The table: the paper's columns, then what the paper leaves out.
+fn table(rows: &[Summary]) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "{:<8} {:<10} {:>6} {:>5} {:>5} {:>5} {:>9} {:>7} {:>8} {:>6} {:>6} {:>7}\n",
+        "mode",
+        "test",
+        "trials",
+        "flip",
+        "purge",
+        "fail",
+        "signal s",
+        "correct",
+        "median s",
+        "p95 s",
+        "wrong",
+        "error m"
+    ));
+    for r in rows {
+        s.push_str(&format!(
+            "{:<8} {:<10} {:>6} {:>5} {:>5} {:>5} {:>9} {:>7} {:>8} {:>6} {:>6} {:>7}\n",
+            r.mode.name(),
+            r.test.name(),
+            r.trials,
+            pct(r.flip, r.trials),
+            pct(r.purge, r.trials),
+            pct(r.failed, r.trials),
+            r.mean_signal_s
+                .map_or_else(|| "-".to_string(), |x| format!("{x:.1}")),
+            pct(r.correct, r.trials),
+            fmt_s(r.median_s),
+            fmt_s(r.p95_s),
+            r.wrong_signals,
+            r.mean_error_m
+                .map_or_else(|| "-".to_string(), |x| format!("{x:.2}")),
+        ));
+    }
+    s
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Cmd::Game {
+            duration_s,
+            warm_up_s,
+            mode,
+            mirrored_starts,
+            falls_per_minute,
+            penalties_per_minute,
+            json,
+            world,
+        } => {
+            for (name, v, max) in [
+                ("--duration-s", duration_s, 3600.0),
+                ("--warm-up-s", warm_up_s, 600.0),
+                ("--falls-per-minute", falls_per_minute, 60.0),
+                ("--penalties-per-minute", penalties_per_minute, 60.0),
+            ] {
+                if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                    anyhow::bail!("{name} {v} must lie in 0..={max}");
+                }
+            }
+            if mirrored_starts > 4 {
+                anyhow::bail!("--mirrored-starts {mirrored_starts}: a team has 4 field players");
+            }
+            let settings = GameSettings {
+                warm_up_s,
+                duration_s,
+                awareness: mode.awareness()?,
+                mirrored_starts,
+                robots_per_team: 5,
+                world: WorldParams {
+                    falls_per_minute,
+                    penalties_per_minute,
+                    penalty_s: 30.0,
+                    ..world.params()?
+                },
+            };
+            let progress = std::io::stderr().is_terminal();
+            let started = std::time::Instant::now();
+            let report = play(&settings, world.venue()?, &mut |t| {
+                if progress {
+                    eprint!("\rgame: {t:.0}/{duration_s:.0} s   ");
+                }
+            });
+            if progress {
+                eprint!("\r\x1b[K");
+            }
+            let wall = started.elapsed().as_secs_f64();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+                return Ok(());
+            }
+            println!(
+                "{} game, {:.0} s after a {:.0} s warm-up; score {}:{}",
+                mode.name(),
+                report.simulated_s,
+                warm_up_s,
+                report.score[0],
+                report.score[1]
+            );
+            println!(
+                "{:<5} {:<6} {:<9} {:>10} {:>5} {:>6} {:>6} {:>6} {:>5} {:>9} {:>7}",
+                "team",
+                "player",
+                "start",
+                "mirrored s",
+                "flips",
+                "purges",
+                "resets",
+                "wrong",
+                "falls",
+                "penalties",
+                "error m"
+            );
+            for r in &report.robots {
+                println!(
+                    "{:<5} {:<6} {:<9} {:>10.1} {:>5} {:>6} {:>6} {:>6} {:>5} {:>9} {:>7.2}",
+                    r.team,
+                    r.player,
+                    if r.started_mirrored { "mirrored" } else { "correct" },
+                    r.mirrored_s,
+                    r.flips,
+                    r.purges,
+                    r.resets,
+                    r.wrong_signals,
+                    r.falls,
+                    r.penalties,
+                    r.final_error_m
+                );
+            }
+            let mirrored: f64 = report.robots.iter().map(|r| r.mirrored_s).sum();
+            let wrong: u32 = report.robots.iter().map(|r| r.wrong_signals).sum();
+            println!(
+                "total: {mirrored:.1} robot-seconds mirrored, {wrong} wrong signals; {:.0} simulated s in {wall:.1} wall s",
+                report.simulated_s + warm_up_s
+            );
+            Ok(())
+        }
+        Cmd::Paper {
+            trials,
+            walking_trials,
+            mode,
+            test,
+            json,
+            jobs,
+            world,
+        } => {
+            let modes = if mode.is_empty() { Mode::ALL.to_vec() } else { mode };
+            let tests = if test.is_empty() {
+                vec![Test::HeadOnly, Test::Walking]
+            } else {
+                test
+            };
+            let venue = world.venue()?;
+            let protocol = Protocol {
+                world: world.params()?,
+                ..Protocol::default()
+            };
+            let progress = std::io::stderr().is_terminal();
+            let started = std::time::Instant::now();
+            let mut rows = Vec::new();
+            for &t in &tests {
+                let n = match t {
+                    Test::HeadOnly => trials,
+                    Test::Walking => walking_trials,
+                };
+                if n == 0 {
+                    continue;
+                }
+                for &m in &modes {
+                    let awareness = m.awareness()?;
+                    let done = std::sync::atomic::AtomicUsize::new(0);
+                    let on_done = |_: usize| {
+                        let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                        if progress {
+                            eprint!("\r{} {}: trial {k}/{n}   ", m.name(), t.name());
+                        }
+                    };
+                    let outcomes = run_trials(t, awareness.as_ref(), &protocol, &venue, n, jobs, &on_done);
+                    if progress {
+                        eprint!("\r\x1b[K");
+                    }
+                    rows.push(summarize(m, t, &outcomes));
+                }
+            }
+            let simulated: f64 = rows.iter().map(|r| r.simulated_s).sum();
+            let footer = format!(
+                "{:.0} simulated s in {:.1} wall s; correct: within {} m and {:.0} deg at the end of the trial\n",
+                simulated,
+                started.elapsed().as_secs_f64(),
+                protocol.correct_m,
+                protocol.correct_rad.to_degrees()
+            );
+            if json {
+                eprint!("{}{footer}", table(&rows));
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}{footer}", table(&rows));
+            }
+            Ok(())
+        }
         Cmd::Render {
             x,
             y,
@@ -71,13 +430,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             yaw_deg,
             pitch_deg,
             seed,
+            venue,
             width,
             height,
             out,
         } => {
-            if width == 0 || height == 0 || width % 2 != 0 || width > 4096 || height > 4096 {
-                anyhow::bail!("image size {width}x{height}: width must be even and both in 1..=4096");
-            }
+            let venue = match venue {
+                Some(path) => sim_team::venue_file::load(&path)?,
+                None => Venue::procedural(seed),
+            };
+            check_size(width, height)?;
             let params = CameraParams::default();
             let mut renderer = Renderer::new(Intrinsics::from_params(&params).scaled_to(width, height));
             let pose = RobotPose::new(x, y, heading_deg.to_radians());
@@ -87,7 +449,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
             let mut img = YuyvBuffer::filled(width, height, [0, 128, 128])?;
-            renderer.render(&Venue::procedural(seed), &cam, &[], &Effects::default(), &mut img);
+            renderer.render(&venue, &cam, &[], &Effects::default(), &mut img);
             robot_agent::io::save_png(&out, width, height, img.to_rgb())?;
             println!("wrote {}", out.display());
             Ok(())

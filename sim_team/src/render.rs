@@ -2,10 +2,10 @@
 //! camera model as `robot_agent`.
 
 use robot_agent::camera::Intrinsics;
-use robot_agent::frames::CameraToField;
+use robot_agent::frames::{CameraToField, Field, Point3};
 use robot_agent::image::{rgb_to_ycbcr_u8, YuyvBuffer};
 
-use crate::field::{dims, floor_at, Floor, GOAL_POSTS};
+use crate::field::{dims, Floor, FloorMap, GOAL_POSTS};
 use crate::venue::Venue;
 
 /// Something standing on the field: a robot (an upright cylinder, or a low one
@@ -59,9 +59,10 @@ impl Default for Effects {
     }
 }
 
-const NAO_RADIUS: f64 = 0.14;
-const NAO_HEIGHT: f64 = 0.57;
-const BALL_RADIUS: f64 = 0.05;
+/// Size of the bodies: a NAO as an upright cylinder, the ball.
+pub const NAO_RADIUS: f64 = 0.14;
+pub const NAO_HEIGHT: f64 = 0.57;
+pub const BALL_RADIUS: f64 = 0.05;
 
 /// A spectator where one frame sees it: wall, span along it, heights, colour.
 #[derive(Clone, Copy, Debug)]
@@ -74,13 +75,18 @@ struct FigureAt {
     colour: [u8; 3],
 }
 
-/// Renders images; holds the camera rays of one resolution.
+/// Renders images at one resolution.
 #[derive(Clone, Debug)]
 pub struct Renderer {
     intrinsics: Intrinsics,
-    /// Scratch: the spectators of the frame being rendered.
+    /// Scratch: the spectators, the objects and those of the current row.
     figures: Vec<FigureAt>,
-    rays: Vec<[f64; 3]>,
+    objects: Vec<Object>,
+    active: Vec<Object>,
+    /// Camera-frame ray components: `(cx − u) / fx` per column, `(cy − v) / fy`
+    /// per row (the ray through a pixel is `[1, column, row]`).
+    columns: Vec<f64>,
+    rows: Vec<f64>,
     carpet: [u8; 3],
     line: [u8; 3],
     white: [u8; 3],
@@ -89,16 +95,19 @@ pub struct Renderer {
 
 impl Renderer {
     pub fn new(intrinsics: Intrinsics) -> Self {
-        let mut rays = Vec::with_capacity(intrinsics.width as usize * intrinsics.height as usize);
-        for v in 0..intrinsics.height {
-            for u in 0..intrinsics.width {
-                rays.push(intrinsics.ray(f64::from(u) + 0.5, f64::from(v) + 0.5));
-            }
-        }
+        let columns = (0..intrinsics.width)
+            .map(|u| intrinsics.ray(f64::from(u) + 0.5, 0.0)[1])
+            .collect();
+        let rows = (0..intrinsics.height)
+            .map(|v| intrinsics.ray(0.0, f64::from(v) + 0.5)[2])
+            .collect();
         Self {
             intrinsics,
             figures: Vec::new(),
-            rays,
+            objects: Vec::new(),
+            active: Vec::new(),
+            columns,
+            rows,
             carpet: rgb_to_ycbcr_u8([40, 120, 50]),
             line: rgb_to_ycbcr_u8([235, 240, 235]),
             white: rgb_to_ycbcr_u8([245, 245, 245]),
@@ -144,39 +153,124 @@ impl Renderer {
                 colour: f.colour,
             });
         }
-        let mut noise = fx.noise_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        for (pair, chunk) in out.data.chunks_exact_mut(4).enumerate() {
-            let mut ys = [0u8; 2];
-            let mut cb = 0.0;
-            let mut cr = 0.0;
-            for k in 0..2 {
-                let ray = self.rays[pair * 2 + k];
-                let d = [
-                    r[0][0] * ray[0] + r[1][0] * ray[1] + r[2][0] * ray[2],
-                    r[0][1] * ray[0] + r[1][1] * ray[1] + r[2][1] * ray[2],
-                    r[0][2] * ray[0] + r[1][2] * ray[1] + r[2][2] * ray[2],
-                ];
-                let c = self.trace(venue, &figures, origin, d, bodies);
-                let mut y = f64::from(c[0]) * fx.gain;
-                if fx.noise > 0.0 {
-                    // xorshift: cheap, seeded, reproducible.
-                    noise ^= noise << 13;
-                    noise ^= noise >> 7;
-                    noise ^= noise << 17;
-                    let u = (noise >> 11) as f64 / (1u64 << 53) as f64;
-                    y += fx.noise * 3.4641 * (u - 0.5);
-                }
-                ys[k] = y.round().clamp(0.0, 255.0) as u8;
-                cb += f64::from(c[1]);
-                cr += f64::from(c[2]);
+        // The objects on the field with their screen rectangles.
+        let mut objects = std::mem::take(&mut self.objects);
+        objects.clear();
+        let intr = &self.intrinsics;
+        let mut add = |shape: Shape, lo: [f64; 3], hi: [f64; 3]| {
+            if let Some([u0, u1, v0, v1]) = screen_rect(intr, camera, lo, hi) {
+                objects.push(Object {
+                    shape,
+                    u0,
+                    u1,
+                    v0,
+                    v1,
+                });
             }
-            let cb = (cb / 2.0 - 128.0) * fx.gain.sqrt() + 128.0 + fx.white_balance[0];
-            let cr = (cr / 2.0 - 128.0) * fx.gain.sqrt() + 128.0 + fx.white_balance[1];
-            chunk[0] = ys[0];
-            chunk[1] = cb.round().clamp(0.0, 255.0) as u8;
-            chunk[2] = ys[1];
-            chunk[3] = cr.round().clamp(0.0, 255.0) as u8;
+        };
+        let r_post = dims::GOAL_POST_RADIUS;
+        for (gx, gy) in GOAL_POSTS {
+            add(
+                Shape::Cylinder {
+                    x: gx,
+                    y: gy,
+                    radius: r_post,
+                    height: dims::GOAL_HEIGHT,
+                    jersey: None,
+                },
+                [gx - r_post, gy - r_post, 0.0],
+                [gx + r_post, gy + r_post, dims::GOAL_HEIGHT],
+            );
         }
+        for sign in [1.0f64, -1.0] {
+            let x = sign * dims::GOAL_POST_X;
+            add(
+                Shape::Crossbar { x },
+                [x - r_post, -dims::GOAL_POST_Y, dims::GOAL_HEIGHT - r_post],
+                [x + r_post, dims::GOAL_POST_Y, dims::GOAL_HEIGHT + r_post],
+            );
+        }
+        for b in bodies {
+            match *b {
+                Body::Robot { x, y, colour, fallen } => {
+                    let (radius, height) = if fallen {
+                        (0.25, 0.2)
+                    } else {
+                        (NAO_RADIUS, NAO_HEIGHT)
+                    };
+                    add(
+                        Shape::Cylinder {
+                            x,
+                            y,
+                            radius,
+                            height,
+                            jersey: Some(if fallen { self.white } else { colour }),
+                        },
+                        [x - radius, y - radius, 0.0],
+                        [x + radius, y + radius, height],
+                    );
+                }
+                Body::Ball { x, y } => add(
+                    Shape::Ball { x, y },
+                    [x - BALL_RADIUS, y - BALL_RADIUS, 0.0],
+                    [x + BALL_RADIUS, y + BALL_RADIUS, 2.0 * BALL_RADIUS],
+                ),
+            }
+        }
+        let mut active = std::mem::take(&mut self.active);
+        let mut noise = fx.noise_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let chroma_gain = fx.gain.sqrt();
+        let to_u8 = |v: f64| (v + 0.5).clamp(0.0, 255.0) as u8;
+        let row_bytes = w as usize * 2;
+        for (v, row) in out.data.chunks_exact_mut(row_bytes).enumerate() {
+            active.clear();
+            active.extend(
+                objects
+                    .iter()
+                    .filter(|ob| (ob.v0..ob.v1).contains(&(v as u32)))
+                    .copied(),
+            );
+            // The ray through (u, v) in the field frame: r0 + column(u)·r1 + row(v)·r2.
+            let b = self.rows[v];
+            let base = [
+                r[0][0] + b * r[2][0],
+                r[0][1] + b * r[2][1],
+                r[0][2] + b * r[2][2],
+            ];
+            for (pair, chunk) in row.chunks_exact_mut(4).enumerate() {
+                let mut ys = [0u8; 2];
+                let mut cb = 0.0;
+                let mut cr = 0.0;
+                for k in 0..2 {
+                    let u = pair * 2 + k;
+                    let a = self.columns[u];
+                    let d = [
+                        base[0] + a * r[1][0],
+                        base[1] + a * r[1][1],
+                        base[2] + a * r[1][2],
+                    ];
+                    let c = self.trace(venue, &figures, &active, u as u32, origin, d);
+                    let mut y = f64::from(c[0]) * fx.gain;
+                    if fx.noise > 0.0 {
+                        // xorshift: cheap, seeded, reproducible.
+                        noise ^= noise << 13;
+                        noise ^= noise >> 7;
+                        noise ^= noise << 17;
+                        let q = (noise >> 11) as f64 / (1u64 << 53) as f64;
+                        y += fx.noise * 3.4641 * (q - 0.5);
+                    }
+                    ys[k] = to_u8(y);
+                    cb += f64::from(c[1]);
+                    cr += f64::from(c[2]);
+                }
+                chunk[0] = ys[0];
+                chunk[1] = to_u8((cb / 2.0 - 128.0) * chroma_gain + 128.0 + fx.white_balance[0]);
+                chunk[2] = ys[1];
+                chunk[3] = to_u8((cr / 2.0 - 128.0) * chroma_gain + 128.0 + fx.white_balance[1]);
+            }
+        }
+        self.objects = objects;
+        self.active = active;
         self.figures = figures;
         if fx.blur_px >= 1.0 {
             motion_blur(out, fx.blur_px);
@@ -188,24 +282,56 @@ impl Renderer {
         &self,
         venue: &Venue,
         figures: &[FigureAt],
+        objects: &[Object],
+        u: u32,
         o: [f64; 3],
         d: [f64; 3],
-        bodies: &[Body],
     ) -> [u8; 3] {
         let mut best = f64::INFINITY;
         let mut colour = venue.ceiling;
         // Ceiling and floor.
         if d[2] > 1e-9 {
             best = (venue.ceiling_height - o[2]) / d[2];
+            if let Some(c) = &venue.ceiling_texture {
+                let [x0, y0, x1, y1] = c.bounds;
+                let x = o[0] + best * d[0];
+                let y = o[1] + best * d[1];
+                colour = c.texture.sample(
+                    ((x - x0) / (x1 - x0)).clamp(0.0, 1.0),
+                    ((y1 - y) / (y1 - y0)).clamp(0.0, 1.0),
+                );
+            }
         } else if d[2] < -1e-9 {
             best = -o[2] / d[2];
             let x = o[0] + best * d[0];
             let y = o[1] + best * d[1];
-            colour = match floor_at(x, y) {
+            colour = match FloorMap::shared().get(x, y) {
                 Floor::Line => self.line,
                 Floor::Carpet => self.carpet,
                 Floor::Beyond => venue.floor,
             };
+        }
+        // The panorama, seen from inside: the far root of the ray and the cylinder.
+        if let Some(p) = &venue.panorama {
+            let a = d[0] * d[0] + d[1] * d[1];
+            if a > 1e-12 {
+                let b = o[0] * d[0] + o[1] * d[1];
+                let c = o[0] * o[0] + o[1] * o[1] - p.radius * p.radius;
+                let disc = b * b - a * c;
+                if disc >= 0.0 {
+                    let t = (-b + disc.sqrt()) / a;
+                    let z = o[2] + t * d[2];
+                    if t > 1e-6 && t < best && (p.bottom..=p.top).contains(&z) {
+                        let az = (o[1] + t * d[1])
+                            .atan2(o[0] + t * d[0])
+                            .rem_euclid(std::f64::consts::TAU)
+                            / std::f64::consts::TAU;
+                        let u = if p.clockwise { 1.0 - az } else { az };
+                        best = t;
+                        colour = p.texture.sample(u, (p.top - z) / (p.top - p.bottom));
+                    }
+                }
+            }
         }
         // Walls.
         for (index, wall) in venue.walls.iter().enumerate() {
@@ -214,13 +340,14 @@ impl Renderer {
             // Normal of the wall's vertical plane.
             let (nx, ny) = (-ey, ex);
             let denom = nx * d[0] + ny * d[1];
-            if denom.abs() < 1e-12 {
+            let num = nx * (wall.from[0] - o[0]) + ny * (wall.from[1] - o[1]);
+            // t = num / denom must lie in (1e-6, best): decided without dividing,
+            // since most rays (those that meet the floor first) miss every wall.
+            let (num, denom) = if denom < 0.0 { (-num, -denom) } else { (num, denom) };
+            if denom < 1e-12 || num <= 1e-6 * denom || num >= best * denom {
                 continue;
             }
-            let t = (nx * (wall.from[0] - o[0]) + ny * (wall.from[1] - o[1])) / denom;
-            if t <= 1e-6 || t >= best {
-                continue;
-            }
+            let t = num / denom;
             let px = o[0] + t * d[0];
             let py = o[1] + t * d[1];
             let z = o[2] + t * d[2];
@@ -245,56 +372,49 @@ impl Renderer {
                     },
                 );
         }
-        // Goal posts and crossbars.
-        for (gx, gy) in GOAL_POSTS {
-            if let Some(t) = cylinder_hit(o, d, gx, gy, dims::GOAL_POST_RADIUS, dims::GOAL_HEIGHT) {
-                if t < best {
-                    best = t;
-                    colour = self.white;
-                }
+        // Goal posts, crossbars, robots and the ball: only those whose screen
+        // rectangle holds this pixel.
+        for ob in objects {
+            if u < ob.u0 || u >= ob.u1 {
+                continue;
             }
-        }
-        for sign in [1.0f64, -1.0] {
-            // The crossbar as a thin box along y at the goal's height.
-            let x = sign * dims::GOAL_POST_X;
-            if d[0].abs() > 1e-9 {
-                let t = (x - o[0]) / d[0];
-                if t > 0.0 && t < best {
-                    let y = o[1] + t * d[1];
-                    let z = o[2] + t * d[2];
-                    if y.abs() <= dims::GOAL_POST_Y && (z - dims::GOAL_HEIGHT).abs() <= dims::GOAL_POST_RADIUS
-                    {
-                        best = t;
-                        colour = self.white;
-                    }
-                }
-            }
-        }
-        for b in bodies {
-            match *b {
-                Body::Robot {
+            match ob.shape {
+                Shape::Cylinder {
                     x,
                     y,
-                    colour: c,
-                    fallen,
+                    radius,
+                    height,
+                    jersey,
                 } => {
-                    let height = if fallen { 0.2 } else { NAO_HEIGHT };
-                    let radius = if fallen { 0.25 } else { NAO_RADIUS };
                     if let Some(t) = cylinder_hit(o, d, x, y, radius, height) {
                         if t < best {
                             best = t;
                             let z = o[2] + t * d[2];
-                            colour = if !fallen && (0.25..0.45).contains(&z) {
-                                c
-                            } else if z < 0.08 {
-                                self.grey
-                            } else {
-                                self.white
+                            colour = match jersey {
+                                None => self.white,
+                                Some(c) if (0.25..0.45).contains(&z) => c,
+                                Some(_) if z < 0.08 => self.grey,
+                                Some(_) => self.white,
                             };
                         }
                     }
                 }
-                Body::Ball { x, y } => {
+                Shape::Crossbar { x } => {
+                    if d[0].abs() > 1e-9 {
+                        let t = (x - o[0]) / d[0];
+                        if t > 0.0 && t < best {
+                            let y = o[1] + t * d[1];
+                            let z = o[2] + t * d[2];
+                            if y.abs() <= dims::GOAL_POST_Y
+                                && (z - dims::GOAL_HEIGHT).abs() <= dims::GOAL_POST_RADIUS
+                            {
+                                best = t;
+                                colour = self.white;
+                            }
+                        }
+                    }
+                }
+                Shape::Ball { x, y } => {
                     if let Some(t) = sphere_hit(o, d, [x, y, BALL_RADIUS], BALL_RADIUS) {
                         if t < best {
                             best = t;
@@ -313,8 +433,87 @@ impl Renderer {
     }
 }
 
+/// What an object on the field is, for the ray caster.
+#[derive(Clone, Copy, Debug)]
+enum Shape {
+    /// An upright cylinder on the floor; white, or a robot with a jersey band.
+    Cylinder {
+        x: f64,
+        y: f64,
+        radius: f64,
+        height: f64,
+        jersey: Option<[u8; 3]>,
+    },
+    /// A goal's crossbar at `x`.
+    Crossbar {
+        x: f64,
+    },
+    Ball {
+        x: f64,
+        y: f64,
+    },
+}
+
+/// An object with the image rectangle that holds it (columns `u0..u1`, rows
+/// `v0..v1`), so most rays skip it without a test.
+#[derive(Clone, Copy, Debug)]
+struct Object {
+    shape: Shape,
+    u0: u32,
+    u1: u32,
+    v0: u32,
+    v1: u32,
+}
+
+/// The image rectangle of an axis-aligned box `[lo, hi]`, conservatively: the
+/// bounding box of its projected corners, the whole image if the camera is inside
+/// or beside it, `None` when it lies behind the camera.
+fn screen_rect(
+    intrinsics: &Intrinsics,
+    camera: &CameraToField,
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> Option<[u32; 4]> {
+    let inverse = camera.inverse();
+    let (w, h) = (f64::from(intrinsics.width), f64::from(intrinsics.height));
+    let mut min = [f64::INFINITY; 2];
+    let mut max = [f64::NEG_INFINITY; 2];
+    let mut behind = 0;
+    for i in 0..8 {
+        let p = Point3::<Field>::new(
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        );
+        let c = inverse.transform(p);
+        match intrinsics.project([c.x, c.y, c.z]) {
+            Some(uv) if c.x > 0.01 => {
+                for k in 0..2 {
+                    min[k] = min[k].min(uv[k]);
+                    max[k] = max[k].max(uv[k]);
+                }
+            }
+            _ => behind += 1,
+        }
+    }
+    if behind == 8 {
+        return None;
+    }
+    if behind > 0 {
+        return Some([0, intrinsics.width, 0, intrinsics.height]);
+    }
+    let clip = |v: f64, m: f64| v.clamp(0.0, m) as u32;
+    let r = [
+        clip(min[0].floor() - 1.0, w),
+        clip(max[0].ceil() + 2.0, w),
+        clip(min[1].floor() - 1.0, h),
+        clip(max[1].ceil() + 2.0, h),
+    ];
+    (r[1] > r[0] && r[3] > r[2]).then_some(r)
+}
+
 /// Blurs every row horizontally with a box of `length` pixels (a camera panning
-/// while its shutter is open).
+/// while its shutter is open). Running sums: linear in the image size.
 pub fn motion_blur(img: &mut YuyvBuffer, length: f64) {
     let k = (length.round() as usize).max(1);
     if k < 2 {
@@ -322,26 +521,36 @@ pub fn motion_blur(img: &mut YuyvBuffer, length: f64) {
     }
     let w = img.width as usize;
     let mut row = vec![0u8; w * 2];
+    // Box `[x - half, x - half + k)` clipped to `[0, n)`, over elements `first + step * i`.
+    let blur = |line: &mut [u8], row: &[u8], n: usize, k: usize, first: usize, step: usize| {
+        let half = k / 2;
+        // Dividing by the full box as a multiplication (within one level).
+        let full = k as u32;
+        let inv = 65536_u32.div_ceil(full);
+        let at = |i: usize| u32::from(row[first + step * i]);
+        let mut sum: u32 = (0..(k - half).min(n)).map(at).sum();
+        let (mut a, mut b) = (0usize, (k - half).min(n));
+        for x in 0..n {
+            let (na, nb) = (x.saturating_sub(half), (x + k - half).min(n));
+            while b < nb {
+                sum += at(b);
+                b += 1;
+            }
+            while a < na {
+                sum -= at(a);
+                a += 1;
+            }
+            let n = (b - a) as u32;
+            line[first + step * x] = if n == full { (sum * inv) >> 16 } else { sum / n } as u8;
+        }
+    };
     for line in img.data.chunks_exact_mut(w * 2) {
         row.copy_from_slice(line);
-        // Y of each pixel: a box of k pixels centred on it.
-        let half = k / 2;
-        for x in 0..w {
-            let (a, b) = (x.saturating_sub(half), (x + k - half).min(w));
-            let sum: u32 = (a..b).map(|i| u32::from(row[2 * i])).sum();
-            line[2 * x] = (sum / (b - a) as u32) as u8;
-        }
-        // Cb and Cr of each pixel pair: a box of k / 2 pairs.
-        let pairs = w / 2;
+        // Y of each pixel; Cb and Cr of each pixel pair over half as many pairs.
+        blur(line, &row, w, k, 0, 2);
         let kp = (k / 2).max(1);
-        let halfp = kp / 2;
-        for p in 0..pairs {
-            let (a, b) = (p.saturating_sub(halfp), (p + kp - halfp).min(pairs));
-            for off in [1, 3] {
-                let sum: u32 = (a..b).map(|i| u32::from(row[4 * i + off])).sum();
-                line[4 * p + off] = (sum / (b - a) as u32) as u8;
-            }
-        }
+        blur(line, &row, w / 2, kp, 1, 4);
+        blur(line, &row, w / 2, kp, 3, 4);
     }
 }
 

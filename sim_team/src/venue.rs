@@ -81,12 +81,35 @@ impl Figure {
     }
 }
 
+/// A cylindrical panorama around the centre spot, seen from inside: its texture's
+/// left edge at azimuth 0 (+x), azimuth growing counter-clockwise across the
+/// texture (or clockwise).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Panorama {
+    pub radius: f64,
+    pub bottom: f64,
+    pub top: f64,
+    pub clockwise: bool,
+    pub texture: Texture,
+}
+
+/// A ceiling image stretched over a rectangle `[x0, y0, x1, y1]` (texture row 0
+/// at y1, column 0 at x0).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ceiling {
+    pub bounds: [f64; 4],
+    pub texture: Texture,
+}
+
 /// The room around the field.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Venue {
     pub walls: Vec<Wall>,
     /// People who move in front of the walls.
     pub figures: Vec<Figure>,
+    pub panorama: Option<Panorama>,
+    /// A ceiling image; `None`: the plain colour `ceiling`.
+    pub ceiling_texture: Option<Ceiling>,
     /// Height and colour of the ceiling; rays that meet no wall end there.
     pub ceiling_height: f64,
     pub ceiling: [u8; 3],
@@ -155,6 +178,8 @@ impl Venue {
         Self {
             walls,
             figures,
+            panorama: None,
+            ceiling_texture: None,
             ceiling_height: height,
             ceiling: rgb_to_ycbcr_u8([235, 235, 230]),
             floor: rgb_to_ycbcr_u8([120, 118, 112]),

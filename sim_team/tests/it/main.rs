@@ -1,3 +1,5 @@
-//! Integration tests of the simulator driving the room awareness.
+//! Integration tests of the simulator: the paper's protocol, games, the CLI.
 
-mod head_only;
+mod cli;
+mod experiments;
+mod games;

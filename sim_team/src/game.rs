@@ -1,0 +1,165 @@
+//! A five-against-five game: a warm-up in which every robot stands at its
+//! kick-off position, correctly localised, and learns the hall; then kick-off,
+//! with some robots put down mirrored (a bad start), and play with falls and
+//! penalties. Reports per robot the time spent mirrored and the commands sent.
+
+use robot_agent::frames::RobotPose;
+use robot_agent::RoomAwarenessParams;
+use serde::Serialize;
+
+use crate::venue::Venue;
+use crate::world::{EventKind, Plan, RobotSetup, RobotStats, World, WorldParams};
+
+/// Settings of a game.
+#[derive(Clone, Debug)]
+pub struct GameSettings {
+    /// Warm-up (learning at the correct pose) before kick-off, seconds.
+    pub warm_up_s: f64,
+    /// Playing time after kick-off, seconds.
+    pub duration_s: f64,
+    /// Room awareness of every robot; `None`: self-localization only.
+    pub awareness: Option<RoomAwarenessParams>,
+    /// Field players of each team put down mirrored at kick-off.
+    pub mirrored_starts: usize,
+    /// Robots per team (1 to 5).
+    pub robots_per_team: usize,
+    /// The world; falls and penalties default to a busy game.
+    pub world: WorldParams,
+}
+
+impl Default for GameSettings {
+    fn default() -> Self {
+        Self {
+            warm_up_s: 20.0,
+            duration_s: 120.0,
+            awareness: Some(RoomAwarenessParams::default()),
+            mirrored_starts: 1,
+            robots_per_team: 5,
+            world: WorldParams {
+                falls_per_minute: 0.5,
+                penalties_per_minute: 0.25,
+                penalty_s: 30.0,
+                ..WorldParams::default()
+            },
+        }
+    }
+}
+
+/// Kick-off positions (own half, team frame) of players 1 to 5; player 1 keeps goal.
+pub const HOMES: [[f64; 2]; 5] = [[-4.2, 0.0], [-2.8, 1.2], [-2.8, -1.2], [-1.5, 0.5], [-0.9, -0.6]];
+
+/// The robots of both teams.
+pub fn setups(settings: &GameSettings) -> Vec<RobotSetup> {
+    let n = settings.robots_per_team.clamp(1, HOMES.len());
+    let mut v = Vec::new();
+    for team in 0..2u8 {
+        for (k, home) in HOMES.iter().take(n).enumerate() {
+            // Facing the opponent goal.
+            let start = RobotPose::new(home[0], home[1], 0.0);
+            v.push(RobotSetup {
+                team,
+                player: k as u8 + 1,
+                start,
+                believed_start: start,
+                plan: Plan::Stand,
+                awareness: settings.awareness.clone(),
+                accidents: false,
+            });
+        }
+    }
+    v
+}
+
+/// One robot's line of the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RobotLine {
+    pub team: u8,
+    pub player: u8,
+    pub started_mirrored: bool,
+    pub mirrored_s: f64,
+    pub flips: u32,
+    pub purges: u32,
+    pub resets: u32,
+    pub wrong_signals: u32,
+    pub falls: u32,
+    pub penalties: u32,
+    /// Position error at the end, metres.
+    pub final_error_m: f64,
+}
+
+/// What a game gave.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GameReport {
+    pub robots: Vec<RobotLine>,
+    pub score: [u32; 2],
+    pub simulated_s: f64,
+    /// Goals: time after kick-off and the team that scored.
+    pub goals: Vec<(f64, u8)>,
+}
+
+/// Plays a game; `on_second` is called with the simulated time after kick-off
+/// once per simulated second.
+pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64)) -> GameReport {
+    let setups = setups(settings);
+    let mut world = World::new(&settings.world, venue, &setups);
+    let rate = settings.world.rate_hz;
+    for _ in 0..(settings.warm_up_s * rate).round() as u64 {
+        world.step();
+    }
+    let kick_off = world.time();
+    let per_team = setups.len() / 2;
+    let mut mirrored = vec![false; setups.len()];
+    for i in 0..setups.len() {
+        let field_player_rank = i % per_team;
+        let Some(r) = world.robot_mut(i) else { continue };
+        r.plan = Plan::Play {
+            home: HOMES[field_player_rank],
+            goalkeeper: r.player == 1,
+        };
+        r.set_accidents(true);
+        r.stats = RobotStats::default();
+        // Field players 2, 3, ... of each team start mirrored.
+        if field_player_rank >= 1 && field_player_rank <= settings.mirrored_starts {
+            r.mislocalize();
+            mirrored[i] = true;
+        }
+    }
+    let _ = world.drain_events();
+    let mut goals = Vec::new();
+    let steps = (settings.duration_s * rate).round() as u64;
+    for k in 0..steps {
+        world.step();
+        for e in world.drain_events() {
+            if let EventKind::Goal { team } = e.kind {
+                goals.push((e.time - kick_off, team));
+            }
+        }
+        if (k + 1) % (rate.round() as u64).max(1) == 0 {
+            on_second(world.time() - kick_off);
+        }
+    }
+    let robots = world
+        .robots()
+        .iter()
+        .zip(&mirrored)
+        .map(|(r, &m)| RobotLine {
+            team: r.team,
+            player: r.player,
+            started_mirrored: m,
+            mirrored_s: r.stats.mirrored_s,
+            flips: r.stats.flips,
+            purges: r.stats.purges,
+            resets: r.stats.resets,
+            wrong_signals: r.stats.wrong_signals,
+            falls: r.stats.falls,
+            penalties: r.stats.penalties,
+            final_error_m: r.pose_error().0,
+        })
+        .collect();
+    GameReport {
+        robots,
+        score: world.score,
+        simulated_s: world.time() - kick_off,
+        goals,
+    }
+}

@@ -1,0 +1,805 @@
+//! The simulated world: robots of two teams on the field in a venue, their motion
+//! (walking on their own localization, head scans, falls, penalties), their
+//! self-localization and, where enabled, their room awareness, all advanced by one
+//! simulated clock with seeded randomness. The same seed gives the same run.
+//!
+//! Frames: every robot's pose, plan and belief are in its *team's* field frame
+//! (own goal at −x, as in SPL code). Team 0's frame is the world frame; team 1's is
+//! the world frame turned by half a circle, which is exactly the point mirror, so
+//! [`RobotPose::mirrored`] converts between them. The renderer and the ball work in
+//! the world frame.
+
+use std::f64::consts::{PI, TAU};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use robot_agent::camera::{
+    camera_pose, project_field_point, CameraParams, HeadAngles, Intrinsics, TorsoTilt,
+};
+use robot_agent::frames::{normalize_angle, CameraToField, Field, Point2, Point3, RobotPose};
+use robot_agent::histogram::PixelRect;
+use robot_agent::image::YuyvBuffer;
+use robot_agent::{
+    Command, FrameInput, FrameOutput, RobotState, RoomAwareness, RoomAwarenessParams, SelfLocalization,
+};
+
+use crate::field::dims;
+use crate::localization::{LocalizationParams, MonteCarloLocalization, Percept};
+use crate::perception::{perceive, PerceptionParams};
+use crate::render::{Body, Effects, Renderer, BALL_RADIUS, NAO_HEIGHT, NAO_RADIUS};
+use crate::venue::Venue;
+
+/// Disturbances of the images, each with a strength (0: off).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Disturbances {
+    /// Lighting drift: 1 swings the gain by ±20 % and the white balance by ±8
+    /// levels over a minute or two.
+    pub lighting: f64,
+    /// Share of the venue's walking spectators present.
+    pub spectators: f64,
+    /// Camera noise, standard deviation in Y levels.
+    pub noise: f64,
+    /// Exposure time, milliseconds: the motion blur of a turning head.
+    pub exposure_ms: f64,
+}
+
+impl Disturbances {
+    pub const NONE: Self = Self {
+        lighting: 0.0,
+        spectators: 0.0,
+        noise: 0.0,
+        exposure_ms: 0.0,
+    };
+    /// What a competition hall does to the images.
+    pub const COMPETITION: Self = Self {
+        lighting: 0.5,
+        spectators: 0.5,
+        noise: 3.0,
+        exposure_ms: 8.0,
+    };
+}
+
+/// Settings of the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldParams {
+    /// Image size rendered for each robot.
+    pub width: u32,
+    pub height: u32,
+    /// Camera model used for rendering.
+    pub camera: CameraParams,
+    /// Ticks per second: camera frames, percepts, localization and room awareness.
+    pub rate_hz: f64,
+    /// Walking speed, m/s, and turning speed, rad/s.
+    pub walk_speed: f64,
+    pub turn_speed: f64,
+    /// How far the true motion strays from the commanded one (what odometry
+    /// reports): share of the distance, and radians per radian turned.
+    pub motion_noise: [f64; 2],
+    /// Falls per minute of a walking robot; time lying, seconds (range).
+    pub falls_per_minute: f64,
+    pub lying_s: [f64; 2],
+    /// Penalties per minute of a field player; time off the field, seconds.
+    pub penalties_per_minute: f64,
+    pub penalty_s: f64,
+    pub disturbances: Disturbances,
+    pub localization: LocalizationParams,
+    pub perception: PerceptionParams,
+    pub seed: u64,
+}
+
+impl Default for WorldParams {
+    fn default() -> Self {
+        Self {
+            width: 320,
+            height: 240,
+            camera: CameraParams::default(),
+            rate_hz: 10.0,
+            walk_speed: 0.25,
+            turn_speed: 0.8,
+            motion_noise: [0.05, 0.05],
+            falls_per_minute: 0.0,
+            lying_s: [3.0, 6.0],
+            penalties_per_minute: 0.0,
+            penalty_s: 45.0,
+            disturbances: Disturbances::NONE,
+            localization: LocalizationParams::default(),
+            perception: PerceptionParams::default(),
+            seed: 1,
+        }
+    }
+}
+
+/// What a robot is doing.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Plan {
+    /// Stands and scans with its head.
+    Stand,
+    /// Walks to these points (team frame) one after the other on its own
+    /// localization, then stands.
+    Route(Vec<[f64; 2]>),
+    /// Plays: a field player goes to the ball when it is its team's nearest, else
+    /// to its home position; a goalkeeper keeps to its home position.
+    Play { home: [f64; 2], goalkeeper: bool },
+}
+
+/// How a robot starts.
+#[derive(Clone, Debug)]
+pub struct RobotSetup {
+    /// 0 or 1.
+    pub team: u8,
+    /// 1 to 5 (or more in tests).
+    pub player: u8,
+    /// True start pose, team frame.
+    pub start: RobotPose,
+    /// Where its self-localization believes it starts (usually `start`; its
+    /// mirror for a bad start).
+    pub believed_start: RobotPose,
+    pub plan: Plan,
+    /// Room awareness with these parameters; `None`: self-localization only.
+    pub awareness: Option<RoomAwarenessParams>,
+    /// Whether falls and penalties happen to this robot.
+    pub accidents: bool,
+}
+
+/// What a robot is busy with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Activity {
+    Playing,
+    Fallen { get_up_at: f64, heading_change: f64 },
+    Penalised { back_at: f64 },
+}
+
+/// Counts of one robot over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RobotStats {
+    /// Time on the field with the estimate nearer the mirrored truth, seconds.
+    pub mirrored_s: f64,
+    pub flips: u32,
+    pub purges: u32,
+    pub resets: u32,
+    /// Flips sent while the pose was right.
+    pub wrong_signals: u32,
+    pub falls: u32,
+    pub penalties: u32,
+}
+
+/// Something that happened.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Event {
+    pub time: f64,
+    /// Index of the robot in [`World::robots`].
+    pub robot: usize,
+    pub kind: EventKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EventKind {
+    /// A room-awareness command; whether the pose was right before it.
+    Command {
+        command: Command,
+        pose_was_right: bool,
+    },
+    Fell,
+    GotUp,
+    Penalised,
+    Unpenalised,
+    /// A goal for this team (0 or 1).
+    Goal {
+        team: u8,
+    },
+}
+
+/// One simulated robot.
+#[derive(Debug)]
+pub struct SimRobot {
+    pub team: u8,
+    pub player: u8,
+    /// True pose, team frame.
+    pub truth: RobotPose,
+    pub head: HeadAngles,
+    pub activity: Activity,
+    pub plan: Plan,
+    pub localization: MonteCarloLocalization,
+    pub awareness: Option<RoomAwareness>,
+    /// The room awareness's output of the last frame.
+    pub last_output: Option<FrameOutput>,
+    pub stats: RobotStats,
+    accidents: bool,
+    route_next: usize,
+    head_phase: f64,
+    last_yaw: f64,
+    kick_ready_at: f64,
+    rng: ChaCha8Rng,
+}
+
+/// Position error above which a pose counts as wrong, metres.
+pub const POSE_RIGHT_M: f64 = 1.0;
+
+impl SimRobot {
+    /// The self-localization's estimate (team frame).
+    pub fn estimate(&self) -> RobotPose {
+        self.localization.estimate()
+    }
+
+    /// Position and heading error of the estimate against the truth.
+    pub fn pose_error(&self) -> (f64, f64) {
+        let e = self.estimate();
+        (
+            (e.x() - self.truth.x()).hypot(e.y() - self.truth.y()),
+            normalize_angle(e.theta() - self.truth.theta()).abs(),
+        )
+    }
+
+    /// Whether the estimate is nearer the mirrored truth than the truth (and not
+    /// simply right, which near the centre spot is both).
+    pub fn is_mirrored(&self) -> bool {
+        let e = self.estimate();
+        let m = self.truth.mirrored();
+        let to_truth = (e.x() - self.truth.x()).hypot(e.y() - self.truth.y());
+        let to_mirror = (e.x() - m.x()).hypot(e.y() - m.y());
+        to_truth > POSE_RIGHT_M && to_mirror < to_truth
+    }
+
+    /// True pose in the world frame.
+    pub fn world_pose(&self) -> RobotPose {
+        to_world(self.team, self.truth)
+    }
+
+    pub fn on_field(&self) -> bool {
+        !matches!(self.activity, Activity::Penalised { .. })
+    }
+
+    /// Lets falls and penalties happen to this robot, or not.
+    pub fn set_accidents(&mut self, on: bool) {
+        self.accidents = on;
+    }
+
+    /// Sets the self-localization to the mirrored pose (the paper's "incorrect"
+    /// initial pose).
+    pub fn mislocalize(&mut self) {
+        self.localization.reset_to(self.truth.mirrored(), 0.05, 0.05);
+    }
+}
+
+fn to_world(team: u8, pose: RobotPose) -> RobotPose {
+    if team == 0 {
+        pose
+    } else {
+        pose.mirrored()
+    }
+}
+
+fn point_to_team(team: u8, p: [f64; 2]) -> [f64; 2] {
+    if team == 0 {
+        p
+    } else {
+        [-p[0], -p[1]]
+    }
+}
+
+/// A scanning head: ±1.5 rad in 6 s, slightly down.
+pub fn head_scan(t: f64) -> HeadAngles {
+    let phase = (t / 6.0).rem_euclid(1.0);
+    let tri = if phase < 0.5 {
+        4.0 * phase - 1.0
+    } else {
+        3.0 - 4.0 * phase
+    };
+    HeadAngles {
+        yaw: 1.5 * tri,
+        pitch: 0.15,
+    }
+}
+
+/// Team 0's and team 1's jersey colours (YCbCr).
+const JERSEYS: [[u8; 3]; 2] = [[76, 85, 255], [29, 255, 107]];
+
+/// The world.
+#[derive(Debug)]
+pub struct World {
+    params: WorldParams,
+    venue: Venue,
+    renderer: Renderer,
+    robots: Vec<SimRobot>,
+    /// Ball position and velocity, world frame.
+    ball: [f64; 2],
+    ball_velocity: [f64; 2],
+    pub score: [u32; 2],
+    time: f64,
+    tick: u64,
+    events: Vec<Event>,
+    image: YuyvBuffer,
+    percepts: Vec<Percept>,
+    bodies: Vec<(usize, Body)>,
+    visible: Vec<Body>,
+    occluders: Vec<PixelRect>,
+    obstacles: Vec<Point2<Field>>,
+}
+
+impl World {
+    pub fn new(params: &WorldParams, venue: Venue, setups: &[RobotSetup]) -> Self {
+        let intrinsics = Intrinsics::from_params(&params.camera).scaled_to(params.width, params.height);
+        let robots = setups
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let seed = params
+                    .seed
+                    .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    .wrapping_add(i as u64 * 7919 + 1);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let localization = MonteCarloLocalization::new(
+                    &LocalizationParams {
+                        seed: rng.random(),
+                        ..params.localization.clone()
+                    },
+                    s.believed_start,
+                );
+                let awareness = s.awareness.as_ref().map(|p| {
+                    let mut p = p.clone();
+                    p.filter.seed = p.filter.seed.wrapping_add(seed);
+                    RoomAwareness::new(&p)
+                });
+                SimRobot {
+                    team: s.team,
+                    player: s.player,
+                    truth: s.start,
+                    head: head_scan(0.0),
+                    activity: Activity::Playing,
+                    plan: s.plan.clone(),
+                    localization,
+                    awareness,
+                    last_output: None,
+                    stats: RobotStats::default(),
+                    accidents: s.accidents,
+                    route_next: 0,
+                    head_phase: rng.random_range(0.0..6.0),
+                    last_yaw: 0.0,
+                    kick_ready_at: 0.0,
+                    rng,
+                }
+            })
+            .collect();
+        Self {
+            params: params.clone(),
+            venue,
+            renderer: Renderer::new(intrinsics),
+            robots,
+            ball: [0.0, 0.0],
+            ball_velocity: [0.0, 0.0],
+            score: [0, 0],
+            time: 0.0,
+            tick: 0,
+            events: Vec::new(),
+            image: YuyvBuffer {
+                width: 0,
+                height: 0,
+                data: Vec::new(),
+            },
+            percepts: Vec::new(),
+            bodies: Vec::new(),
+            visible: Vec::new(),
+            occluders: Vec::new(),
+            obstacles: Vec::new(),
+        }
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn params(&self) -> &WorldParams {
+        &self.params
+    }
+
+    pub fn robots(&self) -> &[SimRobot] {
+        &self.robots
+    }
+
+    pub fn robot_mut(&mut self, index: usize) -> Option<&mut SimRobot> {
+        self.robots.get_mut(index)
+    }
+
+    pub fn ball(&self) -> [f64; 2] {
+        self.ball
+    }
+
+    /// Takes the events since the last call.
+    pub fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// Whether a route plan has been walked to its end.
+    pub fn route_done(&self, index: usize) -> bool {
+        self.robots
+            .get(index)
+            .is_some_and(|r| matches!(&r.plan, Plan::Route(points) if r.route_next >= points.len()))
+    }
+
+    /// Advances the world by one tick.
+    pub fn step(&mut self) {
+        let dt = 1.0 / self.params.rate_hz;
+        let t = self.time;
+        // Where everybody is at the start of the tick (world frame).
+        self.bodies.clear();
+        for (i, r) in self.robots.iter().enumerate() {
+            if r.on_field() {
+                let p = r.world_pose();
+                self.bodies.push((
+                    i,
+                    Body::Robot {
+                        x: p.x(),
+                        y: p.y(),
+                        colour: JERSEYS[usize::from(r.team.min(1))],
+                        fallen: matches!(r.activity, Activity::Fallen { .. }),
+                    },
+                ));
+            }
+        }
+        let strikers = self.strikers();
+        for i in 0..self.robots.len() {
+            self.step_robot(i, t, dt, strikers);
+        }
+        self.step_ball(dt);
+        self.time += dt;
+        self.tick += 1;
+    }
+
+    /// Each team's field player truly nearest the ball (the team's ball model).
+    fn strikers(&self) -> [Option<usize>; 2] {
+        let mut best = [(f64::INFINITY, None), (f64::INFINITY, None)];
+        for (i, r) in self.robots.iter().enumerate() {
+            if let Plan::Play {
+                goalkeeper: false, ..
+            } = r.plan
+            {
+                if r.activity == Activity::Playing {
+                    let p = r.world_pose();
+                    let d = (p.x() - self.ball[0]).hypot(p.y() - self.ball[1]);
+                    let team = usize::from(r.team.min(1));
+                    if d < best[team].0 {
+                        best[team] = (d, Some(i));
+                    }
+                }
+            }
+        }
+        [best[0].1, best[1].1]
+    }
+
+    fn step_robot(&mut self, i: usize, t: f64, dt: f64, strikers: [Option<usize>; 2]) {
+        let p = self.params.clone();
+        let ball_world = self.ball;
+        let r = &mut self.robots[i];
+        // Accidents and their ends.
+        match r.activity {
+            Activity::Penalised { back_at } if t >= back_at => {
+                // Back at the touchline of the own half, on the side away from the ball.
+                let ball = point_to_team(r.team, ball_world);
+                let side = if ball[1] > 0.0 { -1.0 } else { 1.0 };
+                r.truth = RobotPose::new(-dims::PENALTY_MARK_X, side * 3.5, -side * PI / 2.0);
+                // The robot knows its half but not the touchline.
+                r.localization.reset_to_any(
+                    &[
+                        RobotPose::new(-dims::PENALTY_MARK_X, 3.5, -PI / 2.0),
+                        RobotPose::new(-dims::PENALTY_MARK_X, -3.5, PI / 2.0),
+                    ],
+                    0.1,
+                    0.1,
+                );
+                r.activity = Activity::Playing;
+                self.events.push(Event {
+                    time: t,
+                    robot: i,
+                    kind: EventKind::Unpenalised,
+                });
+            }
+            Activity::Penalised { .. } => return,
+            Activity::Fallen {
+                get_up_at,
+                heading_change,
+            } if t >= get_up_at => {
+                r.truth = RobotPose::new(
+                    r.truth.x(),
+                    r.truth.y(),
+                    normalize_angle(r.truth.theta() + heading_change),
+                );
+                // The robot's own software forgets its heading when it gets up.
+                r.localization.reset_orientation();
+                r.activity = Activity::Playing;
+                self.events.push(Event {
+                    time: t,
+                    robot: i,
+                    kind: EventKind::GotUp,
+                });
+            }
+            Activity::Playing if r.accidents => {
+                let field_player = matches!(
+                    r.plan,
+                    Plan::Play {
+                        goalkeeper: false,
+                        ..
+                    }
+                );
+                if field_player && r.rng.random::<f64>() < p.penalties_per_minute / 60.0 * dt {
+                    r.activity = Activity::Penalised {
+                        back_at: t + p.penalty_s,
+                    };
+                    r.stats.penalties += 1;
+                    self.events.push(Event {
+                        time: t,
+                        robot: i,
+                        kind: EventKind::Penalised,
+                    });
+                    return;
+                }
+                if r.rng.random::<f64>() < p.falls_per_minute / 60.0 * dt {
+                    let lying = r.rng.random_range(p.lying_s[0]..=p.lying_s[1].max(p.lying_s[0]));
+                    let heading_change = r.rng.random_range(-PI..PI);
+                    let n = Normal::new(0.0, 0.05).ok();
+                    let (dx, dy) = n.map_or((0.0, 0.0), |n| (n.sample(&mut r.rng), n.sample(&mut r.rng)));
+                    r.truth = RobotPose::new(r.truth.x() + dx, r.truth.y() + dy, r.truth.theta());
+                    r.activity = Activity::Fallen {
+                        get_up_at: t + lying,
+                        heading_change,
+                    };
+                    r.stats.falls += 1;
+                    self.events.push(Event {
+                        time: t,
+                        robot: i,
+                        kind: EventKind::Fell,
+                    });
+                }
+            }
+            _ => {}
+        }
+        let fallen = matches!(r.activity, Activity::Fallen { .. });
+
+        // Walking on the robot's own localization.
+        let estimate = r.localization.estimate();
+        let ball_rel = r.truth.inverse().transform(Point2::new(
+            point_to_team(r.team, ball_world)[0],
+            point_to_team(r.team, ball_world)[1],
+        ));
+        let is_striker = strikers[usize::from(r.team.min(1))] == Some(i);
+        let goal = match &r.plan {
+            Plan::Stand => None,
+            Plan::Route(points) => {
+                if let Some(target) = points.get(r.route_next) {
+                    let rel = estimate.inverse().transform(Point2::new(target[0], target[1]));
+                    if rel.norm() < 0.15 {
+                        r.route_next += 1;
+                    }
+                    Some(rel)
+                } else {
+                    None
+                }
+            }
+            Plan::Play { home, .. } => {
+                if is_striker {
+                    Some(ball_rel)
+                } else {
+                    Some(estimate.inverse().transform(Point2::new(home[0], home[1])))
+                }
+            }
+        };
+        let (mut forward, mut turn) = (0.0, 0.0);
+        if let (Some(rel), false) = (goal, fallen) {
+            let d = rel.norm();
+            if d > 0.1 {
+                let a = rel.angle();
+                turn = a.clamp(-p.turn_speed * dt, p.turn_speed * dt);
+                if a.abs() < 0.5 {
+                    forward = p.walk_speed * dt * d.clamp(0.3, 1.0);
+                }
+            }
+        }
+        // The truth strays from the command; odometry reports the command.
+        if forward != 0.0 || turn != 0.0 {
+            let nd = Normal::new(1.0, p.motion_noise[0]).ok();
+            let nt = Normal::new(0.0, p.motion_noise[1] * turn.abs() + 1e-4).ok();
+            let f = forward * nd.map_or(1.0, |n| n.sample(&mut r.rng));
+            let dtheta = turn + nt.map_or(0.0, |n| n.sample(&mut r.rng));
+            let (s, c) = r.truth.theta().sin_cos();
+            let x = (r.truth.x() + c * f).clamp(-dims::CARPET_HALF_LENGTH, dims::CARPET_HALF_LENGTH);
+            let y = (r.truth.y() + s * f).clamp(-dims::CARPET_HALF_WIDTH, dims::CARPET_HALF_WIDTH);
+            r.truth = RobotPose::new(x, y, normalize_angle(r.truth.theta() + dtheta));
+        }
+        r.localization.predict(forward, 0.0, turn);
+
+        // Kicking: towards the opponent goal as the robot believes it to be.
+        if is_striker && !fallen && ball_rel.norm() < 0.25 && t >= r.kick_ready_at {
+            let goal_rel = estimate.inverse().transform(Point2::new(dims::HALF_LENGTH, 0.0));
+            let direction = r.truth.theta() + goal_rel.angle();
+            let speed = 1.5;
+            let mut v = [speed * direction.cos(), speed * direction.sin()];
+            if r.team != 0 {
+                v = [-v[0], -v[1]];
+            }
+            self.ball_velocity = v;
+            r.kick_ready_at = t + 1.0;
+        }
+
+        // Head and camera.
+        r.head = head_scan(t + r.head_phase);
+        let yaw_rate = ((r.head.yaw - r.last_yaw) / dt).abs() + (turn / dt).abs();
+        r.last_yaw = r.head.yaw;
+
+        // Percepts and self-localization.
+        if !fallen {
+            self.obstacles.clear();
+            for (j, b) in &self.bodies {
+                if let (true, Body::Robot { x, y, .. }) = (*j != i, b) {
+                    let q = point_to_team(r.team, [*x, *y]);
+                    self.obstacles.push(Point2::new(q[0], q[1]));
+                }
+            }
+            perceive(
+                &p.perception,
+                &r.truth,
+                r.head.yaw,
+                &self.obstacles,
+                &mut r.rng,
+                &mut self.percepts,
+            );
+            r.localization.correct(&self.percepts);
+        }
+
+        // Room awareness.
+        let Some(ra) = r.awareness.as_mut() else {
+            if r.on_field() && r.is_mirrored() {
+                r.stats.mirrored_s += dt;
+            }
+            return;
+        };
+        let world_pose = to_world(r.team, r.truth);
+        let camera = camera_pose(&world_pose, r.head, TorsoTilt::default(), &p.camera);
+        self.occluders.clear();
+        if !fallen {
+            self.visible.clear();
+            self.visible
+                .extend(self.bodies.iter().filter(|(j, _)| *j != i).map(|(_, b)| *b));
+            self.visible.push(Body::Ball {
+                x: ball_world[0],
+                y: ball_world[1],
+            });
+            let dist = &p.disturbances;
+            let fx = Effects {
+                gain: 1.0 + 0.2 * dist.lighting * (TAU * t / 90.0).sin(),
+                white_balance: [
+                    8.0 * dist.lighting * (TAU * t / 70.0).sin(),
+                    8.0 * dist.lighting * (TAU * t / 110.0).cos(),
+                ],
+                noise: dist.noise,
+                noise_seed: self.tick.wrapping_mul(131).wrapping_add(i as u64),
+                spectators: dist.spectators,
+                time: t,
+                blur_px: yaw_rate * dist.exposure_ms * 1e-3 * self.renderer.intrinsics().fx,
+            };
+            self.renderer
+                .render(&self.venue, &camera, &self.visible, &fx, &mut self.image);
+            for b in &self.visible {
+                if let Some(rect) = occluder(self.renderer.intrinsics(), &camera, b) {
+                    self.occluders.push(rect);
+                }
+            }
+        }
+        let belief = r.localization.summary();
+        let out = ra.update(&FrameInput {
+            occluders: &self.occluders,
+            state: RobotState {
+                fallen,
+                penalised: false,
+                localization_spread: belief.spread,
+                reflection_share: belief.reflection_share,
+            },
+            ..FrameInput::new(t, self.image.view(), belief.estimate, r.head)
+        });
+        r.last_output = Some(out);
+        if let Some(command) = out.command {
+            let pose_was_right =
+                (belief.estimate.x() - r.truth.x()).hypot(belief.estimate.y() - r.truth.y()) < POSE_RIGHT_M;
+            match command {
+                Command::FlipPose => {
+                    r.stats.flips += 1;
+                    if pose_was_right {
+                        r.stats.wrong_signals += 1;
+                    }
+                }
+                Command::PurgeReflection => r.stats.purges += 1,
+                Command::ResetOrientation => r.stats.resets += 1,
+            }
+            r.localization.apply(command);
+            self.events.push(Event {
+                time: t,
+                robot: i,
+                kind: EventKind::Command {
+                    command,
+                    pose_was_right,
+                },
+            });
+        }
+        if r.on_field() && r.is_mirrored() {
+            r.stats.mirrored_s += dt;
+        }
+    }
+
+    fn step_ball(&mut self, dt: f64) {
+        let [vx, vy] = self.ball_velocity;
+        if vx == 0.0 && vy == 0.0 {
+            return;
+        }
+        self.ball[0] += vx * dt;
+        self.ball[1] += vy * dt;
+        let decay = (-dt / 1.5).exp();
+        self.ball_velocity = [vx * decay, vy * decay];
+        if vx.hypot(vy) < 0.05 {
+            self.ball_velocity = [0.0, 0.0];
+        }
+        let [x, y] = self.ball;
+        if x.abs() > dims::HALF_LENGTH {
+            if y.abs() < dims::GOAL_POST_Y {
+                // Team 0 attacks +x in the world frame, team 1 attacks −x.
+                let team = u8::from(x < 0.0);
+                self.score[usize::from(team)] += 1;
+                self.events.push(Event {
+                    time: self.time,
+                    robot: usize::MAX,
+                    kind: EventKind::Goal { team },
+                });
+                self.ball = [0.0, 0.0];
+            } else {
+                // Out over the goal line: back in at the corner of the penalty area.
+                self.ball = [x.signum() * dims::PENALTY_AREA_X, y.signum() * 1.5];
+            }
+            self.ball_velocity = [0.0, 0.0];
+        } else if y.abs() > dims::HALF_WIDTH {
+            self.ball = [x, y.signum() * (dims::HALF_WIDTH - 0.4)];
+            self.ball_velocity = [0.0, 0.0];
+        }
+    }
+}
+
+/// The image rectangle a body covers, if in view.
+fn occluder(intrinsics: &Intrinsics, camera: &CameraToField, body: &Body) -> Option<PixelRect> {
+    let (x, y, radius, height) = match *body {
+        Body::Robot { x, y, fallen, .. } => {
+            if fallen {
+                (x, y, 0.25, 0.2)
+            } else {
+                (x, y, NAO_RADIUS, NAO_HEIGHT)
+            }
+        }
+        Body::Ball { x, y } => (x, y, BALL_RADIUS, 2.0 * BALL_RADIUS),
+    };
+    let o = camera.translation();
+    let (dx, dy) = (x - o.x, y - o.y);
+    let d = dx.hypot(dy).max(1e-6);
+    let (px, py) = (-dy / d * radius, dx / d * radius);
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    let mut any = false;
+    for (sx, sy) in [(px, py), (-px, -py)] {
+        for z in [0.0, height] {
+            if let Some(uv) = project_field_point(intrinsics, camera, Point3::new(x + sx, y + sy, z)) {
+                any = true;
+                for k in 0..2 {
+                    lo[k] = lo[k].min(uv[k]);
+                    hi[k] = hi[k].max(uv[k]);
+                }
+            }
+        }
+    }
+    if !any {
+        return None;
+    }
+    let (w, h) = (f64::from(intrinsics.width), f64::from(intrinsics.height));
+    let clip = |v: f64, max: f64| v.clamp(0.0, max) as u32;
+    let rect = PixelRect {
+        u0: clip(lo[0].floor() - 1.0, w),
+        v0: clip(lo[1].floor() - 1.0, h),
+        u1: clip(hi[0].ceil() + 1.0, w),
+        v1: clip(hi[1].ceil() + 1.0, h),
+    };
+    (rect.u1 > rect.u0 && rect.v1 > rect.v0).then_some(rect)
+}

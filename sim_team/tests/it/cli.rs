@@ -1,0 +1,70 @@
+//! The `sim_team` binary.
+
+use std::process::Command;
+
+fn sim_team(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sim_team"))
+        .args(args)
+        .output()
+        .expect("sim_team runs")
+}
+
+#[test]
+fn paper_prints_a_json_row_per_mode_and_test() {
+    let out = sim_team(&[
+        "paper",
+        "--trials",
+        "1",
+        "--walking-trials",
+        "0",
+        "--width",
+        "96",
+        "--height",
+        "72",
+        "--mode",
+        "sl-only",
+        "--mode",
+        "solo",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let rows = rows.as_array().expect("an array");
+    assert_eq!(rows.len(), 2);
+    for key in [
+        "mode",
+        "test",
+        "trials",
+        "correct",
+        "flip",
+        "purge",
+        "failed",
+        "wrong_signals",
+        "median_s",
+        "p95_s",
+        "mean_signal_s",
+    ] {
+        assert!(rows[0].get(key).is_some(), "no {key} in {}", rows[0]);
+    }
+    assert_eq!(rows[0]["mode"], "sl-only");
+    assert_eq!(rows[0]["correct"], 0);
+    // The table goes to stderr.
+    assert!(String::from_utf8_lossy(&out.stderr).contains("median s"));
+}
+
+#[test]
+fn a_missing_venue_file_is_a_clear_error_with_exit_code_two() {
+    let out = sim_team(&["game", "--venue", "no/such/venue.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no/such/venue.toml"), "{err}");
+}
+
+#[test]
+fn every_command_explains_itself_with_an_example() {
+    for cmd in ["paper", "game", "render"] {
+        let out = sim_team(&[cmd, "--help"]);
+        assert!(out.status.success());
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Example:"), "{cmd}");
+    }
+}
