@@ -71,9 +71,12 @@ pub fn floor_at(x: f64, y: f64) -> Floor {
     }
 }
 
-/// [`floor_at`] on a 1 cm raster for the ray caster (one lookup per ray).
+/// [`floor_at`] on a 1 cm raster for the ray caster (one lookup per ray): one
+/// bit per cell, in blocks of 8 x 8 cells per `u64`, so that the cells a camera row
+/// sweeps over stay in the cache (a byte per cell did not, and cost more than the
+/// rest of the ray).
 pub struct FloorMap {
-    cells: Vec<u8>,
+    blocks: Vec<u64>,
 }
 
 impl std::fmt::Debug for FloorMap {
@@ -84,33 +87,40 @@ impl std::fmt::Debug for FloorMap {
 
 impl FloorMap {
     const CELL: f64 = 0.01;
+    const PER_METRE: f64 = 100.0;
     const COLUMNS: usize = (2.0 * CARPET_HALF_LENGTH / Self::CELL + 0.5) as usize;
     const ROWS: usize = (2.0 * CARPET_HALF_WIDTH / Self::CELL + 0.5) as usize;
+    const BLOCK_COLUMNS: usize = Self::COLUMNS.div_ceil(8);
+    const BLOCK_ROWS: usize = Self::ROWS.div_ceil(8);
 
     /// The raster, built once.
     pub fn shared() -> &'static Self {
         static MAP: std::sync::OnceLock<FloorMap> = std::sync::OnceLock::new();
         MAP.get_or_init(|| {
-            let mut cells = Vec::with_capacity(Self::COLUMNS * Self::ROWS);
+            let mut blocks = vec![0u64; Self::BLOCK_COLUMNS * Self::BLOCK_ROWS];
             for r in 0..Self::ROWS {
                 let y = -CARPET_HALF_WIDTH + (r as f64 + 0.5) * Self::CELL;
                 for c in 0..Self::COLUMNS {
                     let x = -CARPET_HALF_LENGTH + (c as f64 + 0.5) * Self::CELL;
-                    cells.push(u8::from(floor_at(x, y) == Floor::Line));
+                    if floor_at(x, y) == Floor::Line {
+                        blocks[(r / 8) * Self::BLOCK_COLUMNS + c / 8] |= 1 << ((r % 8) * 8 + c % 8);
+                    }
                 }
             }
-            Self { cells }
+            Self { blocks }
         })
     }
 
     /// The floor at a field point (to the nearest centimetre).
+    #[inline]
     pub fn get(&self, x: f64, y: f64) -> Floor {
         if x.abs() >= CARPET_HALF_LENGTH || y.abs() >= CARPET_HALF_WIDTH {
             return Floor::Beyond;
         }
-        let c = (((x + CARPET_HALF_LENGTH) / Self::CELL) as usize).min(Self::COLUMNS - 1);
-        let r = (((y + CARPET_HALF_WIDTH) / Self::CELL) as usize).min(Self::ROWS - 1);
-        if self.cells[r * Self::COLUMNS + c] != 0 {
+        let c = (((x + CARPET_HALF_LENGTH) * Self::PER_METRE) as usize).min(Self::COLUMNS - 1);
+        let r = (((y + CARPET_HALF_WIDTH) * Self::PER_METRE) as usize).min(Self::ROWS - 1);
+        let block = self.blocks[(r / 8) * Self::BLOCK_COLUMNS + c / 8];
+        if block >> ((r % 8) * 8 + c % 8) & 1 != 0 {
             Floor::Line
         } else {
             Floor::Carpet

@@ -185,6 +185,8 @@ pub struct MonteCarloLocalization {
     line_map: &'static LineDistanceMap,
     features: Vec<(Feature, Vec<[f64; 2]>)>,
     fit: f64,
+    /// The estimate of the current particles, once computed.
+    cached: std::cell::Cell<Option<RobotPose>>,
 }
 
 impl MonteCarloLocalization {
@@ -207,6 +209,7 @@ impl MonteCarloLocalization {
             .map(|k| (k, feature_positions(k)))
             .collect(),
             fit: 1.0,
+            cached: std::cell::Cell::new(None),
         };
         s.reset_to(pose, 0.05, 0.05);
         s
@@ -220,6 +223,7 @@ impl MonteCarloLocalization {
     /// Spreads the particles evenly over several hypotheses (e.g. both touchline
     /// positions a penalised robot may be put back at).
     pub fn reset_to_any(&mut self, poses: &[RobotPose], spread_m: f64, spread_rad: f64) {
+        self.cached.set(None);
         let n = self.params.particles;
         if poses.is_empty() {
             return;
@@ -248,6 +252,7 @@ impl MonteCarloLocalization {
 
     /// Moves every particle by the odometry `(forward, left, turn)` in the robot frame.
     pub fn predict(&mut self, forward: f64, left: f64, turn: f64) {
+        self.cached.set(None);
         let [kd, kt] = self.params.odometry_noise;
         let [dm, dr] = self.params.diffusion;
         let dist = forward.hypot(left);
@@ -273,6 +278,7 @@ impl MonteCarloLocalization {
     /// Weights the particles by the percepts, resamples, and resets a few particles
     /// at random when the percepts fit badly.
     pub fn correct(&mut self, percepts: &[Percept]) {
+        self.cached.set(None);
         if percepts.is_empty() {
             return;
         }
@@ -354,12 +360,23 @@ impl MonteCarloLocalization {
         std::mem::swap(&mut self.particles, &mut self.scratch);
     }
 
-    /// The estimate: the mean of the particles near the best-supported particle.
+    /// The estimate: the mean of the particles near the best-supported particle
+    /// (computed once per change of the particles).
     pub fn estimate(&self) -> RobotPose {
+        if let Some(e) = self.cached.get() {
+            return e;
+        }
+        let e = self.compute_estimate();
+        self.cached.set(Some(e));
+        e
+    }
+
+    fn compute_estimate(&self) -> RobotPose {
         let best = self.densest();
         let (mut sx, mut sy, mut ss, mut sc, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for p in &self.particles {
-            if (p.x - best.x).hypot(p.y - best.y) < 0.7 && normalize_angle(p.theta - best.theta).abs() < 0.7 {
+            let (dx, dy) = (p.x - best.x, p.y - best.y);
+            if dx * dx + dy * dy < 0.49 && normalize_angle(p.theta - best.theta).abs() < 0.7 {
                 sx += p.x;
                 sy += p.y;
                 ss += p.theta.sin();
@@ -374,16 +391,19 @@ impl MonteCarloLocalization {
     }
 
     fn densest(&self) -> Particle {
-        // The particle with the most neighbours on a coarse grid of a few candidates.
+        // The particle with the most neighbours among a few candidates.
         let mut best = self.particles[0];
         let mut best_n = 0;
         for cand in self.particles.iter().step_by((self.particles.len() / 20).max(1)) {
+            let (cs, cc) = cand.theta.sin_cos();
             let n = self
                 .particles
                 .iter()
                 .filter(|p| {
-                    (p.x - cand.x).hypot(p.y - cand.y) < 0.5
-                        && normalize_angle(p.theta - cand.theta).abs() < 0.5
+                    let (dx, dy) = (p.x - cand.x, p.y - cand.y);
+                    // |θ − θc| < 0.5 as cos(θ − θc) > cos 0.5, without wrapping.
+                    let (ps, pc) = (p.theta.sin(), p.theta.cos());
+                    dx * dx + dy * dy < 0.25 && pc * cc + ps * cs > 0.877_582_56
                 })
                 .count();
             if n > best_n {
@@ -417,6 +437,7 @@ impl MonteCarloLocalization {
 
 impl SelfLocalization for MonteCarloLocalization {
     fn flip_pose(&mut self) {
+        self.cached.set(None);
         for p in &mut self.particles {
             p.x = -p.x;
             p.y = -p.y;
@@ -425,6 +446,7 @@ impl SelfLocalization for MonteCarloLocalization {
     }
 
     fn purge_reflection(&mut self) {
+        self.cached.set(None);
         let e = self.estimate();
         let m = e.mirrored();
         let keep: Vec<Particle> = self
@@ -441,9 +463,11 @@ impl SelfLocalization for MonteCarloLocalization {
             self.particles[i] = keep[i % keep.len()];
             self.particles[i].w = 1.0 / n as f64;
         }
+        self.cached.set(None);
     }
 
     fn reset_orientation(&mut self) {
+        self.cached.set(None);
         for p in &mut self.particles {
             p.theta = self.rng.random_range(0.0..TAU) - PI;
         }

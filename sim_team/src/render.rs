@@ -79,10 +79,20 @@ struct FigureAt {
 #[derive(Clone, Debug)]
 pub struct Renderer {
     intrinsics: Intrinsics,
+    floor_map: &'static FloorMap,
     /// Scratch: the spectators, the objects and those of the current row.
     figures: Vec<FigureAt>,
     objects: Vec<Object>,
     active: Vec<Object>,
+    planes: Vec<WallPlane>,
+    /// The colour and distance of each ray of the current row that ends on the
+    /// open floor.
+    row_colours: Vec<Option<([u8; 3], f64)>>,
+    /// A floor rectangle around the camera that no wall or panorama overhangs,
+    /// for the current frame.
+    open_floor: Option<[f64; 4]>,
+    /// Turns the open-floor shortcut off (for the test that it changes nothing).
+    disable_open_floor: bool,
     /// Camera-frame ray components: `(cx − u) / fx` per column, `(cy − v) / fy`
     /// per row (the ray through a pixel is `[1, column, row]`).
     columns: Vec<f64>,
@@ -103,9 +113,14 @@ impl Renderer {
             .collect();
         Self {
             intrinsics,
+            floor_map: FloorMap::shared(),
             figures: Vec::new(),
             objects: Vec::new(),
             active: Vec::new(),
+            planes: Vec::new(),
+            row_colours: Vec::new(),
+            open_floor: None,
+            disable_open_floor: false,
             columns,
             rows,
             carpet: rgb_to_ycbcr_u8([40, 120, 50]),
@@ -217,10 +232,39 @@ impl Renderer {
                 ),
             }
         }
+        self.open_floor = if self.disable_open_floor {
+            None
+        } else {
+            open_floor(venue, origin)
+        };
         let mut active = std::mem::take(&mut self.active);
+        let mut row_colours = std::mem::take(&mut self.row_colours);
+        row_colours.resize(w as usize, None);
+        let mut planes = std::mem::take(&mut self.planes);
+        planes.clear();
+        for wall in &venue.walls {
+            let (ex, ey) = (wall.to[0] - wall.from[0], wall.to[1] - wall.from[1]);
+            let inv_len2 = 1.0 / (ex * ex + ey * ey).max(1e-12);
+            let (fx0, fy0) = (wall.from[0] - origin[0], wall.from[1] - origin[1]);
+            planes.push(WallPlane {
+                nx: -ey,
+                ny: ex,
+                num: -ey * fx0 + ex * fy0,
+                ex,
+                ey,
+                inv_len2,
+                s_origin: (-fx0 * ex - fy0 * ey) * inv_len2,
+                bottom: wall.bottom,
+                top: wall.top,
+            });
+        }
         let mut noise = fx.noise_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        let chroma_gain = fx.gain.sqrt();
-        let to_u8 = |v: f64| (v + 0.5).clamp(0.0, 255.0) as u8;
+        let q8 = |v: f64| (v * 256.0).round() as i64;
+        let gain_q = q8(fx.gain);
+        let chroma_q = q8(fx.gain.sqrt());
+        let wb_q = [q8(fx.white_balance[0]), q8(fx.white_balance[1])];
+        // Half the width of the uniform noise, in 1/256 levels: sqrt(3) sigma.
+        let noise_q = q8(fx.noise.max(0.0) * 3.0f64.sqrt());
         let row_bytes = w as usize * 2;
         for (v, row) in out.data.chunks_exact_mut(row_bytes).enumerate() {
             active.clear();
@@ -237,10 +281,32 @@ impl Renderer {
                 r[0][1] + b * r[2][1],
                 r[0][2] + b * r[2][2],
             ];
+            // First the rays that end on the open floor, in a tight loop whose
+            // iterations do not wait on each other; then everything else.
+            for (&a, slot) in self.columns.iter().zip(row_colours.iter_mut()) {
+                let d = [
+                    base[0] + a * r[1][0],
+                    base[1] + a * r[1][1],
+                    base[2] + a * r[1][2],
+                ];
+                *slot = None;
+                if let (Some([x0, y0, x1, y1]), true) = (self.open_floor, d[2] < -1e-9) {
+                    let t = -origin[2] / d[2];
+                    let (x, y) = (origin[0] + t * d[0], origin[1] + t * d[1]);
+                    if x > x0 && x < x1 && y > y0 && y < y1 {
+                        let c = match self.floor_map.get(x, y) {
+                            Floor::Line => self.line,
+                            Floor::Carpet => self.carpet,
+                            Floor::Beyond => venue.floor,
+                        };
+                        *slot = Some((c, t));
+                    }
+                }
+            }
             for (pair, chunk) in row.chunks_exact_mut(4).enumerate() {
                 let mut ys = [0u8; 2];
-                let mut cb = 0.0;
-                let mut cr = 0.0;
+                let mut cb = 0i64;
+                let mut cr = 0i64;
                 for k in 0..2 {
                     let u = pair * 2 + k;
                     let a = self.columns[u];
@@ -249,28 +315,40 @@ impl Renderer {
                         base[1] + a * r[1][1],
                         base[2] + a * r[1][2],
                     ];
-                    let c = self.trace(venue, &figures, &active, u as u32, origin, d);
-                    let mut y = f64::from(c[0]) * fx.gain;
-                    if fx.noise > 0.0 {
-                        // xorshift: cheap, seeded, reproducible.
+                    let c = match row_colours[u] {
+                        Some((c, _)) if active.is_empty() => c,
+                        Some((c, t)) => self.trace_objects(&active, u as u32, origin, d, t, c),
+                        None => self.trace(venue, &figures, &planes, &active, u as u32, origin, d),
+                    };
+                    // Fixed point (8 fractional bits) from here on.
+                    let mut y = i64::from(c[0]) * gain_q;
+                    if noise_q > 0 {
+                        // xorshift: cheap, seeded, reproducible; uniform with the
+                        // standard deviation `fx.noise`.
                         noise ^= noise << 13;
                         noise ^= noise >> 7;
                         noise ^= noise << 17;
-                        let q = (noise >> 11) as f64 / (1u64 << 53) as f64;
-                        y += fx.noise * 3.4641 * (q - 0.5);
+                        let q = (noise >> 40) as i64 - (1 << 23);
+                        y += (q * noise_q) >> 23;
                     }
-                    ys[k] = to_u8(y);
-                    cb += f64::from(c[1]);
-                    cr += f64::from(c[2]);
+                    ys[k] = ((y + 128) >> 8).clamp(0, 255) as u8;
+                    cb += i64::from(c[1]);
+                    cr += i64::from(c[2]);
                 }
+                // Chroma of the pair: the mean of the two, scaled about grey, shifted.
+                let chroma = |sum: i64, shift: i64| {
+                    (((sum - 256) * chroma_q / 2 + shift + (128 << 8) + 128) >> 8).clamp(0, 255) as u8
+                };
                 chunk[0] = ys[0];
-                chunk[1] = to_u8((cb / 2.0 - 128.0) * chroma_gain + 128.0 + fx.white_balance[0]);
+                chunk[1] = chroma(cb, wb_q[0]);
                 chunk[2] = ys[1];
-                chunk[3] = to_u8((cr / 2.0 - 128.0) * chroma_gain + 128.0 + fx.white_balance[1]);
+                chunk[3] = chroma(cr, wb_q[1]);
             }
         }
         self.objects = objects;
         self.active = active;
+        self.row_colours = row_colours;
+        self.planes = planes;
         self.figures = figures;
         if fx.blur_px >= 1.0 {
             motion_blur(out, fx.blur_px);
@@ -278,10 +356,12 @@ impl Renderer {
     }
 
     /// The colour seen along one ray.
+    #[allow(clippy::too_many_arguments)]
     fn trace(
         &self,
         venue: &Venue,
         figures: &[FigureAt],
+        planes: &[WallPlane],
         objects: &[Object],
         u: u32,
         o: [f64; 3],
@@ -305,11 +385,18 @@ impl Renderer {
             best = -o[2] / d[2];
             let x = o[0] + best * d[0];
             let y = o[1] + best * d[1];
-            colour = match FloorMap::shared().get(x, y) {
+            colour = match self.floor_map.get(x, y) {
                 Floor::Line => self.line,
                 Floor::Carpet => self.carpet,
                 Floor::Beyond => venue.floor,
             };
+            // Most rays end on the open floor around the camera, where no wall or
+            // panorama can come first.
+            if let Some([x0, y0, x1, y1]) = self.open_floor {
+                if x > x0 && x < x1 && y > y0 && y < y1 {
+                    return self.trace_objects(objects, u, o, d, best, colour);
+                }
+            }
         }
         // The panorama, seen from inside: the far root of the ray and the cylinder.
         if let Some(p) = &venue.panorama {
@@ -333,30 +420,31 @@ impl Renderer {
                 }
             }
         }
-        // Walls.
-        for (index, wall) in venue.walls.iter().enumerate() {
-            let ex = wall.to[0] - wall.from[0];
-            let ey = wall.to[1] - wall.from[1];
-            // Normal of the wall's vertical plane.
-            let (nx, ny) = (-ey, ex);
-            let denom = nx * d[0] + ny * d[1];
-            let num = nx * (wall.from[0] - o[0]) + ny * (wall.from[1] - o[1]);
+        // Walls: the nearest hit, its colour looked up once after the loop.
+        let mut hit: Option<(usize, f64, f64)> = None;
+        for (index, p) in planes.iter().enumerate() {
+            let denom = p.nx * d[0] + p.ny * d[1];
             // t = num / denom must lie in (1e-6, best): decided without dividing,
             // since most rays (those that meet the floor first) miss every wall.
-            let (num, denom) = if denom < 0.0 { (-num, -denom) } else { (num, denom) };
+            let (num, denom) = if denom < 0.0 {
+                (-p.num, -denom)
+            } else {
+                (p.num, denom)
+            };
             if denom < 1e-12 || num <= 1e-6 * denom || num >= best * denom {
                 continue;
             }
             let t = num / denom;
-            let px = o[0] + t * d[0];
-            let py = o[1] + t * d[1];
             let z = o[2] + t * d[2];
-            let len2 = ex * ex + ey * ey;
-            let s = ((px - wall.from[0]) * ex + (py - wall.from[1]) * ey) / len2;
-            if !(0.0..=1.0).contains(&s) || z < wall.bottom || z > wall.top {
+            let s = p.s_origin + t * (d[0] * p.ex + d[1] * p.ey) * p.inv_len2;
+            if !(0.0..=1.0).contains(&s) || z < p.bottom || z > p.top {
                 continue;
             }
             best = t;
+            hit = Some((index, s, z));
+        }
+        if let Some((index, s, z)) = hit {
+            let wall = &venue.walls[index];
             colour = figures
                 .iter()
                 .find(|f| f.wall == index && (f.s0..f.s1).contains(&s) && (f.bottom..f.top).contains(&z))
@@ -372,8 +460,21 @@ impl Renderer {
                     },
                 );
         }
-        // Goal posts, crossbars, robots and the ball: only those whose screen
-        // rectangle holds this pixel.
+        self.trace_objects(objects, u, o, d, best, colour)
+    }
+
+    /// Goal posts, crossbars, robots and the ball in front of what a ray met at
+    /// `best`: only those whose screen rectangle holds the pixel are tested.
+    #[inline(always)]
+    fn trace_objects(
+        &self,
+        objects: &[Object],
+        u: u32,
+        o: [f64; 3],
+        d: [f64; 3],
+        mut best: f64,
+        mut colour: [u8; 3],
+    ) -> [u8; 3] {
         for ob in objects {
             if u < ob.u0 || u >= ob.u1 {
                 continue;
@@ -431,6 +532,85 @@ impl Renderer {
         }
         colour
     }
+}
+
+/// The largest rectangle around the centre spot (shrunk in steps of 2 %) that no
+/// wall crosses and that lies inside the panorama, if it holds the camera: the
+/// segment from the camera to a floor point in it then meets no wall.
+fn open_floor(venue: &Venue, camera: [f64; 3]) -> Option<[f64; 4]> {
+    let mut half = [0.0f64, 0.0];
+    for w in &venue.walls {
+        for p in [w.from, w.to] {
+            half = [half[0].max(p[0].abs()), half[1].max(p[1].abs())];
+        }
+    }
+    if let Some(p) = &venue.panorama {
+        // The inscribed square of the panorama's circle.
+        let r = p.radius * std::f64::consts::FRAC_1_SQRT_2;
+        half = if venue.walls.is_empty() {
+            [r, r]
+        } else {
+            [half[0].min(r), half[1].min(r)]
+        };
+    }
+    for _ in 0..100 {
+        let rect = [-half[0], -half[1], half[0], half[1]];
+        if venue
+            .walls
+            .iter()
+            .all(|w| !segment_meets_rect(w.from, w.to, rect))
+        {
+            let inside =
+                camera[0] > rect[0] && camera[0] < rect[2] && camera[1] > rect[1] && camera[1] < rect[3];
+            return inside.then_some(rect);
+        }
+        half = [half[0] * 0.98, half[1] * 0.98];
+    }
+    None
+}
+
+/// Whether a segment meets a closed rectangle `[x0, y0, x1, y1]` (Liang–Barsky).
+fn segment_meets_rect(a: [f64; 2], b: [f64; 2], r: [f64; 4]) -> bool {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a[0] - r[0]),
+        (dx, r[2] - a[0]),
+        (-dy, a[1] - r[1]),
+        (dy, r[3] - a[1]),
+    ] {
+        if p.abs() < 1e-15 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// A wall's plane seen from one camera position: `t = num / (n · d)` along a ray
+/// `d`, and the position along the wall `s = s_origin + t (d · e) / |e|²`.
+#[derive(Clone, Copy, Debug)]
+struct WallPlane {
+    nx: f64,
+    ny: f64,
+    num: f64,
+    ex: f64,
+    ey: f64,
+    inv_len2: f64,
+    s_origin: f64,
+    bottom: f64,
+    top: f64,
 }
 
 /// What an object on the field is, for the ray caster.
@@ -513,44 +693,68 @@ fn screen_rect(
 }
 
 /// Blurs every row horizontally with a box of `length` pixels (a camera panning
-/// while its shutter is open). Running sums: linear in the image size.
+/// while its shutter is open): each pixel's Y becomes the mean over the box
+/// `[x − k/2, x − k/2 + k)` clipped to the row, and, from four pixels on, Cb and Cr
+/// over `k/2` pixel pairs likewise. Prefix sums: linear in the image size.
 pub fn motion_blur(img: &mut YuyvBuffer, length: f64) {
     let k = (length.round() as usize).max(1);
     if k < 2 {
         return;
     }
     let w = img.width as usize;
-    let mut row = vec![0u8; w * 2];
-    // Box `[x - half, x - half + k)` clipped to `[0, n)`, over elements `first + step * i`.
-    let blur = |line: &mut [u8], row: &[u8], n: usize, k: usize, first: usize, step: usize| {
+    if k == 2 {
+        // The common case (a head turning at 1 rad/s, 8 ms exposure at 320x240):
+        // the mean of each pixel's Y and its left neighbour's.
+        for line in img.data.chunks_exact_mut(w * 2) {
+            let mut prev = line[0];
+            for px in line.chunks_exact_mut(2) {
+                let y = px[0];
+                px[0] = ((u16::from(prev) + u16::from(y)) / 2) as u8;
+                prev = y;
+            }
+        }
+        return;
+    }
+    let inv: Vec<u32> = (0..=k)
+        .map(|n| if n == 0 { 0 } else { (1 << 16) / n as u32 + 1 })
+        .collect();
+    let mut values = vec![0u32; w];
+    let mut prefix = vec![0u32; w + 1];
+    let mut box_mean = |values: &[u32], out: &mut [u32], k: usize| {
+        let n = values.len();
+        let mut acc = 0;
+        prefix[0] = 0;
+        for (p, v) in prefix[1..=n].iter_mut().zip(values) {
+            acc += v;
+            *p = acc;
+        }
         let half = k / 2;
-        // Dividing by the full box as a multiplication (within one level).
-        let full = k as u32;
-        let inv = 65536_u32.div_ceil(full);
-        let at = |i: usize| u32::from(row[first + step * i]);
-        let mut sum: u32 = (0..(k - half).min(n)).map(at).sum();
-        let (mut a, mut b) = (0usize, (k - half).min(n));
-        for x in 0..n {
-            let (na, nb) = (x.saturating_sub(half), (x + k - half).min(n));
-            while b < nb {
-                sum += at(b);
-                b += 1;
-            }
-            while a < na {
-                sum -= at(a);
-                a += 1;
-            }
-            let n = (b - a) as u32;
-            line[first + step * x] = if n == full { (sum * inv) >> 16 } else { sum / n } as u8;
+        for (x, o) in out.iter_mut().enumerate() {
+            let (a, b) = (x.saturating_sub(half), (x + k - half).min(n));
+            *o = ((prefix[b] - prefix[a]) * inv[b - a]) >> 16;
         }
     };
+    let mut means = vec![0u32; w];
+    let kp = k / 2;
     for line in img.data.chunks_exact_mut(w * 2) {
-        row.copy_from_slice(line);
-        // Y of each pixel; Cb and Cr of each pixel pair over half as many pairs.
-        blur(line, &row, w, k, 0, 2);
-        let kp = (k / 2).max(1);
-        blur(line, &row, w / 2, kp, 1, 4);
-        blur(line, &row, w / 2, kp, 3, 4);
+        for (v, px) in values.iter_mut().zip(line.chunks_exact(2)) {
+            *v = u32::from(px[0]);
+        }
+        box_mean(&values, &mut means, k);
+        for (px, m) in line.chunks_exact_mut(2).zip(&means) {
+            px[0] = *m as u8;
+        }
+        if kp >= 2 {
+            for off in [1, 3] {
+                for (v, quad) in values.iter_mut().zip(line.chunks_exact(4)) {
+                    *v = u32::from(quad[off]);
+                }
+                box_mean(&values[..w / 2], &mut means[..w / 2], kp);
+                for (quad, m) in line.chunks_exact_mut(4).zip(&means[..w / 2]) {
+                    quad[off] = *m as u8;
+                }
+            }
+        }
     }
 }
 
@@ -678,6 +882,52 @@ mod tests {
             changed |= shot(1.0, 0.0) != shot(1.0, t);
         }
         assert!(changed, "the spectators never moved in view");
+    }
+
+    #[test]
+    fn the_open_floor_lies_inside_the_hall_and_no_wall_crosses_it() {
+        let venue = Venue::procedural(1);
+        let r = open_floor(&venue, [0.0, 0.0, 0.5]).expect("the centre is open");
+        assert!(r[2] > 8.0 && r[2] < 9.0 && r[3] > 6.0 && r[3] < 7.0, "{r:?}");
+        for w in &venue.walls {
+            assert!(!segment_meets_rect(w.from, w.to, r));
+        }
+        assert!(segment_meets_rect([-10.0, 0.0], [10.0, 0.0], r));
+        assert!(!segment_meets_rect([-10.0, 8.0], [10.0, 8.0], r));
+        // A camera outside every wall gets no shortcut.
+        assert_eq!(open_floor(&venue, [20.0, 0.0, 0.5]), None);
+    }
+
+    #[test]
+    fn the_open_floor_shortcut_changes_no_pixel() {
+        let params = CameraParams::default();
+        let venue = Venue::procedural(2);
+        let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(96, 72));
+        for (i, pitch) in [-0.2, 0.15, 0.6].into_iter().enumerate() {
+            let cam = camera_pose(
+                &RobotPose::new(-3.0 + i as f64, 2.0, 0.4 * i as f64),
+                HeadAngles { yaw: 0.3, pitch },
+                TorsoTilt::default(),
+                &params,
+            );
+            let mut fast = YuyvBuffer::filled(2, 2, [0, 0, 0]).unwrap();
+            r.render(&venue, &cam, &[], &Effects::default(), &mut fast);
+            // The same frame with the shortcut off: every ray tests every wall.
+            let mut slow = fast.clone();
+            r.disable_open_floor = true;
+            r.render(&venue, &cam, &[], &Effects::default(), &mut slow);
+            r.disable_open_floor = false;
+            assert_eq!(fast, slow, "pitch {pitch}");
+        }
+    }
+
+    #[test]
+    fn motion_blur_over_two_pixels_averages_each_pixel_with_its_left_neighbour() {
+        let mut img = YuyvBuffer::filled(8, 1, [100, 128, 128]).unwrap();
+        img.set_pixel(4, 0, [200, 128, 128]);
+        motion_blur(&mut img, 2.0);
+        let y: Vec<u8> = (0..8).map(|u| img.view().pixel(u, 0)[0]).collect();
+        assert_eq!(y, [100, 100, 100, 100, 150, 150, 100, 100]);
     }
 
     #[test]

@@ -1,0 +1,100 @@
+//! How much faster than real time the simulator runs a five-robot team with
+//! rendering and room awareness, on one thread. Prints the ratio of simulated to
+//! wall-clock time at the experiments' settings (320x240, 10 Hz) and at the NAO's
+//! full 640x480 at 30 Hz, and the cost of one rendered frame.
+//!
+//! `cargo bench -p sim_team --bench speed` (target: at least 10x at 320x240, 10 Hz)
+
+use std::time::Instant;
+
+use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
+use robot_agent::frames::RobotPose;
+use robot_agent::image::YuyvBuffer;
+use robot_agent::RoomAwarenessParams;
+use sim_team::game::{setups, GameSettings, HOMES};
+use sim_team::render::{Effects, Renderer};
+use sim_team::venue::Venue;
+use sim_team::world::{Disturbances, Plan, World, WorldParams};
+
+fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (f64, f64) {
+    let settings = GameSettings {
+        robots_per_team: 5,
+        awareness: Some(RoomAwarenessParams::default()),
+        world: WorldParams {
+            width,
+            height,
+            rate_hz,
+            disturbances: Disturbances::COMPETITION,
+            falls_per_minute: 0.5,
+            penalties_per_minute: 0.25,
+            ..WorldParams::default()
+        },
+        ..GameSettings::default()
+    };
+    // One team of five on the field (the opponents' robots are not simulated here).
+    let team: Vec<_> = setups(&settings).into_iter().filter(|s| s.team == 0).collect();
+    let mut world = World::new(&settings.world, Venue::procedural(1), &team);
+    for (i, home) in HOMES.iter().enumerate() {
+        if let Some(r) = world.robot_mut(i) {
+            r.plan = Plan::Play {
+                home: *home,
+                goalkeeper: i == 0,
+            };
+            r.set_accidents(true);
+        }
+    }
+    // Warm up caches and the model.
+    for _ in 0..(2.0 * rate_hz) as usize {
+        world.step();
+    }
+    let steps = (seconds * rate_hz) as usize;
+    let start = Instant::now();
+    for _ in 0..steps {
+        world.step();
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let simulated = steps as f64 / rate_hz;
+    (simulated / wall, wall / (steps as f64 * team.len() as f64))
+}
+
+fn render_ms(width: u32, height: u32) -> f64 {
+    let params = CameraParams::default();
+    let mut renderer = Renderer::new(Intrinsics::from_params(&params).scaled_to(width, height));
+    let venue = Venue::procedural(1);
+    let mut img = YuyvBuffer {
+        width: 0,
+        height: 0,
+        data: Vec::new(),
+    };
+    let n = 200;
+    let start = Instant::now();
+    for k in 0..n {
+        let pose = RobotPose::new(-3.2, -3.5, 1.57);
+        let head = HeadAngles {
+            yaw: -1.5 + 3.0 * f64::from(k) / f64::from(n),
+            pitch: 0.15,
+        };
+        let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
+        renderer.render(&venue, &cam, &[], &Effects::default(), &mut img);
+    }
+    start.elapsed().as_secs_f64() * 1e3 / f64::from(n)
+}
+
+fn main() {
+    // `cargo test --benches` runs this with `--bench`-less arguments; keep it short then.
+    let quick = !std::env::args().any(|a| a == "--bench");
+    let seconds = if quick { 2.0 } else { 30.0 };
+    println!(
+        "render only, empty field: {:.2} ms per 320x240 frame, {:.2} ms per 640x480 frame",
+        render_ms(320, 240),
+        render_ms(640, 480)
+    );
+    for (w, h, hz) in [(320, 240, 10.0), (640, 480, 30.0)] {
+        let (ratio, per_frame) = team_ratio(w, h, hz, seconds);
+        println!(
+            "five robots, {w}x{h} at {hz} Hz, rendering + percepts + localization + room awareness: \
+             {ratio:.1}x real time on one thread ({:.2} ms per robot frame)",
+            per_frame * 1e3
+        );
+    }
+}
