@@ -51,6 +51,8 @@ pub struct RobotState {
     /// Share of the self-localization's hypotheses nearer the mirrored pose than the
     /// estimate.
     pub reflection_share: f64,
+    /// Circular standard deviation of the self-localization's headings, radians.
+    pub heading_spread: f64,
 }
 
 /// What the current frame alone says: the ratio of the model distance at the
@@ -89,6 +91,10 @@ pub struct ControllerParams {
     pub post_fall_confidence: f64,
     /// Longest learning pause after getting up, seconds.
     pub post_fall_pause_s: f64,
+    /// No flip or purge while the self-localization's heading spread exceeds
+    /// this, radians: with the heading unsettled (after a fall or an orientation
+    /// reset) a mismatch of the view says nothing about the mirror.
+    pub max_command_heading_spread_rad: f64,
 }
 
 impl Default for ControllerParams {
@@ -105,6 +111,7 @@ impl Default for ControllerParams {
             train_min_frame_margin: 1.05,
             post_fall_confidence: 0.5,
             post_fall_pause_s: 20.0,
+            max_command_heading_spread_rad: 0.35,
         }
     }
 }
@@ -130,6 +137,10 @@ impl ControllerParams {
             ("max_train_spread_m", self.max_train_spread_m),
             ("post_fall_pause_s", self.post_fall_pause_s),
             ("train_min_frame_margin", self.train_min_frame_margin),
+            (
+                "max_command_heading_spread_rad",
+                self.max_command_heading_spread_rad,
+            ),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ParamError::Invalid(format!(
@@ -204,8 +215,11 @@ impl BehaviourController {
             self.purge_since = None;
             return Decision::default();
         }
-        let mirrored_leads = conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead;
-        let current_leads = conf.current >= p.purge_confidence
+        let settled = state.heading_spread <= p.max_command_heading_spread_rad;
+        let mirrored_leads =
+            settled && conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead;
+        let current_leads = settled
+            && conf.current >= p.purge_confidence
             && conf.current - conf.mirrored >= p.min_lead
             && state.reflection_share >= p.purge_min_reflection_share;
         self.flip_since = if mirrored_leads {
@@ -287,6 +301,20 @@ mod tests {
         assert!(cmds.iter().all(|(_, c)| *c == Command::FlipPose));
         assert!(cmds[0].0 >= 0.5 - 1e-9);
         assert!(cmds[1].0 - cmds[0].0 >= 3.0 - 1e-9);
+    }
+
+    #[test]
+    fn no_flip_while_the_heading_is_unsettled() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let unsettled = RobotState {
+            heading_spread: 1.0,
+            ..RobotState::default()
+        };
+        assert!(run(&mut c, 0.0, 3.0, MIRRORED, unsettled).is_empty());
+        // Once it settles the lead counts from then on.
+        let cmds = run(&mut c, 3.0, 4.0, MIRRORED, RobotState::default());
+        assert_eq!(cmds.len(), 1);
+        assert!(cmds[0].0 >= 3.5 - 1e-9);
     }
 
     #[test]

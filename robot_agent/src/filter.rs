@@ -36,8 +36,15 @@ pub struct FilterParams {
     pub injection_share: f64,
     /// Spread of injected particles around the best shift, in columns.
     pub injection_spread_columns: f64,
-    /// `λ`, the sharpness of the relative likelihood.
+    /// `λ`, the sharpness of the relative likelihood with full evidence.
     pub likelihood_sharpness: f64,
+    /// A frame with fewer perceived tiles than this is no evidence: it is not
+    /// weighted at all.
+    pub min_tiles: usize,
+    /// With fewer perceived tiles than this, `λ` is scaled down in proportion: one
+    /// or two tiles (the rest hidden by robots, or out of view) must not outvote a
+    /// history of full frames.
+    pub full_evidence_tiles: usize,
     /// Seed of the filter's random numbers.
     pub seed: u64,
 }
@@ -50,6 +57,8 @@ impl Default for FilterParams {
             injection_share: 0.05,
             injection_spread_columns: 0.3,
             likelihood_sharpness: 8.0,
+            min_tiles: 2,
+            full_evidence_tiles: 6,
             seed: 7,
         }
     }
@@ -140,12 +149,13 @@ impl ViewDirectionFilter {
     }
 
     /// Weights the particles by the shift distances `distances[s]` (see
-    /// [`crate::matching::shift_distances`]) relative to the predicted view centre
-    /// `predicted`, resamples and injects. Returns the best shift, or `None` when no
-    /// shift could be scored (then nothing changes).
-    pub fn correct(&mut self, predicted: f64, distances: &[Option<f32>]) -> Option<i32> {
+    /// [`crate::matching::shift_distances`]) of `tiles` perceived tiles relative to
+    /// the predicted view centre `predicted`, resamples and injects. Returns the
+    /// best shift, or `None` when no shift could be scored or the tiles are too few
+    /// (then nothing changes).
+    pub fn correct(&mut self, predicted: f64, distances: &[Option<f32>], tiles: usize) -> Option<i32> {
         let columns = distances.len();
-        if columns == 0 {
+        if columns == 0 || tiles < self.params.min_tiles.max(1) {
             return None;
         }
         let mut best: Option<(usize, f32)> = None;
@@ -164,7 +174,8 @@ impl ViewDirectionFilter {
         let unknown = sum / count as f64;
         let d_min = f64::from(best_d).max(1e-6);
         let width = TAU / columns as f64;
-        let lambda = self.params.likelihood_sharpness;
+        let evidence = (tiles as f64 / self.params.full_evidence_tiles.max(1) as f64).min(1.0);
+        let lambda = self.params.likelihood_sharpness * evidence;
         let d_at = |i: usize| distances[i % columns].map_or(unknown, f64::from);
         let mut total = 0.0;
         for (a, w) in self.azimuths.iter().zip(self.weights.iter_mut()) {
@@ -263,7 +274,7 @@ mod tests {
             .collect();
         for _ in 0..30 {
             f.predict(0.0);
-            assert_eq!(f.correct(0.3, &distances), Some(18));
+            assert_eq!(f.correct(0.3, &distances, 10), Some(18));
         }
         let at_mirror = f.share_near(0.3 + 18.0 * width, 0.5);
         assert!(at_mirror > 0.8, "{at_mirror}");
@@ -271,10 +282,48 @@ mod tests {
     }
 
     #[test]
+    fn one_or_two_tiles_do_not_outvote_a_history_of_full_frames() {
+        let columns = 36i32;
+        let favouring = |centre: i32| -> Vec<Option<f32>> {
+            (0..columns)
+                .map(|s| {
+                    let off = ((s - centre).rem_euclid(columns)).min((centre - s).rem_euclid(columns));
+                    Some(1.0 + 0.02 * off as f32)
+                })
+                .collect()
+        };
+        let converged = || {
+            let mut f = ViewDirectionFilter::new(&FilterParams::default());
+            for _ in 0..30 {
+                f.predict(0.0);
+                f.correct(0.0, &favouring(0), 10);
+            }
+            f
+        };
+        // A frame in which only one tile was seen is no evidence.
+        let mut f = converged();
+        let before = f.share_near(0.0, 0.5);
+        f.predict(0.0);
+        assert_eq!(f.correct(0.0, &favouring(18), 1), None);
+        assert!((f.share_near(0.0, 0.5) - before).abs() < 0.05);
+        // Two tiles move the particles less than ten would.
+        let mut two = converged();
+        let mut ten = converged();
+        for _ in 0..5 {
+            two.predict(0.0);
+            ten.predict(0.0);
+            two.correct(0.0, &favouring(18), 2);
+            ten.correct(0.0, &favouring(18), 10);
+        }
+        let (a, b) = (two.share_near(0.0, 0.5), ten.share_near(0.0, 0.5));
+        assert!(a > b + 0.1, "two tiles {a}, ten tiles {b}");
+    }
+
+    #[test]
     fn with_no_scored_shift_the_filter_is_left_as_it_was() {
         let mut f = ViewDirectionFilter::new(&FilterParams::default());
         let before = f.azimuths().to_vec();
-        assert_eq!(f.correct(0.0, &[None; 36]), None);
+        assert_eq!(f.correct(0.0, &[None; 36], 10), None);
         assert_eq!(f.azimuths(), &before[..]);
     }
 

@@ -213,7 +213,7 @@ impl RoomAwareness {
             percepts,
             &mut self.distances,
         );
-        out.best_shift = self.filter.correct(view_centre, &self.distances);
+        out.best_shift = self.filter.correct(view_centre, &self.distances, out.percepts);
         out.confidences = self.confidence.update(&self.filter, view_centre);
         let half_turn = i32::from(self.params.tiles.columns / 2);
         let frame_margin = match (

@@ -172,6 +172,8 @@ pub struct Summary {
     pub spread: f64,
     /// Share of particles nearer the mirrored estimate than the estimate.
     pub reflection_share: f64,
+    /// Circular standard deviation of the particles' headings, radians.
+    pub heading_spread: f64,
 }
 
 /// The Monte Carlo localization.
@@ -421,7 +423,10 @@ impl MonteCarloLocalization {
         let m = estimate.mirrored();
         let mut var = 0.0;
         let mut near_mirror = 0usize;
+        let (mut ss, mut sc) = (0.0, 0.0);
         for p in &self.particles {
+            ss += p.theta.sin();
+            sc += p.theta.cos();
             let d = (p.x - estimate.x()).hypot(p.y - estimate.y());
             var += d * d;
             near_mirror += usize::from((p.x - m.x()).hypot(p.y - m.y()) < d);
@@ -431,6 +436,8 @@ impl MonteCarloLocalization {
             estimate,
             spread: (var / n).sqrt(),
             reflection_share: near_mirror as f64 / n,
+            // sqrt(−2 ln R) with R the mean resultant length.
+            heading_spread: (-2.0 * (ss.hypot(sc) / n).clamp(1e-12, 1.0).ln()).sqrt(),
         }
     }
 }

@@ -692,6 +692,7 @@ impl World {
                 penalised: false,
                 localization_spread: belief.spread,
                 reflection_share: belief.reflection_share,
+                heading_spread: belief.heading_spread,
             },
             ..FrameInput::new(t, self.image.view(), belief.estimate, r.head)
         });

@@ -42,7 +42,7 @@ proptest! {
         let mut f = ViewDirectionFilter::new(&FilterParams { seed, particles: 200, ..FilterParams::default() });
         for (motion, distances, predicted) in &steps {
             f.predict(*motion);
-            f.correct(*predicted, distances);
+            f.correct(*predicted, distances, 10);
             let sum: f64 = f.weights().iter().sum();
             prop_assert!((sum - 1.0).abs() < 1e-9, "weights sum to {}", sum);
             prop_assert!(f.weights().iter().all(|w| w.is_finite() && *w >= 0.0));
