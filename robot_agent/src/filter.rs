@@ -300,12 +300,14 @@ mod tests {
             }
             f
         };
-        // A frame in which only one tile was seen is no evidence.
-        let mut f = converged();
-        let before = f.share_near(0.0, 0.5);
-        f.predict(0.0);
-        assert_eq!(f.correct(0.0, &favouring(18), 1), None);
-        assert!((f.share_near(0.0, 0.5) - before).abs() < 0.05);
+        // A frame below `min_tiles` is no evidence.
+        let mut f = ViewDirectionFilter::new(&FilterParams {
+            min_tiles: 3,
+            ..FilterParams::default()
+        });
+        let before = f.azimuths().to_vec();
+        assert_eq!(f.correct(0.0, &favouring(18), 2), None);
+        assert_eq!(f.azimuths(), &before[..]);
         // Two tiles move the particles less than ten would.
         let mut two = converged();
         let mut ten = converged();

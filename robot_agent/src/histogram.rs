@@ -48,7 +48,8 @@ pub struct HistogramParams {
     /// A tile whose sampled pixels are covered by occluders beyond this share is
     /// skipped.
     pub max_occluded_share: f64,
-    /// A tile with fewer sampled pixels is skipped.
+    /// A tile with fewer sampled pixels is skipped (at any resolution: what makes
+    /// a histogram noisy is the number of pixels it counts).
     pub min_pixels: u32,
 }
 
@@ -230,8 +231,8 @@ impl HistogramExtractor {
         &self.views
     }
 
-    /// Extracts the histograms of every usable tile. `intrinsics` must match the
-    /// image's resolution.
+    /// Extracts the histograms of every usable tile. `intrinsics` are those of the
+    /// configured camera; an image of another resolution scales them.
     pub fn extract(
         &mut self,
         image: &YuyvImage<'_>,
@@ -239,6 +240,9 @@ impl HistogramExtractor {
         camera: &CameraToField,
         occluders: &[PixelRect],
     ) -> &[Percept] {
+        // A histogram's noise depends on how many pixels it counts, whatever the
+        // resolution: `min_pixels` is absolute.
+        let min_pixels = self.params.min_pixels;
         let intrinsics = if intrinsics.width != image.width() || intrinsics.height != image.height() {
             intrinsics.scaled_to(image.width(), image.height())
         } else {
@@ -273,11 +277,11 @@ impl HistogramExtractor {
                 continue;
             }
             let occluded = 1.0 - kept as f64 / total as f64;
-            if occluded > self.params.max_occluded_share || kept * 2 < u64::from(self.params.min_pixels) {
+            if occluded > self.params.max_occluded_share || kept * 2 < u64::from(min_pixels) {
                 continue;
             }
             let (histogram, pixels) = self.count(image);
-            if pixels < self.params.min_pixels {
+            if pixels < min_pixels {
                 continue;
             }
             self.percepts.push(Percept {

@@ -10,8 +10,8 @@ use sim_team::world::{Disturbances, WorldParams};
 fn protocol() -> Protocol {
     Protocol {
         world: WorldParams {
-            width: 160,
-            height: 120,
+            width: 320,
+            height: 240,
             disturbances: Disturbances::COMPETITION,
             ..WorldParams::default()
         },

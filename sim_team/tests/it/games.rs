@@ -10,8 +10,8 @@ fn settings(seed: u64) -> GameSettings {
         duration_s: 30.0,
         robots_per_team: 2,
         world: WorldParams {
-            width: 160,
-            height: 120,
+            width: 320,
+            height: 240,
             falls_per_minute: 6.0,
             penalties_per_minute: 3.0,
             penalty_s: 5.0,
