@@ -27,6 +27,7 @@ pub mod model;
 pub mod params;
 pub mod photometric;
 pub mod pipeline;
+pub mod team;
 pub mod tiles;
 
 pub use controller::{Command, RobotState, SelfLocalization};

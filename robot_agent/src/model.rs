@@ -132,6 +132,14 @@ impl BackgroundModel {
         self.carpet = carpet;
     }
 
+    /// Replaces one tile's statistics (a merged or received model); an index out
+    /// of range is ignored.
+    pub fn set_tile(&mut self, id: TileId, stats: TileStats) {
+        if let Some(t) = self.tiles.get_mut(usize::from(id)) {
+            *t = stats;
+        }
+    }
+
     /// Number of tiles learned at least once.
     pub fn known_tiles(&self) -> usize {
         self.tiles.iter().filter(|t| t.count > 0).count()

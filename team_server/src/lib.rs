@@ -1,1 +1,8 @@
-//! Team server (filled by the team-service issue).
+//! The sideline team service: merges the background models the robots learn,
+//! fuses a team ball, cross-checks each robot, and keeps the merged model (the
+//! venue's model) on disk. [`merge`] and [`crosscheck`] are plain structs without
+//! I/O; [`store`] writes the model file atomically.
+
+pub mod crosscheck;
+pub mod merge;
+pub mod store;

@@ -1,0 +1,174 @@
+//! Between the room awareness and the team protocol: models to snapshots and
+//! deltas and back, and what changed since the last delta.
+
+use protocol::{Geometry, ModelDelta, ModelSnapshot, TileUpdate, BINS as PROTOCOL_BINS};
+
+use crate::histogram::BINS;
+use crate::model::{BackgroundModel, ModelError, TileStats};
+use crate::tiles::{TileId, TileParams};
+
+const _: () = assert!(PROTOCOL_BINS == BINS, "protocol and histogram bins differ");
+
+/// The protocol's form of a tile geometry.
+pub fn geometry_msg(t: &TileParams) -> Geometry {
+    Geometry {
+        radius: t.radius as f32,
+        bottom: t.bottom as f32,
+        top: t.top as f32,
+        rows: t.rows,
+        columns: t.columns,
+    }
+}
+
+/// Whether a message's geometry is this one (to float precision).
+pub fn same_geometry(g: &Geometry, t: &TileParams) -> bool {
+    g.rows == t.rows
+        && g.columns == t.columns
+        && (f64::from(g.radius) - t.radius).abs() < 1e-3
+        && (f64::from(g.bottom) - t.bottom).abs() < 1e-3
+        && (f64::from(g.top) - t.top).abs() < 1e-3
+}
+
+fn update_of(index: TileId, t: &TileStats) -> TileUpdate {
+    TileUpdate {
+        index,
+        count: t.count,
+        mean: t.mean,
+        variance: t.variance,
+    }
+}
+
+fn stats_of(u: &TileUpdate) -> TileStats {
+    TileStats {
+        count: u.count,
+        mean: u.mean,
+        variance: u.variance,
+    }
+}
+
+/// Every learned tile of a model.
+pub fn snapshot(model: &BackgroundModel, version: u32) -> ModelSnapshot {
+    ModelSnapshot {
+        geometry: geometry_msg(model.geometry()),
+        version,
+        carpet: model.carpet(),
+        tiles: model
+            .tiles()
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.count > 0)
+            .map(|(i, t)| update_of(i as TileId, t))
+            .collect(),
+    }
+}
+
+/// A model from a (validated) snapshot, for the configured geometry.
+pub fn model_from_snapshot(s: &ModelSnapshot, geometry: &TileParams) -> Result<BackgroundModel, ModelError> {
+    if !same_geometry(&s.geometry, geometry) {
+        return Err(ModelError::GeometryMismatch {
+            found: format!("{:?}", s.geometry),
+            expected: format!("{geometry:?}"),
+        });
+    }
+    let mut m = BackgroundModel::new(geometry);
+    m.set_carpet(s.carpet);
+    apply(&mut m, &s.tiles);
+    Ok(m)
+}
+
+/// Writes received tiles into a model.
+pub fn apply(model: &mut BackgroundModel, tiles: &[TileUpdate]) {
+    for u in tiles {
+        model.set_tile(u.index, stats_of(u));
+    }
+}
+
+/// Remembers what was last sent, to send only the tiles learned since.
+#[derive(Clone, Debug, Default)]
+pub struct DeltaTracker {
+    sent_counts: Vec<u32>,
+    version: u32,
+}
+
+impl DeltaTracker {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The tiles whose count changed since the last call, or `None` if none did.
+    pub fn delta(&mut self, model: &BackgroundModel) -> Option<ModelDelta> {
+        let tiles = model.tiles();
+        self.sent_counts.resize(tiles.len(), 0);
+        let mut changed = Vec::new();
+        for (i, (t, sent)) in tiles.iter().zip(self.sent_counts.iter_mut()).enumerate() {
+            if t.count != *sent {
+                changed.push(update_of(i as TileId, t));
+                *sent = t.count;
+            }
+        }
+        if changed.is_empty() {
+            return None;
+        }
+        self.version = self.version.wrapping_add(1);
+        Some(ModelDelta {
+            geometry: geometry_msg(model.geometry()),
+            version: self.version,
+            carpet: model.carpet(),
+            tiles: changed,
+        })
+    }
+
+    /// Sends everything again with the next delta (after a reconnect).
+    pub fn resend_all(&mut self) {
+        self.sent_counts.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> BackgroundModel {
+        let g = TileParams::default();
+        let mut m = BackgroundModel::new(&g);
+        let t = TileStats {
+            count: 3,
+            mean: [1.0 / BINS as f32; BINS],
+            ..TileStats::default()
+        };
+        m.set_tile(5, t);
+        m.set_carpet(Some([88.0, 106.0, 94.0]));
+        m
+    }
+
+    #[test]
+    fn a_snapshot_round_trips_to_the_same_model() {
+        let m = model();
+        let s = snapshot(&m, 4);
+        assert_eq!(s.tiles.len(), 1);
+        protocol::validate(&protocol::Body::ModelSnapshot(s.clone())).unwrap();
+        assert_eq!(model_from_snapshot(&s, &TileParams::default()).unwrap(), m);
+        let other = TileParams {
+            columns: 24,
+            ..TileParams::default()
+        };
+        assert!(model_from_snapshot(&s, &other).is_err());
+    }
+
+    #[test]
+    fn a_delta_holds_only_what_changed_since_the_last() {
+        let mut m = model();
+        let mut d = DeltaTracker::new();
+        let first = d.delta(&m).unwrap();
+        assert_eq!(first.tiles.len(), 1);
+        assert!(d.delta(&m).is_none());
+        let mut t = *m.tile(9);
+        t.count = 1;
+        m.set_tile(9, t);
+        let second = d.delta(&m).unwrap();
+        assert_eq!(second.tiles.iter().map(|t| t.index).collect::<Vec<_>>(), [9]);
+        assert_eq!(second.version, first.version + 1);
+        d.resend_all();
+        assert_eq!(d.delta(&m).unwrap().tiles.len(), 2);
+    }
+}

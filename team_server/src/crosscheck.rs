@@ -1,0 +1,250 @@
+//! The team ball and each robot's cross-check, in the spirit of what SPL teams use
+//! (see `../shared/reference/`): a robot's ball is compared with the ball of its
+//! teammates that are confident in their pose, and with that ball mirrored through
+//! the centre spot. About 1 m agreement, balls near the centre ignored (they look
+//! the same from both sides), at least two teammates. A plain struct without I/O.
+
+use std::collections::BTreeMap;
+
+use protocol::{BallCheck, BallObservation, RobotStatus, TeamBall, Verdict};
+use serde::{Deserialize, Serialize};
+
+/// Cross-check parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CrossCheckParams {
+    /// Balls within this distance agree, metres.
+    pub agreement_m: f32,
+    /// A team ball nearer the centre spot than this says nothing, metres.
+    pub min_centre_distance_m: f32,
+    /// Teammates needed for a team ball.
+    pub min_supporters: usize,
+    /// Balls older than this are not used, milliseconds.
+    pub max_ball_age_ms: u64,
+    /// A robot's ball counts for the team ball only while its confidence in its
+    /// pose is at least this.
+    pub min_confidence: f32,
+}
+
+impl Default for CrossCheckParams {
+    fn default() -> Self {
+        Self {
+            agreement_m: 1.0,
+            min_centre_distance_m: 1.5,
+            min_supporters: 2,
+            max_ball_age_ms: 2000,
+            min_confidence: 0.6,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Seen {
+    ball: BallObservation,
+    /// Server time when received, milliseconds.
+    at_ms: u64,
+}
+
+/// Latest statuses and balls of a team's robots.
+#[derive(Clone, Debug, Default)]
+pub struct CrossCheck {
+    params: CrossCheckParams,
+    statuses: BTreeMap<u8, RobotStatus>,
+    balls: BTreeMap<u8, Seen>,
+}
+
+fn dist(a: [f32; 2], b: [f32; 2]) -> f32 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+impl CrossCheck {
+    pub fn new(params: &CrossCheckParams) -> Self {
+        Self {
+            params: params.clone(),
+            ..Self::default()
+        }
+    }
+
+    pub fn status(&mut self, player: u8, status: RobotStatus) {
+        self.statuses.insert(player, status);
+    }
+
+    pub fn latest_status(&self, player: u8) -> Option<&RobotStatus> {
+        self.statuses.get(&player)
+    }
+
+    pub fn ball(&mut self, player: u8, ball: BallObservation, now_ms: u64) {
+        self.balls.insert(player, Seen { ball, at_ms: now_ms });
+    }
+
+    /// Forgets a robot that left.
+    pub fn remove(&mut self, player: u8) {
+        self.statuses.remove(&player);
+        self.balls.remove(&player);
+    }
+
+    fn reliable(&self, player: u8) -> bool {
+        self.statuses.get(&player).is_some_and(|s| {
+            s.confidence_current >= self.params.min_confidence
+                && s.confidence_current > s.confidence_mirrored
+                && !s.fallen
+                && !s.penalised
+        })
+    }
+
+    fn fresh(&self, now_ms: u64) -> impl Iterator<Item = (u8, [f32; 2])> + '_ {
+        self.balls.iter().filter_map(move |(&p, s)| {
+            let age = now_ms.saturating_sub(s.at_ms) + u64::from(s.ball.age_ms);
+            (age <= self.params.max_ball_age_ms).then_some((p, s.ball.field))
+        })
+    }
+
+    /// The team ball from the reliable robots other than `except`: the mean of the
+    /// largest group of balls within `agreement_m` of one another's median.
+    pub fn team_ball(&self, now_ms: u64, except: Option<u8>) -> Option<TeamBall> {
+        let balls: Vec<[f32; 2]> = self
+            .fresh(now_ms)
+            .filter(|(p, _)| Some(*p) != except && self.reliable(*p))
+            .map(|(_, b)| b)
+            .collect();
+        if balls.len() < self.params.min_supporters {
+            return None;
+        }
+        // The ball with the most others near it, then the mean of that group.
+        let (centre, _) = balls
+            .iter()
+            .map(|b| {
+                (
+                    *b,
+                    balls
+                        .iter()
+                        .filter(|o| dist(**o, *b) <= self.params.agreement_m)
+                        .count(),
+                )
+            })
+            .max_by_key(|(_, n)| *n)?;
+        let group: Vec<[f32; 2]> = balls
+            .iter()
+            .copied()
+            .filter(|o| dist(*o, centre) <= self.params.agreement_m)
+            .collect();
+        if group.len() < self.params.min_supporters {
+            return None;
+        }
+        let n = group.len() as f32;
+        let field = [
+            group.iter().map(|b| b[0]).sum::<f32>() / n,
+            group.iter().map(|b| b[1]).sum::<f32>() / n,
+        ];
+        Some(TeamBall {
+            field,
+            supporters: group.len().min(255) as u8,
+        })
+    }
+
+    /// The verdict on one robot: its ball against its teammates' ball.
+    pub fn verdict(&self, player: u8, now_ms: u64, model_mirrored: bool) -> Verdict {
+        let own = self.fresh(now_ms).find(|(p, _)| *p == player).map(|(_, b)| b);
+        let team = self.team_ball(now_ms, Some(player));
+        let ball = match (own, team) {
+            (Some(own), Some(team)) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {
+                let mirrored = [-team.field[0], -team.field[1]];
+                if dist(own, team.field) <= self.params.agreement_m {
+                    BallCheck::Agrees
+                } else if dist(own, mirrored) <= self.params.agreement_m {
+                    BallCheck::Mirrored
+                } else {
+                    BallCheck::Disagrees
+                }
+            }
+            _ => BallCheck::Unknown,
+        };
+        let mirrored_support = match (ball, model_mirrored) {
+            (BallCheck::Mirrored, true) => 0.95,
+            (BallCheck::Mirrored, false) => 0.8,
+            (_, true) => 0.5,
+            _ => 0.0,
+        };
+        Verdict {
+            player,
+            ball,
+            model_mirrored,
+            mirrored_support,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sure() -> RobotStatus {
+        RobotStatus {
+            confidence_current: 0.9,
+            confidence_mirrored: 0.05,
+            spread: 0.1,
+            ..RobotStatus::default()
+        }
+    }
+
+    fn ball(x: f32, y: f32) -> BallObservation {
+        BallObservation {
+            relative: [1.0, 0.0],
+            field: [x, y],
+            age_ms: 0,
+            confidence: 0.9,
+        }
+    }
+
+    fn team(balls: &[(u8, [f32; 2])]) -> CrossCheck {
+        let mut c = CrossCheck::new(&CrossCheckParams::default());
+        for &(p, [x, y]) in balls {
+            c.status(p, sure());
+            c.ball(p, ball(x, y), 1000);
+        }
+        c
+    }
+
+    #[test]
+    fn a_robot_whose_ball_is_the_mirrored_team_ball_is_mirrored() {
+        let c = team(&[(1, [2.5, 1.0]), (2, [2.7, 1.1]), (3, [-2.6, -1.0])]);
+        assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Mirrored);
+        assert!(c.verdict(3, 1500, false).mirrored_support > 0.5);
+        assert_eq!(
+            c.verdict(1, 1500, false).ball,
+            BallCheck::Unknown,
+            "one reliable teammate left is too few"
+        );
+        let c = team(&[
+            (1, [2.5, 1.0]),
+            (2, [2.7, 1.1]),
+            (4, [2.4, 0.8]),
+            (3, [-2.6, -1.0]),
+        ]);
+        assert_eq!(c.verdict(1, 1500, false).ball, BallCheck::Agrees);
+    }
+
+    #[test]
+    fn a_ball_near_the_centre_or_an_old_ball_says_nothing() {
+        let c = team(&[(1, [0.5, 0.2]), (2, [0.6, 0.1]), (3, [-0.5, -0.2])]);
+        assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Unknown);
+        let c = team(&[(1, [2.5, 1.0]), (2, [2.7, 1.1]), (3, [-2.6, -1.0])]);
+        assert_eq!(c.verdict(3, 10_000, false).ball, BallCheck::Unknown);
+    }
+
+    #[test]
+    fn the_team_ball_ignores_an_outlier_and_unsure_robots() {
+        let mut c = team(&[(1, [2.5, 1.0]), (2, [2.7, 1.1]), (3, [-2.6, -1.0])]);
+        let b = c.team_ball(1000, None).unwrap();
+        assert_eq!(b.supporters, 2);
+        assert!((b.field[0] - 2.6).abs() < 1e-5);
+        c.status(
+            2,
+            RobotStatus {
+                confidence_current: 0.2,
+                ..sure()
+            },
+        );
+        assert_eq!(c.team_ball(1000, None), None);
+    }
+}

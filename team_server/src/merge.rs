@@ -1,0 +1,414 @@
+//! Merging the background models the robots learn into the team's (the venue's)
+//! model. A plain struct without I/O: the node feeds it deltas and statuses.
+//!
+//! Each robot's latest statistics per tile are kept; the merged tile pools them,
+//! weighting each robot by its count (capped at `n_cap`, so no robot outweighs the
+//! rest by having played longer):
+//!
+//! ```text
+//! n = Σ n_r,   μ = Σ n_r μ_r / n,   σ² = Σ n_r (σ²_r + (μ_r − μ)²) / n
+//! ```
+//!
+//! A model loaded from disk (an earlier session's merge) takes part as one more
+//! contributor. Only robots confident in their pose contribute. A contribution
+//! that matches the consensus of the others better when turned by half a circle
+//! than as it is (a robot that learned while mirrored) is rejected, and the robot
+//! is flagged.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use protocol::{ModelDelta, RobotStatus};
+use robot_agent::histogram::BINS;
+use robot_agent::matching::{tile_distance, MatchParams};
+use robot_agent::model::{BackgroundModel, TileStats};
+use robot_agent::team::same_geometry;
+use robot_agent::tiles::{TileId, TileParams};
+use serde::{Deserialize, Serialize};
+
+/// Merge parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MergeParams {
+    /// Count at which a robot's weight in a tile stops growing.
+    pub n_cap: f32,
+    /// A robot contributes only while its confidence in its pose is at least this
+    /// and its localization spread at most `max_spread_m`.
+    pub min_confidence: f32,
+    pub max_spread_m: f32,
+    /// A contribution is checked against the consensus once they share this many
+    /// tiles; below, it is accepted unchecked.
+    pub min_shared_tiles: usize,
+    /// Rejected as mirrored when the mean distance turned by half a circle times
+    /// this is below the mean distance as it is.
+    pub mirror_margin: f32,
+}
+
+impl Default for MergeParams {
+    fn default() -> Self {
+        Self {
+            n_cap: 50.0,
+            min_confidence: 0.6,
+            max_spread_m: 0.6,
+            min_shared_tiles: 4,
+            mirror_margin: 1.2,
+        }
+    }
+}
+
+/// What became of a delta.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Merged; these merged tiles changed.
+    Accepted(Vec<TileId>),
+    /// Not confident in its pose (or no status yet): ignored, not held against it.
+    NotConfident,
+    /// It learned while mirrored: rejected, the robot is flagged.
+    Mirrored,
+    /// Learned on another tile geometry.
+    WrongGeometry,
+}
+
+/// The merged model and every robot's contribution.
+#[derive(Clone, Debug)]
+pub struct Merger {
+    params: MergeParams,
+    geometry: TileParams,
+    match_params: MatchParams,
+    /// Contributor 0 is the model loaded from disk; players are 1..=20.
+    contributions: BTreeMap<u8, Vec<TileStats>>,
+    merged: BackgroundModel,
+    version: u32,
+    flagged: BTreeSet<u8>,
+    rejected: u64,
+}
+
+/// The contributor key of the model loaded from disk.
+pub const STORED: u8 = 0;
+
+impl Merger {
+    pub fn new(params: &MergeParams, geometry: &TileParams) -> Self {
+        Self {
+            params: params.clone(),
+            geometry: geometry.clone(),
+            match_params: MatchParams::default(),
+            contributions: BTreeMap::new(),
+            merged: BackgroundModel::new(geometry),
+            version: 0,
+            flagged: BTreeSet::new(),
+            rejected: 0,
+        }
+    }
+
+    /// Starts from a stored model (the venue's model from an earlier session).
+    pub fn with_stored(mut self, stored: BackgroundModel) -> Self {
+        if stored.check_geometry(&self.geometry).is_ok() {
+            self.merged.set_carpet(stored.carpet());
+            self.contributions.insert(STORED, stored.tiles().to_vec());
+            let all: Vec<TileId> = (0..self.geometry.count() as TileId).collect();
+            self.remerge(&all);
+        }
+        self
+    }
+
+    pub fn merged(&self) -> &BackgroundModel {
+        &self.merged
+    }
+
+    /// Incremented whenever a merged tile changes.
+    pub fn version(&self) -> u32 {
+        self.version
+    }
+
+    /// Robots whose contributions were rejected as mirrored (until they send one
+    /// that is not).
+    pub fn flagged(&self) -> &BTreeSet<u8> {
+        &self.flagged
+    }
+
+    /// Number of rejected contributions.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Takes a robot's delta with its latest status.
+    pub fn contribute(&mut self, player: u8, delta: &ModelDelta, status: Option<&RobotStatus>) -> Outcome {
+        if !same_geometry(&delta.geometry, &self.geometry) {
+            return Outcome::WrongGeometry;
+        }
+        let confident = status.is_some_and(|s| {
+            s.confidence_current >= self.params.min_confidence
+                && s.confidence_current > s.confidence_mirrored
+                && s.spread <= self.params.max_spread_m
+                && !s.fallen
+                && !s.penalised
+        });
+        if !confident {
+            return Outcome::NotConfident;
+        }
+        let count = self.geometry.count();
+        let mut tiles = self
+            .contributions
+            .get(&player)
+            .cloned()
+            .unwrap_or_else(|| vec![TileStats::default(); count]);
+        for u in &delta.tiles {
+            if let Some(t) = tiles.get_mut(usize::from(u.index)) {
+                *t = TileStats {
+                    count: u.count,
+                    mean: u.mean,
+                    variance: u.variance,
+                };
+            }
+        }
+        if self.looks_mirrored(player, &tiles) {
+            self.flagged.insert(player);
+            self.rejected += 1;
+            return Outcome::Mirrored;
+        }
+        self.flagged.remove(&player);
+        if self.merged.carpet().is_none() {
+            self.merged.set_carpet(delta.carpet);
+        }
+        self.contributions.insert(player, tiles);
+        let changed: Vec<TileId> = delta
+            .tiles
+            .iter()
+            .map(|u| u.index)
+            .filter(|&i| usize::from(i) < count)
+            .collect();
+        self.remerge(&changed);
+        Outcome::Accepted(changed)
+    }
+
+    /// The consensus of every contributor but `player` for one tile.
+    fn consensus(&self, except: u8, id: TileId) -> Option<TileStats> {
+        pool(
+            self.contributions
+                .iter()
+                .filter(|(p, _)| **p != except)
+                .map(|(_, t)| t[usize::from(id)]),
+            self.params.n_cap,
+        )
+    }
+
+    /// Whether `tiles` match the others' consensus better turned by half a circle.
+    fn looks_mirrored(&self, player: u8, tiles: &[TileStats]) -> bool {
+        let (mut direct, mut turned, mut shared) = (0.0f64, 0.0f64, 0usize);
+        for (i, t) in tiles.iter().enumerate() {
+            if t.count == 0 {
+                continue;
+            }
+            let id = i as TileId;
+            let (Some(here), Some(there)) = (
+                self.consensus(player, id),
+                self.consensus(player, self.geometry.mirrored(id)),
+            ) else {
+                continue;
+            };
+            let n = self.params.n_cap;
+            direct += f64::from(tile_distance(&self.match_params, n, &t.mean, &here));
+            turned += f64::from(tile_distance(&self.match_params, n, &t.mean, &there));
+            shared += 1;
+        }
+        shared >= self.params.min_shared_tiles && turned * f64::from(self.params.mirror_margin) < direct
+    }
+
+    fn remerge(&mut self, ids: &[TileId]) {
+        let mut changed = false;
+        for &id in ids {
+            let pooled = pool(
+                self.contributions.values().map(|t| t[usize::from(id)]),
+                self.params.n_cap,
+            )
+            .unwrap_or_default();
+            if *self.merged.tile(id) != pooled {
+                self.merged.set_tile(id, pooled);
+                changed = true;
+            }
+        }
+        if changed {
+            self.version = self.version.wrapping_add(1);
+        }
+    }
+}
+
+/// Count-weighted pooling of tile statistics; `None` if no contributor knows it.
+pub fn pool(tiles: impl Iterator<Item = TileStats> + Clone, n_cap: f32) -> Option<TileStats> {
+    let weight = |t: &TileStats| (t.count as f32).min(n_cap);
+    let total: f32 = tiles.clone().filter(|t| t.count > 0).map(|t| weight(&t)).sum();
+    if total <= 0.0 {
+        return None;
+    }
+    let mut mean = [0f32; BINS];
+    let mut count = 0u32;
+    for t in tiles.clone().filter(|t| t.count > 0) {
+        let w = weight(&t) / total;
+        for b in 0..BINS {
+            mean[b] += w * t.mean[b];
+        }
+        count = count.saturating_add(t.count);
+    }
+    let mut variance = [0f32; BINS];
+    for t in tiles.filter(|t| t.count > 0) {
+        let w = weight(&t) / total;
+        for b in 0..BINS {
+            let d = t.mean[b] - mean[b];
+            variance[b] += w * (t.variance[b] + d * d);
+        }
+    }
+    for v in &mut variance {
+        *v = v.clamp(0.0, 1.0);
+    }
+    Some(TileStats {
+        count,
+        mean,
+        variance,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use protocol::{Pose, TileUpdate};
+    use robot_agent::team::geometry_msg;
+
+    fn confident() -> RobotStatus {
+        RobotStatus {
+            pose: Pose::default(),
+            spread: 0.1,
+            confidence_current: 0.9,
+            confidence_mirrored: 0.05,
+            ..RobotStatus::default()
+        }
+    }
+
+    /// A room: each column's histogram puts its mass in a bin of its own.
+    fn room_tile(column: u16) -> [f32; BINS] {
+        let mut h = [0.02f32; BINS];
+        h[usize::from(column) % BINS] += 1.0 - 0.02 * BINS as f32;
+        h
+    }
+
+    fn delta(g: &TileParams, columns: impl Iterator<Item = u16>, mirrored: bool, count: u32) -> ModelDelta {
+        let tiles = columns
+            .map(|c| {
+                let seen = if mirrored {
+                    (c + g.columns / 2) % g.columns
+                } else {
+                    c
+                };
+                TileUpdate {
+                    index: c,
+                    count,
+                    mean: room_tile(seen),
+                    variance: [0.001; BINS],
+                }
+            })
+            .collect();
+        ModelDelta {
+            geometry: geometry_msg(g),
+            version: 1,
+            carpet: None,
+            tiles,
+        }
+    }
+
+    #[test]
+    fn pooling_weights_by_count_and_adds_the_spread_of_the_means() {
+        let mut one_hot = [[0.0; BINS]; 2];
+        one_hot[0][0] = 1.0;
+        one_hot[1][1] = 1.0;
+        let a = TileStats {
+            count: 10,
+            mean: one_hot[0],
+            ..TileStats::default()
+        };
+        let b = TileStats {
+            count: 30,
+            mean: one_hot[1],
+            ..TileStats::default()
+        };
+        let p = pool([a, b].into_iter(), 50.0).unwrap();
+        assert_relative_eq!(p.mean[0], 0.25);
+        assert_relative_eq!(p.mean[1], 0.75);
+        // 0.25 · 0.75² + 0.75 · 0.25²
+        assert_relative_eq!(p.variance[0], 0.1875, epsilon = 1e-6);
+        assert_eq!(p.count, 40);
+        assert_eq!(pool(std::iter::empty(), 50.0), None);
+    }
+
+    #[test]
+    fn robots_that_agree_are_merged_and_a_mirrored_one_is_rejected_and_flagged() {
+        let g = TileParams::default();
+        let mut m = Merger::new(&MergeParams::default(), &g);
+        // Two robots learned the front half of the columns, one the back half.
+        let front = 0..10u16;
+        assert!(matches!(
+            m.contribute(1, &delta(&g, front.clone(), false, 20), Some(&confident())),
+            Outcome::Accepted(_)
+        ));
+        assert!(matches!(
+            m.contribute(2, &delta(&g, 18..28, false, 20), Some(&confident())),
+            Outcome::Accepted(_)
+        ));
+        let v = m.version();
+        // A robot that learned while mirrored: its column c holds what c + 18 shows.
+        assert_eq!(
+            m.contribute(3, &delta(&g, front, true, 20), Some(&confident())),
+            Outcome::Mirrored
+        );
+        assert!(m.flagged().contains(&3));
+        assert_eq!(m.version(), v, "a rejected contribution changes nothing");
+        assert_eq!(m.merged().tile(3).mean, room_tile(3));
+        assert_eq!(m.rejected(), 1);
+        // When it sends a right one, it is accepted and no longer flagged.
+        assert!(matches!(
+            m.contribute(3, &delta(&g, 0..10, false, 20), Some(&confident())),
+            Outcome::Accepted(_)
+        ));
+        assert!(!m.flagged().contains(&3));
+    }
+
+    #[test]
+    fn a_robot_unsure_of_its_pose_does_not_contribute() {
+        let g = TileParams::default();
+        let mut m = Merger::new(&MergeParams::default(), &g);
+        let unsure = RobotStatus {
+            confidence_current: 0.3,
+            ..confident()
+        };
+        assert_eq!(
+            m.contribute(1, &delta(&g, 0..5, false, 5), Some(&unsure)),
+            Outcome::NotConfident
+        );
+        assert_eq!(
+            m.contribute(1, &delta(&g, 0..5, false, 5), None),
+            Outcome::NotConfident
+        );
+        assert_eq!(m.merged().known_tiles(), 0);
+        let other = TileParams {
+            columns: 24,
+            ..g.clone()
+        };
+        assert_eq!(
+            m.contribute(1, &delta(&other, 0..5, false, 5), Some(&confident())),
+            Outcome::WrongGeometry
+        );
+    }
+
+    #[test]
+    fn a_stored_model_takes_part_like_a_robot() {
+        let g = TileParams::default();
+        let mut first = Merger::new(&MergeParams::default(), &g);
+        first.contribute(1, &delta(&g, 0..36, false, 50), Some(&confident()));
+        let stored = first.merged().clone();
+        let mut m = Merger::new(&MergeParams::default(), &g).with_stored(stored.clone());
+        assert_eq!(m.merged().tiles(), stored.tiles());
+        // A mirrored newcomer is caught against the stored model alone.
+        assert_eq!(
+            m.contribute(4, &delta(&g, 0..10, true, 20), Some(&confident())),
+            Outcome::Mirrored
+        );
+    }
+}
