@@ -9,6 +9,8 @@
 //! or an unbounded allocation. Key expressions are in [`keys`].
 
 pub mod keys;
+#[cfg(feature = "net")]
+pub mod net;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;

@@ -5,4 +5,5 @@
 
 pub mod crosscheck;
 pub mod merge;
+pub mod node;
 pub mod store;

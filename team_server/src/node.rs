@@ -1,0 +1,314 @@
+//! The team server's Zenoh node: wires messages into the [`Merger`] and the
+//! [`CrossCheck`] and publishes what they say. One `select!` loop, as Zenoh's
+//! `z_storage` example: a subscriber for every robot key, a queryable answering the
+//! full merged model, a liveliness subscriber for presence, and timers for
+//! publishing and for writing the model file.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use protocol::keys::{self, RobotTopic};
+use protocol::{decode, encode, Body, Envelope, ProtocolError};
+use robot_agent::team::{snapshot, DeltaTracker};
+use robot_agent::tiles::TileParams;
+use tracing::{debug, info, warn};
+use zenoh::sample::SampleKind;
+
+use crate::crosscheck::{CrossCheck, CrossCheckParams};
+use crate::merge::{MergeParams, Merger, Outcome};
+use crate::store::{Loaded, ModelStore};
+
+/// Settings of the server.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    pub team: u8,
+    /// Where the merged model is kept; `None`: memory only.
+    pub model_path: Option<PathBuf>,
+    /// How often merged-model deltas, the team ball and verdicts go out.
+    pub publish_interval: Duration,
+    /// How often the merged model is written (when it changed).
+    pub snapshot_interval: Duration,
+    pub tiles: TileParams,
+    pub merge: MergeParams,
+    pub crosscheck: CrossCheckParams,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            team: 1,
+            model_path: None,
+            publish_interval: Duration::from_millis(200),
+            snapshot_interval: Duration::from_secs(10),
+            tiles: TileParams::default(),
+            merge: MergeParams::default(),
+            crosscheck: CrossCheckParams::default(),
+        }
+    }
+}
+
+/// What the server counted.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub received: u64,
+    /// Dropped because they could not be decoded or validated.
+    pub dropped_invalid: u64,
+    /// Dropped because of another format version.
+    pub dropped_version: u64,
+    /// Dropped because of another team, or a key that is not a robot's.
+    pub dropped_foreign: u64,
+    pub contributions_accepted: u64,
+    pub contributions_rejected_mirrored: u64,
+    pub queries_answered: u64,
+    pub snapshots_written: u64,
+    pub snapshot_failures: u64,
+}
+
+/// The server's state between messages.
+struct State {
+    config: ServerConfig,
+    merger: Merger,
+    crosscheck: CrossCheck,
+    deltas: DeltaTracker,
+    present: BTreeSet<u8>,
+    sequence: u32,
+    started: Instant,
+    counters: Counters,
+    store: Option<ModelStore>,
+    saved_version: u32,
+}
+
+impl State {
+    fn now_ms(&self) -> u64 {
+        self.started.elapsed().as_millis() as u64
+    }
+
+    fn envelope(&mut self, body: Body) -> Envelope {
+        self.sequence = self.sequence.wrapping_add(1);
+        Envelope::new(self.config.team, 0, self.sequence, self.now_ms(), body)
+    }
+
+    fn handle(&mut self, key: &str, bytes: &[u8]) {
+        self.counters.received += 1;
+        let Some((team, player, topic)) = keys::parse_robot(key) else {
+            self.counters.dropped_foreign += 1;
+            return;
+        };
+        if team != self.config.team {
+            self.counters.dropped_foreign += 1;
+            return;
+        }
+        let envelope = match decode(bytes, self.config.team) {
+            Ok(e) => e,
+            Err(ProtocolError::UnsupportedVersion { found }) => {
+                self.counters.dropped_version += 1;
+                debug!(key, found, "message of another format version dropped");
+                return;
+            }
+            Err(ProtocolError::WrongTeam { .. }) => {
+                self.counters.dropped_foreign += 1;
+                return;
+            }
+            Err(e) => {
+                self.counters.dropped_invalid += 1;
+                debug!(key, error = %e, "invalid message dropped");
+                return;
+            }
+        };
+        if envelope.player != player {
+            // The key says one player, the envelope another: not trusted.
+            self.counters.dropped_invalid += 1;
+            return;
+        }
+        let now = self.now_ms();
+        match (topic, envelope.body) {
+            (RobotTopic::Status, Body::Status(s)) => self.crosscheck.status(player, s),
+            (RobotTopic::Ball, Body::Ball(b)) => self.crosscheck.ball(player, b, now),
+            (RobotTopic::Model, Body::ModelDelta(d)) => {
+                let status = self.crosscheck.latest_status(player).copied();
+                match self.merger.contribute(player, &d, status.as_ref()) {
+                    Outcome::Accepted(_) => self.counters.contributions_accepted += 1,
+                    Outcome::Mirrored => {
+                        self.counters.contributions_rejected_mirrored += 1;
+                        warn!(
+                            player,
+                            "model contribution matches the merged model turned by half a circle: rejected"
+                        );
+                    }
+                    Outcome::NotConfident => {}
+                    Outcome::WrongGeometry => {
+                        self.counters.dropped_invalid += 1;
+                        warn!(player, "model contribution on another tile geometry dropped");
+                    }
+                }
+            }
+            (RobotTopic::Command, Body::Command(c)) => info!(player, command = ?c.command, "robot command"),
+            (RobotTopic::Input | RobotTopic::Output, _) => {}
+            _ => self.counters.dropped_invalid += 1,
+        }
+    }
+
+    fn save(&mut self) {
+        let Some(store) = &self.store else { return };
+        if self.merger.version() == self.saved_version {
+            return;
+        }
+        match store.save(self.merger.merged()) {
+            Ok(()) => {
+                self.saved_version = self.merger.version();
+                self.counters.snapshots_written += 1;
+            }
+            Err(e) => {
+                self.counters.snapshot_failures += 1;
+                warn!(error = %e, "cannot write the merged model; serving it from memory");
+            }
+        }
+    }
+}
+
+/// Runs the server on an open session until `shutdown` completes; then writes the
+/// model and returns the counters.
+pub async fn run(
+    session: zenoh::Session,
+    config: ServerConfig,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<Counters> {
+    let team = config.team;
+    let store = config.model_path.as_deref().map(ModelStore::new);
+    let mut merger = Merger::new(&config.merge, &config.tiles);
+    if let Some(store) = &store {
+        match store.load(&config.tiles) {
+            Ok(Loaded::Model(m)) => {
+                info!(path = %store.path().display(), tiles = m.known_tiles(), "merged model loaded");
+                merger = merger.with_stored(m);
+            }
+            Ok(Loaded::Missing) => {
+                info!(path = %store.path().display(), "no merged model yet; starting empty")
+            }
+            Err(e) => {
+                warn!(error = %e, "merged model refused; starting empty and keeping the file untouched until the first save")
+            }
+        }
+    }
+    let saved_version = merger.version();
+    let mut state = State {
+        crosscheck: CrossCheck::new(&config.crosscheck),
+        merger,
+        deltas: DeltaTracker::new(),
+        present: BTreeSet::new(),
+        sequence: 0,
+        started: Instant::now(),
+        counters: Counters::default(),
+        store,
+        saved_version,
+        config: config.clone(),
+    };
+    let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
+    let robots = session
+        .declare_subscriber(format!("spl/team/{team}/robot/**"))
+        .await
+        .map_err(z)?;
+    let queryable = session
+        .declare_queryable(keys::server_model(team))
+        .await
+        .map_err(z)?;
+    let alive = session
+        .liveliness()
+        .declare_subscriber(keys::alive_all(team))
+        .history(true)
+        .await
+        .map_err(z)?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive_server(team))
+        .await
+        .map_err(z)?;
+    let mut publish = tokio::time::interval(config.publish_interval);
+    let mut snapshot_timer = tokio::time::interval(config.snapshot_interval);
+    tokio::pin!(shutdown);
+    info!(team, "team server running");
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            sample = robots.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let bytes = sample.payload().to_bytes();
+                state.handle(sample.key_expr().as_str(), &bytes);
+            }
+            query = queryable.recv_async() => {
+                let Ok(query) = query else { break };
+                let snap = snapshot(state.merger.merged(), state.merger.version());
+                let envelope = state.envelope(Body::ModelSnapshot(snap));
+                match encode(&envelope) {
+                    Ok(bytes) => {
+                        if let Err(e) = query.reply(keys::server_model(team), bytes).await {
+                            warn!(error = %e, "cannot answer a model query");
+                        } else {
+                            state.counters.queries_answered += 1;
+                        }
+                    }
+                    Err(e) => warn!(error = %e, "cannot encode the merged model"),
+                }
+                // Dropping the query sends its final reply.
+                drop(query);
+            }
+            token = alive.recv_async() => {
+                let Ok(token) = token else { break };
+                if let Some((t, player)) = keys::parse_alive(token.key_expr().as_str()) {
+                    if t == team {
+                        match token.kind() {
+                            SampleKind::Put => {
+                                if state.present.insert(player) {
+                                    info!(player, "robot present");
+                                }
+                            }
+                            SampleKind::Delete => {
+                                state.present.remove(&player);
+                                state.crosscheck.remove(player);
+                                info!(player, "robot absent");
+                            }
+                        }
+                    }
+                }
+            }
+            _ = publish.tick() => {
+                publish_all(&session, &mut state).await;
+            }
+            _ = snapshot_timer.tick() => state.save(),
+        }
+    }
+    state.save();
+    info!(counters = ?state.counters, "team server stopped");
+    Ok(state.counters)
+}
+
+async fn publish_all(session: &zenoh::Session, state: &mut State) {
+    let team = state.config.team;
+    let mut out: Vec<(String, Body)> = Vec::new();
+    if let Some(mut delta) = state.deltas.delta(state.merger.merged()) {
+        delta.version = state.merger.version();
+        out.push((keys::server_model(team), Body::ModelDelta(delta)));
+    }
+    let now = state.now_ms();
+    if let Some(ball) = state.crosscheck.team_ball(now, None) {
+        out.push((keys::server_ball(team), Body::TeamBall(ball)));
+    }
+    let flagged = state.merger.flagged().clone();
+    let players: BTreeMap<u8, ()> = state.present.iter().map(|p| (*p, ())).collect();
+    for &player in players.keys() {
+        let v = state.crosscheck.verdict(player, now, flagged.contains(&player));
+        out.push((keys::crosscheck(team, player), Body::Verdict(v)));
+    }
+    for (key, body) in out {
+        let envelope = state.envelope(body);
+        match encode(&envelope) {
+            Ok(bytes) => {
+                if let Err(e) = session.put(&key, bytes).await {
+                    warn!(key, error = %e, "cannot publish");
+                }
+            }
+            Err(e) => warn!(key, error = %e, "cannot encode"),
+        }
+    }
+}
