@@ -82,6 +82,8 @@ pub struct Renderer {
     floor_map: &'static FloorMap,
     /// Scratch: the spectators, the objects and those of the current row.
     figures: Vec<FigureAt>,
+    /// `figures[a..b]` stand in front of wall `i` for `figure_ranges[i] = (a, b)`.
+    figure_ranges: Vec<(usize, usize)>,
     objects: Vec<Object>,
     active: Vec<Object>,
     planes: Vec<WallPlane>,
@@ -115,6 +117,7 @@ impl Renderer {
             intrinsics,
             floor_map: FloorMap::shared(),
             figures: Vec::new(),
+            figure_ranges: Vec::new(),
             objects: Vec::new(),
             active: Vec::new(),
             planes: Vec::new(),
@@ -167,6 +170,16 @@ impl Renderer {
                 top: f.top,
                 colour: f.colour,
             });
+        }
+        // Grouped by wall, so a ray that meets a wall checks only its figures.
+        figures.sort_by_key(|f| f.wall);
+        let mut figure_ranges = std::mem::take(&mut self.figure_ranges);
+        figure_ranges.clear();
+        let mut start = 0;
+        for w in 0..venue.walls.len() {
+            let end = start + figures[start..].iter().take_while(|f| f.wall == w).count();
+            figure_ranges.push((start, end));
+            start = end;
         }
         // The objects on the field with their screen rectangles.
         let mut objects = std::mem::take(&mut self.objects);
@@ -318,7 +331,16 @@ impl Renderer {
                     let c = match row_colours[u] {
                         Some((c, _)) if active.is_empty() => c,
                         Some((c, t)) => self.trace_objects(&active, u as u32, origin, d, t, c),
-                        None => self.trace(venue, &figures, &planes, &active, u as u32, origin, d),
+                        None => self.trace(
+                            venue,
+                            &figures,
+                            &figure_ranges,
+                            &planes,
+                            &active,
+                            u as u32,
+                            origin,
+                            d,
+                        ),
                     };
                     // Fixed point (8 fractional bits) from here on.
                     let mut y = i64::from(c[0]) * gain_q;
@@ -350,6 +372,7 @@ impl Renderer {
         self.row_colours = row_colours;
         self.planes = planes;
         self.figures = figures;
+        self.figure_ranges = figure_ranges;
         if fx.blur_px >= 1.0 {
             motion_blur(out, fx.blur_px);
         }
@@ -361,6 +384,7 @@ impl Renderer {
         &self,
         venue: &Venue,
         figures: &[FigureAt],
+        figure_ranges: &[(usize, usize)],
         planes: &[WallPlane],
         objects: &[Object],
         u: u32,
@@ -445,9 +469,10 @@ impl Renderer {
         }
         if let Some((index, s, z)) = hit {
             let wall = &venue.walls[index];
-            colour = figures
+            let (a, b) = figure_ranges.get(index).copied().unwrap_or((0, 0));
+            colour = figures[a..b]
                 .iter()
-                .find(|f| f.wall == index && (f.s0..f.s1).contains(&s) && (f.bottom..f.top).contains(&z))
+                .find(|f| (f.s0..f.s1).contains(&s) && (f.bottom..f.top).contains(&z))
                 .map_or_else(
                     || wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom)),
                     |f| {
