@@ -53,6 +53,9 @@ pub struct RobotState {
     pub reflection_share: f64,
     /// Circular standard deviation of the self-localization's headings, radians.
     pub heading_spread: f64,
+    /// The team server's support for this robot being mirrored, in [0, 1] (its
+    /// ball is the teammates' ball mirrored, its model the team's turned).
+    pub team_mirrored_support: f64,
 }
 
 /// What the current frame alone says: the ratio of the model distance at the
@@ -95,6 +98,9 @@ pub struct ControllerParams {
     /// this, radians: with the heading unsettled (after a fall or an orientation
     /// reset) a mismatch of the view says nothing about the mirror.
     pub max_command_heading_spread_rad: f64,
+    /// The team's support for a mirror that stands for a lead of the mirrored pose
+    /// while the robot's own confidence in its pose is below `flip_confidence`.
+    pub team_flip_support: f64,
 }
 
 impl Default for ControllerParams {
@@ -112,6 +118,7 @@ impl Default for ControllerParams {
             post_fall_confidence: 0.5,
             post_fall_pause_s: 20.0,
             max_command_heading_spread_rad: 0.35,
+            team_flip_support: 0.8,
         }
     }
 }
@@ -124,6 +131,7 @@ impl ControllerParams {
             ("min_lead", self.min_lead),
             ("purge_min_reflection_share", self.purge_min_reflection_share),
             ("post_fall_confidence", self.post_fall_confidence),
+            ("team_flip_support", self.team_flip_support),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(ParamError::Invalid(format!(
@@ -216,8 +224,11 @@ impl BehaviourController {
             return Decision::default();
         }
         let settled = state.heading_spread <= p.max_command_heading_spread_rad;
-        let mirrored_leads =
-            settled && conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead;
+        let team_says_mirrored =
+            state.team_mirrored_support >= p.team_flip_support && conf.current < p.flip_confidence;
+        let mirrored_leads = settled
+            && ((conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead)
+                || team_says_mirrored);
         let current_leads = settled
             && conf.current >= p.purge_confidence
             && conf.current - conf.mirrored >= p.min_lead
@@ -315,6 +326,22 @@ mod tests {
         let cmds = run(&mut c, 3.0, 4.0, MIRRORED, RobotState::default());
         assert_eq!(cmds.len(), 1);
         assert!(cmds[0].0 >= 3.5 - 1e-9);
+    }
+
+    #[test]
+    fn the_team_saying_mirrored_flips_a_robot_unsure_of_itself_but_not_a_sure_one() {
+        let team = RobotState {
+            team_mirrored_support: 0.9,
+            ..RobotState::default()
+        };
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let unsure = Confidences {
+            current: 0.3,
+            mirrored: 0.3,
+        };
+        assert_eq!(run(&mut c, 0.0, 1.0, unsure, team).len(), 1);
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 3.0, CORRECT, team).is_empty());
     }
 
     #[test]

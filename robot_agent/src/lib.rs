@@ -24,6 +24,7 @@ pub mod io;
 pub mod logging;
 pub mod matching;
 pub mod model;
+pub mod node;
 pub mod params;
 pub mod photometric;
 pub mod pipeline;

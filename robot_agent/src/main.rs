@@ -43,6 +43,29 @@ enum Cmd {
     ///
     /// Example: robot_agent --config my.toml print-config
     PrintConfig,
+    /// Runs the agent of one robot on the team network: camera frames with the
+    /// robot's state come in on `spl/team/{team}/robot/{player}/input` (from the
+    /// robot's own software, or from `sim_team`), results, status, ball and model
+    /// deltas go out, and the team server's merged model and verdicts come back.
+    /// Keeps working alone when the server is unreachable. Stops on Ctrl-C.
+    ///
+    /// Example: robot_agent run --team 5 --player 2 --connect tcp/127.0.0.1:7447
+    Run {
+        /// SPL team number.
+        #[arg(long, default_value_t = 1)]
+        team: u8,
+        /// Player number (1 to 20).
+        #[arg(long, value_parser = clap::value_parser!(u8).range(1..=20))]
+        player: u8,
+        /// Seconds between status messages.
+        #[arg(long, default_value_t = 0.2)]
+        status_s: f64,
+        /// Seconds between model deltas.
+        #[arg(long, default_value_t = 1.0)]
+        model_s: f64,
+        #[command(flatten)]
+        network: protocol::net::NetworkArgs,
+    },
 }
 
 fn main() -> ExitCode {
@@ -63,9 +86,51 @@ fn load_params(path: &Option<PathBuf>) -> anyhow::Result<RoomAwarenessParams> {
     })
 }
 
+fn seconds(name: &str, v: f64) -> anyhow::Result<std::time::Duration> {
+    if !(v.is_finite() && (0.01..=3600.0).contains(&v)) {
+        anyhow::bail!("{name} {v} must lie in 0.01..=3600");
+    }
+    Ok(std::time::Duration::from_secs_f64(v))
+}
+
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let params = load_params(&cli.config)?;
     match cli.command {
+        Cmd::Run {
+            team,
+            player,
+            status_s,
+            model_s,
+            network,
+        } => {
+            let config = robot_agent::node::AgentConfig {
+                status_interval: seconds("--status-s", status_s)?,
+                model_interval: seconds("--model-s", model_s)?,
+                ..robot_agent::node::AgentConfig::new(team, player, params)
+            };
+            let zenoh_config = network.config(protocol::net::Mode::Peer)?;
+            let runtime = tokio::runtime::Builder::new_multi_thread()
+                .enable_all()
+                .build()
+                .context("cannot start the runtime")?;
+            runtime.block_on(async move {
+                let session = zenoh::open(zenoh_config)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("cannot open the Zenoh session: {e}"))?;
+                let shutdown = async {
+                    if tokio::signal::ctrl_c().await.is_err() {
+                        std::future::pending::<()>().await;
+                    }
+                };
+                let counters = robot_agent::node::run(session.clone(), config, shutdown).await?;
+                println!("{counters:?}");
+                session
+                    .close()
+                    .await
+                    .map_err(|e| anyhow::anyhow!("closing the session: {e}"))
+            })?;
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::PrintConfig => {
             print!("{}", params.to_toml());
             Ok(ExitCode::SUCCESS)

@@ -693,6 +693,7 @@ impl World {
                 localization_spread: belief.spread,
                 reflection_share: belief.reflection_share,
                 heading_spread: belief.heading_spread,
+                team_mirrored_support: 0.0,
             },
             ..FrameInput::new(t, self.image.view(), belief.estimate, r.head)
         });

@@ -1,0 +1,361 @@
+//! The robot agent's Zenoh node: takes camera frames with the robot's state from
+//! the robot's own software (`robot/{player}/input`), runs the room awareness on
+//! them, and talks to the team server. It only wires data; the algorithm is
+//! [`RoomAwareness`].
+//!
+//! * every frame: a [`FrameResult`] on `robot/{player}/output`, and the command, if
+//!   any, on `robot/{player}/command`;
+//! * every `status_interval`: the status (and the ball, if seen) on
+//!   `robot/{player}/status|ball`;
+//! * every `model_interval`: the tiles learned since the last delta on
+//!   `robot/{player}/model`;
+//! * at start without a model, on getting up and on return from a penalty: a query
+//!   for the merged model (with a timeout), used at once;
+//! * merged-model deltas fill the tiles this robot knows less well than the team;
+//! * the server's verdict on this robot feeds the behaviour controller;
+//! * a liveliness token `alive/{player}` while running. With the server
+//!   unreachable it keeps working alone and catches up when it returns.
+
+use std::time::{Duration, Instant};
+
+use protocol::keys::{self, RobotTopic};
+use protocol::{
+    decode, encode, Body, CommandKind, CommandRecord, Envelope, FrameInputMsg, FrameResult, RobotStatus,
+};
+use tracing::{debug, info, warn};
+
+use crate::camera::HeadAngles;
+use crate::controller::{Command, RobotState};
+use crate::frames::RobotPose;
+use crate::histogram::PixelRect;
+use crate::image::YuyvImage;
+use crate::params::RoomAwarenessParams;
+use crate::pipeline::{FrameInput, FrameOutput, RoomAwareness};
+use crate::team::{apply, model_from_snapshot, DeltaTracker};
+
+/// Settings of the agent.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    pub team: u8,
+    pub player: u8,
+    pub params: RoomAwarenessParams,
+    pub status_interval: Duration,
+    pub model_interval: Duration,
+    /// How long to wait for the merged model.
+    pub query_timeout: Duration,
+}
+
+impl AgentConfig {
+    pub fn new(team: u8, player: u8, params: RoomAwarenessParams) -> Self {
+        Self {
+            team,
+            player,
+            params,
+            status_interval: Duration::from_millis(200),
+            model_interval: Duration::from_secs(1),
+            query_timeout: Duration::from_secs(1),
+        }
+    }
+}
+
+/// What the agent counted.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct AgentCounters {
+    pub frames: u64,
+    pub dropped_invalid: u64,
+    pub commands: u64,
+    pub merged_models_received: u64,
+    pub merged_deltas_applied: u64,
+    pub verdicts: u64,
+}
+
+fn kind(c: Command) -> CommandKind {
+    match c {
+        Command::FlipPose => CommandKind::FlipPose,
+        Command::PurgeReflection => CommandKind::PurgeReflection,
+        Command::ResetOrientation => CommandKind::ResetOrientation,
+    }
+}
+
+struct Agent {
+    config: AgentConfig,
+    ra: RoomAwareness,
+    deltas: DeltaTracker,
+    last_output: FrameOutput,
+    last_input: Option<FrameInputMsg>,
+    team_support: f64,
+    sequence: u32,
+    started: Instant,
+    counters: AgentCounters,
+    was_fallen: bool,
+    was_penalised: bool,
+    needs_model: bool,
+}
+
+impl Agent {
+    fn envelope(&mut self, body: Body) -> Envelope {
+        self.sequence = self.sequence.wrapping_add(1);
+        Envelope::new(
+            self.config.team,
+            self.config.player,
+            self.sequence,
+            self.started.elapsed().as_millis() as u64,
+            body,
+        )
+    }
+
+    /// One frame through the room awareness.
+    fn frame(&mut self, msg: FrameInputMsg) -> Option<FrameResult> {
+        let Ok(image) = YuyvImage::new(msg.width, msg.height, &msg.yuyv) else {
+            self.counters.dropped_invalid += 1;
+            return None;
+        };
+        let occluders: Vec<PixelRect> = msg
+            .occluders
+            .iter()
+            .map(|r| PixelRect {
+                u0: r.u0,
+                v0: r.v0,
+                u1: r.u1,
+                v1: r.v1,
+            })
+            .collect();
+        let pose = RobotPose::new(
+            f64::from(msg.pose.x),
+            f64::from(msg.pose.y),
+            f64::from(msg.pose.theta),
+        );
+        let head = HeadAngles {
+            yaw: f64::from(msg.head_yaw),
+            pitch: f64::from(msg.head_pitch),
+        };
+        let input = FrameInput {
+            odometry_rotation: f64::from(msg.odometry_rotation),
+            occluders: &occluders,
+            state: RobotState {
+                fallen: msg.fallen,
+                penalised: msg.penalised,
+                localization_spread: f64::from(msg.spread),
+                reflection_share: f64::from(msg.reflection_share),
+                heading_spread: 0.0,
+                team_mirrored_support: self.team_support,
+            },
+            ..FrameInput::new(self.started.elapsed().as_secs_f64(), image, pose, head)
+        };
+        self.ra.set_training_enabled(!msg.penalised);
+        let out = self.ra.update(&input);
+        self.counters.frames += 1;
+        // Getting up, coming back from a penalty: ask the team.
+        if (self.was_fallen && !msg.fallen) || (self.was_penalised && !msg.penalised) {
+            self.needs_model = true;
+        }
+        self.was_fallen = msg.fallen;
+        self.was_penalised = msg.penalised;
+        self.last_output = out;
+        let result = FrameResult {
+            tick: msg.tick,
+            confidence_current: out.confidences.current.clamp(0.0, 1.0) as f32,
+            confidence_mirrored: out.confidences.mirrored.clamp(0.0, 1.0) as f32,
+            command: out.command.map(kind),
+            trained: out.trained,
+        };
+        self.last_input = Some(msg);
+        Some(result)
+    }
+
+    fn status(&self) -> Option<RobotStatus> {
+        let msg = self.last_input.as_ref()?;
+        Some(RobotStatus {
+            pose: msg.pose,
+            spread: msg.spread,
+            confidence_current: self.last_output.confidences.current.clamp(0.0, 1.0) as f32,
+            confidence_mirrored: self.last_output.confidences.mirrored.clamp(0.0, 1.0) as f32,
+            fallen: msg.fallen,
+            penalised: msg.penalised,
+            model_version: self
+                .ra
+                .model()
+                .tiles()
+                .iter()
+                .map(|t| t.count)
+                .fold(0u32, u32::saturating_add),
+        })
+    }
+}
+
+async fn publish(session: &zenoh::Session, agent: &mut Agent, topic: RobotTopic, body: Body) {
+    let key = keys::robot(agent.config.team, agent.config.player, topic);
+    let envelope = agent.envelope(body);
+    match encode(&envelope) {
+        Ok(bytes) => {
+            if let Err(e) = session.put(&key, bytes).await {
+                debug!(key, error = %e, "cannot publish");
+            }
+        }
+        Err(e) => warn!(key, error = %e, "cannot encode"),
+    }
+}
+
+/// Asks the team server for the merged model; `true` if one came and was used.
+async fn fetch_model(session: &zenoh::Session, agent: &mut Agent) -> bool {
+    let team = agent.config.team;
+    let Ok(replies) = session
+        .get(keys::server_model(team))
+        .timeout(agent.config.query_timeout)
+        .await
+    else {
+        return false;
+    };
+    let deadline = agent.config.query_timeout + Duration::from_millis(200);
+    while let Ok(Ok(reply)) = tokio::time::timeout(deadline, replies.recv_async()).await {
+        let Ok(sample) = reply.result() else { continue };
+        match decode(&sample.payload().to_bytes(), team) {
+            Ok(Envelope {
+                body: Body::ModelSnapshot(s),
+                ..
+            }) => match model_from_snapshot(&s, &agent.config.params.tiles) {
+                Ok(model) if model.known_tiles() > 0 => {
+                    if agent.ra.set_model(model).is_ok() {
+                        agent.counters.merged_models_received += 1;
+                        info!(tiles = s.tiles.len(), "merged model received");
+                        return true;
+                    }
+                }
+                Ok(_) => {}
+                Err(e) => warn!(error = %e, "merged model refused"),
+            },
+            Ok(_) => agent.counters.dropped_invalid += 1,
+            Err(e) => {
+                agent.counters.dropped_invalid += 1;
+                debug!(error = %e, "invalid reply");
+            }
+        }
+    }
+    false
+}
+
+/// Runs the agent on an open session until `shutdown` completes.
+pub async fn run(
+    session: zenoh::Session,
+    config: AgentConfig,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<AgentCounters> {
+    let (team, player) = (config.team, config.player);
+    let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
+    let inputs = session
+        .declare_subscriber(keys::robot(team, player, RobotTopic::Input))
+        .await
+        .map_err(z)?;
+    let merged = session
+        .declare_subscriber(keys::server_model(team))
+        .await
+        .map_err(z)?;
+    let verdicts = session
+        .declare_subscriber(keys::crosscheck(team, player))
+        .await
+        .map_err(z)?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive(team, player))
+        .await
+        .map_err(z)?;
+    let mut agent = Agent {
+        ra: RoomAwareness::new(&config.params),
+        deltas: DeltaTracker::new(),
+        last_output: FrameOutput::default(),
+        last_input: None,
+        team_support: 0.0,
+        sequence: 0,
+        started: Instant::now(),
+        counters: AgentCounters::default(),
+        was_fallen: false,
+        was_penalised: false,
+        needs_model: true,
+        config: config.clone(),
+    };
+    let mut status_timer = tokio::time::interval(config.status_interval);
+    let mut model_timer = tokio::time::interval(config.model_interval);
+    tokio::pin!(shutdown);
+    info!(team, player, "robot agent running");
+    loop {
+        if agent.needs_model {
+            // Without a model, after a fall or a penalty: the team's model, if any.
+            agent.needs_model = false;
+            if !fetch_model(&session, &mut agent).await {
+                debug!("no merged model; learning alone");
+            }
+        }
+        tokio::select! {
+            _ = &mut shutdown => break,
+            sample = inputs.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode(&sample.payload().to_bytes(), team) {
+                    Ok(Envelope { body: Body::FrameInput(msg), player: p, .. }) if p == player => {
+                        if let Some(result) = agent.frame(msg) {
+                            if let Some(c) = result.command {
+                                agent.counters.commands += 1;
+                                let record = CommandRecord {
+                                    command: c,
+                                    confidence_current: result.confidence_current,
+                                    confidence_mirrored: result.confidence_mirrored,
+                                };
+                                publish(&session, &mut agent, RobotTopic::Command, Body::Command(record)).await;
+                            }
+                            publish(&session, &mut agent, RobotTopic::Output, Body::FrameResult(result)).await;
+                        }
+                    }
+                    _ => agent.counters.dropped_invalid += 1,
+                }
+            }
+            sample = merged.recv_async() => {
+                let Ok(sample) = sample else { break };
+                if let Ok(Envelope { body: Body::ModelDelta(d), .. }) = decode(&sample.payload().to_bytes(), team) {
+                    if crate::team::same_geometry(&d.geometry, &config.params.tiles) {
+                        // Take the team's statistics where this robot knows less.
+                        let mine = agent.ra.model();
+                        let better: Vec<_> = d
+                            .tiles
+                            .iter()
+                            .filter(|u| mine.tiles().get(usize::from(u.index)).is_some_and(|t| t.count < u.count.min(50)))
+                            .copied()
+                            .collect();
+                        if !better.is_empty() {
+                            let mut model = mine.clone();
+                            apply(&mut model, &better);
+                            if model.carpet().is_none() {
+                                model.set_carpet(d.carpet);
+                            }
+                            if agent.ra.set_model(model).is_ok() {
+                                agent.counters.merged_deltas_applied += 1;
+                            }
+                        }
+                    }
+                }
+            }
+            sample = verdicts.recv_async() => {
+                let Ok(sample) = sample else { break };
+                if let Ok(Envelope { body: Body::Verdict(v), .. }) = decode(&sample.payload().to_bytes(), team) {
+                    if v.player == player {
+                        agent.counters.verdicts += 1;
+                        agent.team_support = f64::from(v.mirrored_support);
+                    }
+                }
+            }
+            _ = status_timer.tick() => {
+                if let Some(s) = agent.status() {
+                    publish(&session, &mut agent, RobotTopic::Status, Body::Status(s)).await;
+                    if let Some(ball) = agent.last_input.as_ref().and_then(|m| m.ball) {
+                        publish(&session, &mut agent, RobotTopic::Ball, Body::Ball(ball)).await;
+                    }
+                }
+            }
+            _ = model_timer.tick() => {
+                if let Some(delta) = agent.deltas.delta(agent.ra.model()) {
+                    publish(&session, &mut agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
+                }
+            }
+        }
+    }
+    info!(counters = ?agent.counters, "robot agent stopped");
+    Ok(agent.counters)
+}

@@ -1,0 +1,203 @@
+//! The team over real Zenoh sessions on loopback, in one process: the team server,
+//! robot agents, and the simulator publishing each robot's camera frames and
+//! waiting for every agent's result before the next tick (lock-step).
+
+use std::time::Duration;
+
+use protocol::keys::{self, RobotTopic};
+use protocol::net::{free_loopback_port, Mode, NetworkArgs};
+use protocol::{decode, encode, Body, Envelope, FrameInputMsg, Pose};
+use robot_agent::camera::{camera_pose, CameraParams, Intrinsics, TorsoTilt};
+use robot_agent::frames::RobotPose;
+use robot_agent::image::YuyvBuffer;
+use robot_agent::node::{run as run_agent, AgentConfig, AgentCounters};
+use robot_agent::RoomAwarenessParams;
+use sim_team::render::{Effects, Renderer};
+use sim_team::venue::Venue;
+use sim_team::world::head_scan;
+use team_server::node::{run as run_server, ServerConfig};
+use tokio::time::timeout;
+
+const TEAM: u8 = 9;
+const T: Duration = Duration::from_secs(20);
+
+async fn open(net: NetworkArgs, mode: Mode) -> zenoh::Session {
+    timeout(T, zenoh::open(net.config(mode).expect("config")))
+        .await
+        .expect("open in time")
+        .expect("session")
+}
+
+type Stop = tokio::sync::oneshot::Sender<()>;
+
+fn agent(
+    session: zenoh::Session,
+    player: u8,
+) -> (Stop, tokio::task::JoinHandle<anyhow::Result<AgentCounters>>) {
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let config = AgentConfig {
+        model_interval: Duration::from_millis(200),
+        status_interval: Duration::from_millis(100),
+        ..AgentConfig::new(TEAM, player, RoomAwarenessParams::default())
+    };
+    let task = tokio::spawn(async move {
+        run_agent(session, config, async {
+            let _ = rx.await;
+        })
+        .await
+    });
+    (stop, task)
+}
+
+/// One robot's frame at time `t`, standing at `pose`.
+fn frame(renderer: &mut Renderer, venue: &Venue, pose: RobotPose, t: f64, tick: u64) -> FrameInputMsg {
+    let params = CameraParams::default();
+    let head = head_scan(t);
+    let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
+    let mut img = YuyvBuffer {
+        width: 0,
+        height: 0,
+        data: Vec::new(),
+    };
+    renderer.render(venue, &cam, &[], &Effects::default(), &mut img);
+    FrameInputMsg {
+        tick,
+        width: img.width,
+        height: img.height,
+        yuyv: img.data,
+        pose: Pose {
+            x: pose.x() as f32,
+            y: pose.y() as f32,
+            theta: pose.theta() as f32,
+        },
+        spread: 0.05,
+        reflection_share: 0.0,
+        head_yaw: head.yaw as f32,
+        head_pitch: head.pitch as f32,
+        odometry_rotation: 0.0,
+        fallen: false,
+        penalised: false,
+        occluders: Vec::new(),
+        ball: None,
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn two_robots_teach_the_server_and_a_substitute_starts_with_their_model() {
+    let port = free_loopback_port().expect("a free port");
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let server_session = open(
+        NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None),
+        Mode::Router,
+    )
+    .await;
+    let (server_stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(run_server(
+        server_session.clone(),
+        ServerConfig {
+            team: TEAM,
+            publish_interval: Duration::from_millis(100),
+            ..ServerConfig::default()
+        },
+        async {
+            let _ = rx.await;
+        },
+    ));
+    let client = || NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()));
+    let sim = open(client(), Mode::Client).await;
+    let outputs = timeout(
+        T,
+        sim.declare_subscriber(keys::all_robots(TEAM, RobotTopic::Output)),
+    )
+    .await
+    .expect("in time")
+    .expect("subscriber");
+    let mut agents = Vec::new();
+    for player in [1u8, 2] {
+        let s = open(client(), Mode::Client).await;
+        agents.push((agent(s.clone(), player), s));
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+
+    // Lock-step: 15 simulated seconds at 10 Hz, each tick's two frames, then both
+    // results, before the next tick.
+    let venue = Venue::procedural(1);
+    let mut renderer = Renderer::new(Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240));
+    let poses = [RobotPose::new(-3.2, -3.5, 1.57), RobotPose::new(3.2, 3.5, -1.57)];
+    for tick in 0..150u64 {
+        let t = tick as f64 * 0.1;
+        for (i, pose) in poses.iter().enumerate() {
+            let player = i as u8 + 1;
+            let msg = frame(&mut renderer, &venue, *pose, t, tick);
+            let bytes = encode(&Envelope::new(
+                TEAM,
+                player,
+                tick as u32,
+                0,
+                Body::FrameInput(msg),
+            ))
+            .expect("encodes");
+            timeout(T, sim.put(keys::robot(TEAM, player, RobotTopic::Input), bytes))
+                .await
+                .expect("put in time")
+                .expect("put");
+        }
+        let mut done = 0;
+        while done < poses.len() {
+            let sample = timeout(T, outputs.recv_async())
+                .await
+                .expect("every agent answers every tick")
+                .expect("sample");
+            if let Ok(Envelope {
+                body: Body::FrameResult(r),
+                ..
+            }) = decode(&sample.payload().to_bytes(), TEAM)
+            {
+                if r.tick == tick {
+                    done += 1;
+                }
+            }
+        }
+    }
+    // The deltas of the last second reach the server.
+    tokio::time::sleep(Duration::from_millis(800)).await;
+
+    // A substitute joins with no model: it asks the server and starts with the
+    // team's model.
+    let s = open(client(), Mode::Client).await;
+    let (sub_stop, sub_task) = agent(s.clone(), 3);
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let _ = sub_stop.send(());
+    let substitute = timeout(T, sub_task)
+        .await
+        .expect("in time")
+        .expect("joins")
+        .expect("runs");
+    assert_eq!(substitute.merged_models_received, 1, "{substitute:?}");
+
+    for ((stop, task), session) in agents {
+        let _ = stop.send(());
+        let c = timeout(T, task)
+            .await
+            .expect("in time")
+            .expect("joins")
+            .expect("runs");
+        assert_eq!(c.frames, 150, "{c:?}");
+        assert_eq!(
+            c.commands, 0,
+            "a correctly localised robot was told to change: {c:?}"
+        );
+        let _ = timeout(T, session.close()).await;
+    }
+    let _ = server_stop.send(());
+    let counters = timeout(T, server)
+        .await
+        .expect("in time")
+        .expect("joins")
+        .expect("runs");
+    assert!(counters.contributions_accepted >= 2, "{counters:?}");
+    assert_eq!(counters.contributions_rejected_mirrored, 0, "{counters:?}");
+    let _ = timeout(T, s.close()).await;
+    let _ = timeout(T, sim.close()).await;
+    let _ = timeout(T, server_session.close()).await;
+}
