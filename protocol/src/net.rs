@@ -10,7 +10,7 @@ pub enum Mode {
     Router,
     /// Talks to peers directly and through routers.
     Peer,
-    /// Talks through one router only (a robot at a competition).
+    /// Talks through one router only; fails to start without it.
     Client,
 }
 
@@ -74,6 +74,19 @@ impl NetworkArgs {
         if !self.connect.is_empty() {
             set(&mut c, "connect/endpoints", json_list(&self.connect))?;
         }
+        if !self.connect.is_empty() && mode != Mode::Client {
+            // A peer or router waits up to a second for the endpoints, then starts
+            // anyway and keeps
+            // trying every second at most: a robot must work alone while the
+            // sideline machine is down, and find it again when it is back.
+            set(&mut c, "connect/exit_on_failure", "false".to_string())?;
+            set(&mut c, "connect/timeout_ms", "1000".to_string())?;
+            set(
+                &mut c,
+                "connect/retry",
+                "{ period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 }".to_string(),
+            )?;
+        }
         if !self.listen.is_empty() {
             set(&mut c, "listen/endpoints", json_list(&self.listen))?;
         }
@@ -90,6 +103,20 @@ impl NetworkArgs {
 fn json_list(items: &[String]) -> String {
     let quoted: Vec<String> = items.iter().map(|s| format!("{s:?}")).collect();
     format!("[{}]", quoted.join(","))
+}
+
+/// Opens a Zenoh session (with a message that says what failed).
+pub async fn open(config: zenoh::Config) -> anyhow::Result<zenoh::Session> {
+    zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the Zenoh session: {e}"))
+}
+
+/// Completes on Ctrl-C (SIGINT); never, where no handler can be installed.
+pub async fn ctrl_c() {
+    if tokio::signal::ctrl_c().await.is_err() {
+        std::future::pending::<()>().await;
+    }
 }
 
 /// A free TCP port on 127.0.0.1 (for tests and the in-process demo).

@@ -114,15 +114,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 .build()
                 .context("cannot start the runtime")?;
             runtime.block_on(async move {
-                let session = zenoh::open(zenoh_config)
-                    .await
-                    .map_err(|e| anyhow::anyhow!("cannot open the Zenoh session: {e}"))?;
-                let shutdown = async {
-                    if tokio::signal::ctrl_c().await.is_err() {
-                        std::future::pending::<()>().await;
-                    }
-                };
-                let counters = robot_agent::node::run(session.clone(), config, shutdown).await?;
+                let session = protocol::net::open(zenoh_config).await?;
+                let counters =
+                    robot_agent::node::run(session.clone(), config, protocol::net::ctrl_c()).await?;
                 println!("{counters:?}");
                 session
                     .close()

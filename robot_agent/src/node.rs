@@ -14,7 +14,8 @@
 //! * merged-model deltas fill the tiles this robot knows less well than the team;
 //! * the server's verdict on this robot feeds the behaviour controller;
 //! * a liveliness token `alive/{player}` while running. With the server
-//!   unreachable it keeps working alone and catches up when it returns.
+//!   unreachable it keeps working alone; when the server's token appears again it
+//!   sends its whole model once more.
 
 use std::time::{Duration, Instant};
 
@@ -259,6 +260,12 @@ pub async fn run(
         .declare_token(keys::alive(team, player))
         .await
         .map_err(z)?;
+    let server_alive = session
+        .liveliness()
+        .declare_subscriber(keys::alive_server(team))
+        .history(true)
+        .await
+        .map_err(z)?;
     let mut agent = Agent {
         ra: RoomAwareness::new(&config.params),
         deltas: DeltaTracker::new(),
@@ -330,6 +337,18 @@ pub async fn run(
                             }
                         }
                     }
+                }
+            }
+            token = server_alive.recv_async() => {
+                let Ok(token) = token else { break };
+                if token.kind() == zenoh::sample::SampleKind::Put {
+                    // The server is (back) up: it gets the whole model again, and a
+                    // robot still without a model asks for the team's.
+                    info!("team server present");
+                    agent.deltas.resend_all();
+                    agent.needs_model = agent.ra.model().known_tiles() == 0;
+                } else {
+                    info!("team server absent; working alone");
                 }
             }
             sample = verdicts.recv_async() => {

@@ -76,13 +76,8 @@ pub struct RobotLine {
     pub team: u8,
     pub player: u8,
     pub started_mirrored: bool,
-    pub mirrored_s: f64,
-    pub flips: u32,
-    pub purges: u32,
-    pub resets: u32,
-    pub wrong_signals: u32,
-    pub falls: u32,
-    pub penalties: u32,
+    #[serde(flatten)]
+    pub stats: RobotStats,
     /// Position error at the end, metres.
     pub final_error_m: f64,
 }
@@ -146,13 +141,7 @@ pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64
             team: r.team,
             player: r.player,
             started_mirrored: m,
-            mirrored_s: r.stats.mirrored_s,
-            flips: r.stats.flips,
-            purges: r.stats.purges,
-            resets: r.stats.resets,
-            wrong_signals: r.stats.wrong_signals,
-            falls: r.stats.falls,
-            penalties: r.stats.penalties,
+            stats: r.stats,
             final_error_m: r.pose_error().0,
         })
         .collect();

@@ -342,18 +342,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     r.team,
                     r.player,
                     if r.started_mirrored { "mirrored" } else { "correct" },
-                    r.mirrored_s,
-                    r.flips,
-                    r.purges,
-                    r.resets,
-                    r.wrong_signals,
-                    r.falls,
-                    r.penalties,
+                    r.stats.mirrored_s,
+                    r.stats.flips,
+                    r.stats.purges,
+                    r.stats.resets,
+                    r.stats.wrong_signals,
+                    r.stats.falls,
+                    r.stats.penalties,
                     r.final_error_m
                 );
             }
-            let mirrored: f64 = report.robots.iter().map(|r| r.mirrored_s).sum();
-            let wrong: u32 = report.robots.iter().map(|r| r.wrong_signals).sum();
+            let mirrored: f64 = report.robots.iter().map(|r| r.stats.mirrored_s).sum();
+            let wrong: u32 = report.robots.iter().map(|r| r.stats.wrong_signals).sum();
             println!(
                 "total: {mirrored:.1} robot-seconds mirrored, {wrong} wrong signals; {:.0} simulated s in {wall:.1} wall s",
                 report.simulated_s + warm_up_s

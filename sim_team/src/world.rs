@@ -151,7 +151,7 @@ pub enum Activity {
 }
 
 /// Counts of one robot over a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct RobotStats {
     /// Time on the field with the estimate nearer the mirrored truth, seconds.
     pub mirrored_s: f64,

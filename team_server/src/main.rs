@@ -69,16 +69,8 @@ async fn serve(cli: Cli) -> anyhow::Result<()> {
         ..ServerConfig::default()
     };
     let zenoh_config = cli.network.config(Mode::Router)?;
-    let session = zenoh::open(zenoh_config)
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot open the Zenoh session: {e}"))?;
-    let shutdown = async {
-        if tokio::signal::ctrl_c().await.is_err() {
-            // No signal handler: run until killed.
-            std::future::pending::<()>().await;
-        }
-    };
-    let counters = run(session.clone(), config, shutdown).await?;
+    let session = protocol::net::open(zenoh_config).await?;
+    let counters = run(session.clone(), config, protocol::net::ctrl_c()).await?;
     println!("{counters:?}");
     session
         .close()

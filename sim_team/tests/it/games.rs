@@ -35,18 +35,18 @@ fn the_same_seed_gives_the_same_game_and_another_seed_another() {
 #[test]
 fn robots_fall_get_penalised_and_come_back_during_a_game() {
     let report = play(&settings(5), Venue::procedural(5), &mut |_| {});
-    let falls: u32 = report.robots.iter().map(|r| r.falls).sum();
-    let penalties: u32 = report.robots.iter().map(|r| r.penalties).sum();
+    let falls: u32 = report.robots.iter().map(|r| r.stats.falls).sum();
+    let penalties: u32 = report.robots.iter().map(|r| r.stats.penalties).sum();
     assert!(falls > 0 && penalties > 0, "{report:?}");
     // Getting up is followed by an orientation reset.
-    let resets: u32 = report.robots.iter().map(|r| r.resets).sum();
+    let resets: u32 = report.robots.iter().map(|r| r.stats.resets).sum();
     assert!(resets > 0, "{report:?}");
     // One field player per team started mirrored, and was flipped back.
     assert_eq!(report.robots.iter().filter(|r| r.started_mirrored).count(), 2);
     for r in &report.robots {
-        assert_eq!(r.wrong_signals, 0, "{r:?}");
+        assert_eq!(r.stats.wrong_signals, 0, "{r:?}");
         if r.started_mirrored {
-            assert!(r.flips >= 1 && r.final_error_m < 0.5, "{r:?}");
+            assert!(r.stats.flips >= 1 && r.final_error_m < 0.5, "{r:?}");
         }
     }
 }

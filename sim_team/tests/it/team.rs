@@ -201,3 +201,109 @@ async fn two_robots_teach_the_server_and_a_substitute_starts_with_their_model() 
     let _ = timeout(T, sim.close()).await;
     let _ = timeout(T, server_session.close()).await;
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_agent_works_alone_while_the_server_is_down_and_catches_up_when_it_comes() {
+    let sim_port = free_loopback_port().expect("a free port");
+    let server_port = free_loopback_port().expect("a free port");
+    let sim_endpoint = format!("tcp/127.0.0.1:{sim_port}");
+    let server_endpoint = format!("tcp/127.0.0.1:{server_port}");
+    // The robot's own software (here the simulator) and the agent talk peer to peer;
+    // the agent also connects to a server that is not there yet.
+    let sim = open(
+        NetworkArgs::loopback(Mode::Peer, Some(sim_endpoint.clone()), None),
+        Mode::Peer,
+    )
+    .await;
+    let outputs = timeout(
+        T,
+        sim.declare_subscriber(keys::all_robots(TEAM, RobotTopic::Output)),
+    )
+    .await
+    .expect("in time")
+    .expect("subscriber");
+    let mut net = NetworkArgs::loopback(Mode::Peer, None, Some(sim_endpoint));
+    net.connect.push(server_endpoint.clone());
+    let agent_session = open(net, Mode::Peer).await;
+    let ((stop, task), _) = (agent(agent_session.clone(), 1), ());
+    tokio::time::sleep(Duration::from_millis(500)).await;
+
+    let venue = Venue::procedural(2);
+    let mut renderer = Renderer::new(Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240));
+    let pose = RobotPose::new(-3.2, -3.5, 1.57);
+    let mut server: Option<(
+        Stop,
+        tokio::task::JoinHandle<anyhow::Result<team_server::node::Counters>>,
+        zenoh::Session,
+    )> = None;
+    for tick in 0..120u64 {
+        if tick == 60 {
+            // The sideline machine comes up.
+            let s = open(
+                NetworkArgs::loopback(Mode::Router, Some(server_endpoint.clone()), None),
+                Mode::Router,
+            )
+            .await;
+            let (server_stop, rx) = tokio::sync::oneshot::channel::<()>();
+            let t = tokio::spawn(run_server(
+                s.clone(),
+                ServerConfig {
+                    team: TEAM,
+                    publish_interval: Duration::from_millis(100),
+                    ..ServerConfig::default()
+                },
+                async {
+                    let _ = rx.await;
+                },
+            ));
+            server = Some((server_stop, t, s));
+        }
+        let msg = frame(&mut renderer, &venue, pose, tick as f64 * 0.1, tick);
+        let bytes = encode(&Envelope::new(TEAM, 1, tick as u32, 0, Body::FrameInput(msg))).expect("encodes");
+        timeout(T, sim.put(keys::robot(TEAM, 1, RobotTopic::Input), bytes))
+            .await
+            .expect("put in time")
+            .expect("put");
+        loop {
+            let sample = timeout(T, outputs.recv_async())
+                .await
+                .expect("the agent answers every tick, with or without a server")
+                .expect("sample");
+            if let Ok(Envelope {
+                body: Body::FrameResult(r),
+                ..
+            }) = decode(&sample.payload().to_bytes(), TEAM)
+            {
+                if r.tick == tick {
+                    break;
+                }
+            }
+        }
+        if tick >= 60 {
+            // Give the reconnection and the deltas real time.
+            tokio::time::sleep(Duration::from_millis(30)).await;
+        }
+    }
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let _ = stop.send(());
+    let c = timeout(T, task)
+        .await
+        .expect("in time")
+        .expect("joins")
+        .expect("runs");
+    assert_eq!(c.frames, 120, "{c:?}");
+    let (server_stop, server_task, server_session) = server.expect("the server started");
+    let _ = server_stop.send(());
+    let counters = timeout(T, server_task)
+        .await
+        .expect("in time")
+        .expect("joins")
+        .expect("runs");
+    assert!(
+        counters.contributions_accepted >= 1,
+        "the agent's model never reached the server: {counters:?}"
+    );
+    let _ = timeout(T, agent_session.close()).await;
+    let _ = timeout(T, sim.close()).await;
+    let _ = timeout(T, server_session.close()).await;
+}
