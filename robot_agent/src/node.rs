@@ -187,9 +187,16 @@ impl Agent {
 async fn publish(session: &zenoh::Session, agent: &mut Agent, topic: RobotTopic, body: Body) {
     let key = keys::robot(agent.config.team, agent.config.player, topic);
     let envelope = agent.envelope(body);
+    // A frame's result must arrive (a lock-step simulator waits for it); status
+    // and the rest may be dropped under congestion, the next one follows.
+    let congestion = if topic == RobotTopic::Output {
+        zenoh::qos::CongestionControl::Block
+    } else {
+        zenoh::qos::CongestionControl::Drop
+    };
     match encode(&envelope) {
         Ok(bytes) => {
-            if let Err(e) = session.put(&key, bytes).await {
+            if let Err(e) = session.put(&key, bytes).congestion_control(congestion).await {
                 debug!(key, error = %e, "cannot publish");
             }
         }

@@ -137,10 +137,10 @@ async fn two_robots_teach_the_server_and_a_substitute_starts_with_their_model() 
                 Body::FrameInput(msg),
             ))
             .expect("encodes");
-            timeout(T, sim.put(keys::robot(TEAM, player, RobotTopic::Input), bytes))
-                .await
-                .expect("put in time")
-                .expect("put");
+            let put = sim
+                .put(keys::robot(TEAM, player, RobotTopic::Input), bytes)
+                .congestion_control(zenoh::qos::CongestionControl::Block);
+            timeout(T, put).await.expect("put in time").expect("put");
         }
         let mut done = 0;
         while done < poses.len() {
@@ -260,10 +260,10 @@ async fn an_agent_works_alone_while_the_server_is_down_and_catches_up_when_it_co
         }
         let msg = frame(&mut renderer, &venue, pose, tick as f64 * 0.1, tick);
         let bytes = encode(&Envelope::new(TEAM, 1, tick as u32, 0, Body::FrameInput(msg))).expect("encodes");
-        timeout(T, sim.put(keys::robot(TEAM, 1, RobotTopic::Input), bytes))
-            .await
-            .expect("put in time")
-            .expect("put");
+        let put = sim
+            .put(keys::robot(TEAM, 1, RobotTopic::Input), bytes)
+            .congestion_control(zenoh::qos::CongestionControl::Block);
+        timeout(T, put).await.expect("put in time").expect("put");
         loop {
             let sample = timeout(T, outputs.recv_async())
                 .await
