@@ -10,7 +10,9 @@
 //! particle-filter self-localization.
 //!
 //! Every stage is a plain struct without I/O: `new(&Params)`, then `update` or a
-//! stage-specific call per frame. [`pipeline::RoomAwareness`] wires them together.
+//! stage-specific call per frame. [`pipeline::RoomAwareness`] wires them together;
+//! [`node`] runs it on the team network (Zenoh), [`team`] converts models to and
+//! from the team protocol.
 
 pub mod camera;
 pub mod confidence;

@@ -1,7 +1,7 @@
 //! The sideline team service: merges the background models the robots learn,
 //! fuses a team ball, cross-checks each robot, and keeps the merged model (the
 //! venue's model) on disk. [`merge`] and [`crosscheck`] are plain structs without
-//! I/O; [`store`] writes the model file atomically.
+//! I/O; [`store`] writes the model file atomically; [`node`] wires them to Zenoh.
 
 pub mod crosscheck;
 pub mod merge;
