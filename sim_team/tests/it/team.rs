@@ -82,27 +82,92 @@ fn frame(renderer: &mut Renderer, venue: &Venue, pose: RobotPose, t: f64, tick: 
     }
 }
 
+/// A running team server: stop it to get its counters.
+struct Server {
+    stop: Stop,
+    task: tokio::task::JoinHandle<anyhow::Result<team_server::node::Counters>>,
+    session: zenoh::Session,
+}
+
+impl Server {
+    async fn start(endpoint: &str) -> Self {
+        let session = open(
+            NetworkArgs::loopback(Mode::Router, Some(endpoint.to_string()), None),
+            Mode::Router,
+        )
+        .await;
+        let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(run_server(
+            session.clone(),
+            ServerConfig {
+                team: TEAM,
+                publish_interval: Duration::from_millis(100),
+                ..ServerConfig::default()
+            },
+            async {
+                let _ = rx.await;
+            },
+        ));
+        Self { stop, task, session }
+    }
+
+    async fn stop(self) -> team_server::node::Counters {
+        let _ = self.stop.send(());
+        let counters = timeout(T, self.task)
+            .await
+            .expect("in time")
+            .expect("joins")
+            .expect("runs");
+        let _ = timeout(T, self.session.close()).await;
+        counters
+    }
+}
+
+/// Publishes one tick's frame of `player` and waits for that agent's result.
+async fn lock_step(
+    sim: &zenoh::Session,
+    outputs: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    frames: Vec<(u8, FrameInputMsg)>,
+) {
+    let tick = frames.first().map_or(0, |(_, f)| f.tick);
+    let n = frames.len();
+    for (player, msg) in frames {
+        let bytes = encode(&Envelope::new(
+            TEAM,
+            player,
+            tick as u32,
+            0,
+            Body::FrameInput(msg),
+        ))
+        .expect("encodes");
+        let put = sim
+            .put(keys::robot(TEAM, player, RobotTopic::Input), bytes)
+            .congestion_control(zenoh::qos::CongestionControl::Block);
+        timeout(T, put).await.expect("put in time").expect("put");
+    }
+    let mut done = 0;
+    while done < n {
+        let sample = timeout(T, outputs.recv_async())
+            .await
+            .expect("every agent answers every tick")
+            .expect("sample");
+        if let Ok(Envelope {
+            body: Body::FrameResult(r),
+            ..
+        }) = decode(&sample.payload().to_bytes(), TEAM)
+        {
+            if r.tick == tick {
+                done += 1;
+            }
+        }
+    }
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn two_robots_teach_the_server_and_a_substitute_starts_with_their_model() {
     let port = free_loopback_port().expect("a free port");
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let server_session = open(
-        NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None),
-        Mode::Router,
-    )
-    .await;
-    let (server_stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(run_server(
-        server_session.clone(),
-        ServerConfig {
-            team: TEAM,
-            publish_interval: Duration::from_millis(100),
-            ..ServerConfig::default()
-        },
-        async {
-            let _ = rx.await;
-        },
-    ));
+    let server = Server::start(&endpoint).await;
     let client = || NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()));
     let sim = open(client(), Mode::Client).await;
     let outputs = timeout(
@@ -126,38 +191,11 @@ async fn two_robots_teach_the_server_and_a_substitute_starts_with_their_model() 
     let poses = [RobotPose::new(-3.2, -3.5, 1.57), RobotPose::new(3.2, 3.5, -1.57)];
     for tick in 0..150u64 {
         let t = tick as f64 * 0.1;
-        for (i, pose) in poses.iter().enumerate() {
-            let player = i as u8 + 1;
-            let msg = frame(&mut renderer, &venue, *pose, t, tick);
-            let bytes = encode(&Envelope::new(
-                TEAM,
-                player,
-                tick as u32,
-                0,
-                Body::FrameInput(msg),
-            ))
-            .expect("encodes");
-            let put = sim
-                .put(keys::robot(TEAM, player, RobotTopic::Input), bytes)
-                .congestion_control(zenoh::qos::CongestionControl::Block);
-            timeout(T, put).await.expect("put in time").expect("put");
-        }
-        let mut done = 0;
-        while done < poses.len() {
-            let sample = timeout(T, outputs.recv_async())
-                .await
-                .expect("every agent answers every tick")
-                .expect("sample");
-            if let Ok(Envelope {
-                body: Body::FrameResult(r),
-                ..
-            }) = decode(&sample.payload().to_bytes(), TEAM)
-            {
-                if r.tick == tick {
-                    done += 1;
-                }
-            }
-        }
+        let frames = (1u8..)
+            .zip(poses)
+            .map(|(player, pose)| (player, frame(&mut renderer, &venue, pose, t, tick)))
+            .collect();
+        lock_step(&sim, &outputs, frames).await;
     }
     // The deltas of the last second reach the server.
     tokio::time::sleep(Duration::from_millis(800)).await;
@@ -189,17 +227,11 @@ async fn two_robots_teach_the_server_and_a_substitute_starts_with_their_model() 
         );
         let _ = timeout(T, session.close()).await;
     }
-    let _ = server_stop.send(());
-    let counters = timeout(T, server)
-        .await
-        .expect("in time")
-        .expect("joins")
-        .expect("runs");
+    let counters = server.stop().await;
     assert!(counters.contributions_accepted >= 2, "{counters:?}");
     assert_eq!(counters.contributions_rejected_mirrored, 0, "{counters:?}");
     let _ = timeout(T, s.close()).await;
     let _ = timeout(T, sim.close()).await;
-    let _ = timeout(T, server_session.close()).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -225,60 +257,25 @@ async fn an_agent_works_alone_while_the_server_is_down_and_catches_up_when_it_co
     let mut net = NetworkArgs::loopback(Mode::Peer, None, Some(sim_endpoint));
     net.connect.push(server_endpoint.clone());
     let agent_session = open(net, Mode::Peer).await;
-    let ((stop, task), _) = (agent(agent_session.clone(), 1), ());
+    let (stop, task) = agent(agent_session.clone(), 1);
     tokio::time::sleep(Duration::from_millis(500)).await;
 
     let venue = Venue::procedural(2);
     let mut renderer = Renderer::new(Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240));
     let pose = RobotPose::new(-3.2, -3.5, 1.57);
-    let mut server: Option<(
-        Stop,
-        tokio::task::JoinHandle<anyhow::Result<team_server::node::Counters>>,
-        zenoh::Session,
-    )> = None;
+    let mut server = None;
     for tick in 0..120u64 {
         if tick == 60 {
             // The sideline machine comes up.
-            let s = open(
-                NetworkArgs::loopback(Mode::Router, Some(server_endpoint.clone()), None),
-                Mode::Router,
-            )
-            .await;
-            let (server_stop, rx) = tokio::sync::oneshot::channel::<()>();
-            let t = tokio::spawn(run_server(
-                s.clone(),
-                ServerConfig {
-                    team: TEAM,
-                    publish_interval: Duration::from_millis(100),
-                    ..ServerConfig::default()
-                },
-                async {
-                    let _ = rx.await;
-                },
-            ));
-            server = Some((server_stop, t, s));
+            server = Some(Server::start(&server_endpoint).await);
         }
-        let msg = frame(&mut renderer, &venue, pose, tick as f64 * 0.1, tick);
-        let bytes = encode(&Envelope::new(TEAM, 1, tick as u32, 0, Body::FrameInput(msg))).expect("encodes");
-        let put = sim
-            .put(keys::robot(TEAM, 1, RobotTopic::Input), bytes)
-            .congestion_control(zenoh::qos::CongestionControl::Block);
-        timeout(T, put).await.expect("put in time").expect("put");
-        loop {
-            let sample = timeout(T, outputs.recv_async())
-                .await
-                .expect("the agent answers every tick, with or without a server")
-                .expect("sample");
-            if let Ok(Envelope {
-                body: Body::FrameResult(r),
-                ..
-            }) = decode(&sample.payload().to_bytes(), TEAM)
-            {
-                if r.tick == tick {
-                    break;
-                }
-            }
-        }
+        // The agent answers every tick, with or without a server.
+        lock_step(
+            &sim,
+            &outputs,
+            vec![(1, frame(&mut renderer, &venue, pose, tick as f64 * 0.1, tick))],
+        )
+        .await;
         if tick >= 60 {
             // Give the reconnection and the deltas real time.
             tokio::time::sleep(Duration::from_millis(30)).await;
@@ -292,18 +289,11 @@ async fn an_agent_works_alone_while_the_server_is_down_and_catches_up_when_it_co
         .expect("joins")
         .expect("runs");
     assert_eq!(c.frames, 120, "{c:?}");
-    let (server_stop, server_task, server_session) = server.expect("the server started");
-    let _ = server_stop.send(());
-    let counters = timeout(T, server_task)
-        .await
-        .expect("in time")
-        .expect("joins")
-        .expect("runs");
+    let counters = server.expect("the server started").stop().await;
     assert!(
         counters.contributions_accepted >= 1,
         "the agent's model never reached the server: {counters:?}"
     );
     let _ = timeout(T, agent_session.close()).await;
     let _ = timeout(T, sim.close()).await;
-    let _ = timeout(T, server_session.close()).await;
 }
