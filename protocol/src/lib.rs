@@ -271,6 +271,8 @@ impl Envelope {
 pub enum ProtocolError {
     #[error("message of {0} bytes exceeds the limit of {MAX_MESSAGE_BYTES}")]
     TooLarge(usize),
+    #[error("cannot encode: {0}")]
+    Encode(String),
     #[error("cannot decode: {0}")]
     Decode(String),
     #[error("{0} trailing bytes after the message")]
@@ -294,7 +296,7 @@ fn config() -> impl bincode::config::Config {
 /// Encodes a message; one larger than [`MAX_MESSAGE_BYTES`] is an error.
 pub fn encode(envelope: &Envelope) -> Result<Vec<u8>, ProtocolError> {
     let bytes = bincode::serde::encode_to_vec(envelope, config())
-        .map_err(|e| ProtocolError::Decode(e.to_string()))?;
+        .map_err(|e| ProtocolError::Encode(e.to_string()))?;
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(ProtocolError::TooLarge(bytes.len()));
     }

@@ -240,9 +240,6 @@ impl HistogramExtractor {
         camera: &CameraToField,
         occluders: &[PixelRect],
     ) -> &[Percept] {
-        // A histogram's noise depends on how many pixels it counts, whatever the
-        // resolution: `min_pixels` is absolute.
-        let min_pixels = self.params.min_pixels;
         let intrinsics = if intrinsics.width != image.width() || intrinsics.height != image.height() {
             intrinsics.scaled_to(image.width(), image.height())
         } else {
@@ -277,11 +274,11 @@ impl HistogramExtractor {
                 continue;
             }
             let occluded = 1.0 - kept as f64 / total as f64;
-            if occluded > self.params.max_occluded_share || kept * 2 < u64::from(min_pixels) {
+            if occluded > self.params.max_occluded_share || kept * 2 < u64::from(self.params.min_pixels) {
                 continue;
             }
             let (histogram, pixels) = self.count(image);
-            if pixels < min_pixels {
+            if pixels < self.params.min_pixels {
                 continue;
             }
             self.percepts.push(Percept {

@@ -204,7 +204,7 @@ impl RoomAwareness {
         self.extractor.set_correction(out.correction);
         let percepts = self
             .extractor
-            .extract(&input.image, &self.intrinsics, &camera, input.occluders);
+            .extract(&input.image, &intrinsics, &camera, input.occluders);
         out.percepts = percepts.len();
         shift_distances(
             &self.params.matching,
