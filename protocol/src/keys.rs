@@ -66,6 +66,12 @@ pub fn all_robots(team: u8, topic: RobotTopic) -> String {
     format!("spl/team/{team}/robot/*/{}", topic.name())
 }
 
+/// Every robot's `topic` of every team: `spl/team/*/robot/*/{topic}` (a
+/// simulator driving several teams).
+pub fn every_team(topic: RobotTopic) -> String {
+    format!("spl/team/*/robot/*/{}", topic.name())
+}
+
 /// `spl/team/{team}/server/model`: merged-model deltas, and the queryable for the
 /// full merged model.
 pub fn server_model(team: u8) -> String {

@@ -68,7 +68,8 @@ pub struct BallObservation {
     pub confidence: f32,
 }
 
-/// One tile's statistics (the paper's eqs. 1 and 2).
+/// One tile's statistics (the paper's eqs. 1 and 2). In a delta, count 0 says the
+/// sender no longer knows the tile (its model was replaced).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TileUpdate {
     pub index: u16,
@@ -173,7 +174,9 @@ pub struct Rect {
 }
 
 /// One camera frame with what the robot's own software knows at its time: the
-/// input of the room awareness.
+/// input of the room awareness. The envelope's `time_ms` is the robot's clock at
+/// the frame's capture; the agent runs on that clock (a lock-step simulation's
+/// time, or the robot's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameInputMsg {
     /// Tick of the lock-step simulation (0 outside one).
@@ -186,6 +189,8 @@ pub struct FrameInputMsg {
     pub pose: Pose,
     pub spread: f32,
     pub reflection_share: f32,
+    /// Circular standard deviation of the self-localization's headings, radians.
+    pub heading_spread: f32,
     pub head_yaw: f32,
     pub head_pitch: f32,
     pub odometry_rotation: f32,
@@ -363,7 +368,14 @@ fn check_ball(b: &BallObservation) -> Result<(), ProtocolError> {
     check_unit(b.confidence, "ball confidence")
 }
 
-fn check_tiles(g: &Geometry, carpet: &Option<[f32; 3]>, tiles: &[TileUpdate]) -> Result<(), ProtocolError> {
+/// Checks a model's geometry, carpet and tiles; `forgotten_ok`: a tile may have
+/// count 0 (a delta saying the sender no longer knows it).
+fn check_tiles(
+    g: &Geometry,
+    carpet: &Option<[f32; 3]>,
+    tiles: &[TileUpdate],
+    forgotten_ok: bool,
+) -> Result<(), ProtocolError> {
     let geometry_ok = finite_in(g.radius, 1.0, 100.0)
         && finite_in(g.bottom, -10.0, 100.0)
         && finite_in(g.top, g.bottom, 100.0)
@@ -387,7 +399,7 @@ fn check_tiles(g: &Geometry, carpet: &Option<[f32; 3]>, tiles: &[TileUpdate]) ->
         if usize::from(t.index) >= g.tiles() {
             return Err(invalid("tile index"));
         }
-        if t.count == 0 {
+        if t.count == 0 && !forgotten_ok {
             return Err(invalid("tile count 0"));
         }
         let ok = t.mean.iter().all(|v| finite_in(*v, 0.0, 1.0001))
@@ -409,8 +421,8 @@ pub fn validate(body: &Body) -> Result<(), ProtocolError> {
             check_unit(s.confidence_mirrored, "confidence")
         }
         Body::Ball(b) => check_ball(b),
-        Body::ModelDelta(d) => check_tiles(&d.geometry, &d.carpet, &d.tiles),
-        Body::ModelSnapshot(s) => check_tiles(&s.geometry, &s.carpet, &s.tiles),
+        Body::ModelDelta(d) => check_tiles(&d.geometry, &d.carpet, &d.tiles, true),
+        Body::ModelSnapshot(s) => check_tiles(&s.geometry, &s.carpet, &s.tiles, false),
         Body::TeamBall(b) => b
             .field
             .iter()
@@ -438,6 +450,7 @@ pub fn validate(body: &Body) -> Result<(), ProtocolError> {
             check_pose(&f.pose)?;
             let ok = finite_in(f.spread, 0.0, 100.0)
                 && finite_in(f.reflection_share, 0.0, 1.0)
+                && finite_in(f.heading_spread, 0.0, 100.0)
                 && finite_in(f.head_yaw, -3.2, 3.2)
                 && finite_in(f.head_pitch, -1.6, 1.6)
                 && finite_in(f.odometry_rotation, -7.0, 7.0);
@@ -606,6 +619,7 @@ mod tests {
                 pose: status().pose,
                 spread: 0.1,
                 reflection_share: 0.0,
+                heading_spread: 0.2,
                 head_yaw: 0.5,
                 head_pitch: 0.1,
                 odometry_rotation: 0.0,

@@ -177,6 +177,8 @@ pub struct BehaviourController {
     cooldown_until: f64,
     was_fallen: bool,
     got_up_at: Option<f64>,
+    /// Learning suspended at this time until the pose is confirmed again.
+    suspended_at: Option<f64>,
 }
 
 impl BehaviourController {
@@ -188,11 +190,21 @@ impl BehaviourController {
             cooldown_until: f64::NEG_INFINITY,
             was_fallen: false,
             got_up_at: None,
+            suspended_at: None,
         }
     }
 
     pub fn params(&self) -> &ControllerParams {
         &self.params
+    }
+
+    /// Stops learning at `now` until the model confirms the current pose again:
+    /// not before `cooldown_s`, then once the current pose's confidence reaches
+    /// `post_fall_confidence` with a lead of `min_lead` (or `post_fall_pause_s`
+    /// passed). For a model that was replaced because it was learned mirrored:
+    /// what the robot sees before its pose is fixed must not go into the new one.
+    pub fn suspend_training(&mut self, now: f64) {
+        self.suspended_at = Some(now);
     }
 
     /// One cycle at time `now` (seconds).
@@ -262,11 +274,20 @@ impl BehaviourController {
                 self.got_up_at = None;
             }
         }
+        if let Some(t) = self.suspended_at {
+            let confirmed = now - t >= p.cooldown_s
+                && conf.current >= p.post_fall_confidence
+                && conf.current - conf.mirrored >= p.min_lead;
+            if confirmed || now - t >= p.post_fall_pause_s || now < t {
+                self.suspended_at = None;
+            }
+        }
         let consistent = !p.train_only_when_consistent
             || (conf.mirrored - conf.current < p.min_lead
                 && frame.is_none_or(|m| m >= p.train_min_frame_margin));
         let train = command.is_none()
             && self.got_up_at.is_none()
+            && self.suspended_at.is_none()
             && state.localization_spread <= p.max_train_spread_m
             && consistent;
         Decision { command, train }
@@ -312,6 +333,20 @@ mod tests {
         assert!(cmds.iter().all(|(_, c)| *c == Command::FlipPose));
         assert!(cmds[0].0 >= 0.5 - 1e-9);
         assert!(cmds[1].0 - cmds[0].0 >= 3.0 - 1e-9);
+    }
+
+    #[test]
+    fn suspended_learning_resumes_only_once_the_pose_is_confirmed_after_the_cooldown() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let state = RobotState::default();
+        assert!(c.update(0.0, CORRECT, None, &state).train);
+        c.suspend_training(1.0);
+        // Confident at once, but too soon: the confidence still speaks of the old model.
+        assert!(!c.update(1.1, CORRECT, None, &state).train);
+        assert!(!c.update(3.0, MIRRORED, None, &state).train);
+        // After the cooldown, a confirmed pose resumes learning.
+        assert!(!c.update(4.5, MIRRORED, None, &state).train);
+        assert!(c.update(4.6, CORRECT, None, &state).train);
     }
 
     #[test]

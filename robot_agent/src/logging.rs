@@ -1,10 +1,13 @@
 //! Logging set-up shared by the project's binaries.
 
-/// Logs to standard error at the level `RUST_LOG` asks for (default `info`).
-pub fn init_tracing() {
+/// What a node binary logs without `RUST_LOG`: its own news, Zenoh's warnings.
+pub const NODE_DEFAULT: &str = "info,zenoh=warn";
+
+/// Logs to standard error at the level `RUST_LOG` asks for (`default` without it).
+pub fn init_tracing(default: &str) {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| default.into()),
         )
         .with_writer(std::io::stderr)
         .init();

@@ -69,7 +69,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    robot_agent::logging::init_tracing();
+    robot_agent::logging::init_tracing(robot_agent::logging::NODE_DEFAULT);
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {

@@ -5,14 +5,21 @@
 //!
 //! * every frame: a [`FrameResult`] on `robot/{player}/output`, and the command, if
 //!   any, on `robot/{player}/command`;
-//! * every `status_interval`: the status (and the ball, if seen) on
+//! * every `status_interval` of frame time: the status (and the ball, if seen) on
 //!   `robot/{player}/status|ball`;
-//! * every `model_interval`: the tiles learned since the last delta on
-//!   `robot/{player}/model`;
+//! * every `model_interval` of frame time: the tiles learned since the last delta
+//!   on `robot/{player}/model`;
+//!
+//! The agent runs on the frames' clock (the input envelope's `time_ms`, the
+//! robot's time at capture), not on its own wall clock: what it does follows the
+//! frames, so a lock-step simulation faster than real time sees the same agent as
+//! a robot does.
 //! * at start without a model, on getting up and on return from a penalty: a query
 //!   for the merged model (with a timeout), used at once;
 //! * merged-model deltas fill the tiles this robot knows less well than the team;
-//! * the server's verdict on this robot feeds the behaviour controller;
+//! * the server's verdict on this robot feeds the behaviour controller; a verdict
+//!   that its model is mirrored (it learned while mirrored) replaces its model with
+//!   the team's;
 //! * a liveliness token `alive/{player}` while running. With the server
 //!   unreachable it keeps working alone; when the server's token appears again it
 //!   sends its whole model once more.
@@ -34,12 +41,16 @@ use crate::params::RoomAwarenessParams;
 use crate::pipeline::{FrameInput, FrameOutput, RoomAwareness};
 use crate::team::{apply, model_from_snapshot, DeltaTracker};
 
+/// How long a verdict of the server counts, seconds of frame time.
+const VERDICT_TTL_S: f64 = 2.0;
+
 /// Settings of the agent.
 #[derive(Clone, Debug)]
 pub struct AgentConfig {
     pub team: u8,
     pub player: u8,
     pub params: RoomAwarenessParams,
+    /// Frame time between status messages and between model deltas.
     pub status_interval: Duration,
     pub model_interval: Duration,
     /// How long to wait for the merged model.
@@ -68,6 +79,8 @@ pub struct AgentCounters {
     pub merged_models_received: u64,
     pub merged_deltas_applied: u64,
     pub verdicts: u64,
+    /// Own models replaced by the team's after a verdict said they were mirrored.
+    pub models_replaced: u64,
 }
 
 fn kind(c: Command) -> CommandKind {
@@ -85,12 +98,35 @@ struct Agent {
     last_output: FrameOutput,
     last_input: Option<FrameInputMsg>,
     team_support: f64,
+    /// Frame time of the last frame, and when the last verdict came (frame time).
+    last_time_s: f64,
+    verdict_at_s: f64,
     sequence: u32,
     started: Instant,
     counters: AgentCounters,
     was_fallen: bool,
     was_penalised: bool,
     needs_model: bool,
+    /// The model to come replaces one the team found mirrored.
+    model_mirrored: bool,
+    /// The last verdict said this robot's model is mirrored.
+    flagged: bool,
+    /// Frame time (seconds) at which the next status and model delta are due.
+    next_status_s: f64,
+    next_model_s: f64,
+}
+
+/// Whether something due at `*next` is due at `now`, and if so when next: every
+/// `interval` of frame time; a clock that jumped back (a restarted robot program,
+/// a new simulation) starts over.
+fn due(next: &mut f64, now: f64, interval: Duration) -> bool {
+    let interval = interval.as_secs_f64();
+    if now >= *next || now + interval < *next {
+        *next = now + interval;
+        true
+    } else {
+        false
+    }
 }
 
 impl Agent {
@@ -105,8 +141,9 @@ impl Agent {
         )
     }
 
-    /// One frame through the room awareness.
-    fn frame(&mut self, msg: FrameInputMsg) -> Option<FrameResult> {
+    /// One frame, captured at `time_s` on the robot's clock, through the room
+    /// awareness.
+    fn frame(&mut self, msg: FrameInputMsg, time_s: f64) -> Option<FrameResult> {
         let Ok(image) = YuyvImage::new(msg.width, msg.height, &msg.yuyv) else {
             self.counters.dropped_invalid += 1;
             return None;
@@ -138,11 +175,17 @@ impl Agent {
                 penalised: msg.penalised,
                 localization_spread: f64::from(msg.spread),
                 reflection_share: f64::from(msg.reflection_share),
-                heading_spread: 0.0,
-                team_mirrored_support: self.team_support,
+                heading_spread: f64::from(msg.heading_spread),
+                // A verdict holds for a while; a silent server says nothing.
+                team_mirrored_support: if (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S {
+                    self.team_support
+                } else {
+                    0.0
+                },
             },
-            ..FrameInput::new(self.started.elapsed().as_secs_f64(), image, pose, head)
+            ..FrameInput::new(time_s, image, pose, head)
         };
+        self.last_time_s = time_s;
         self.ra.set_training_enabled(!msg.penalised);
         let out = self.ra.update(&input);
         self.counters.frames += 1;
@@ -223,8 +266,17 @@ async fn fetch_model(session: &zenoh::Session, agent: &mut Agent) -> bool {
                 ..
             }) => match model_from_snapshot(&s, &agent.config.params.tiles) {
                 Ok(model) if model.known_tiles() > 0 => {
-                    if agent.ra.set_model(model).is_ok() {
+                    let used = if agent.model_mirrored {
+                        agent.ra.replace_mirrored_model(model, agent.last_time_s)
+                    } else {
+                        agent.ra.set_model(model)
+                    };
+                    if used.is_ok() {
                         agent.counters.merged_models_received += 1;
+                        if agent.model_mirrored {
+                            agent.counters.models_replaced += 1;
+                        }
+                        agent.model_mirrored = false;
                         info!(tiles = s.tiles.len(), "merged model received");
                         return true;
                     }
@@ -279,24 +331,34 @@ pub async fn run(
         last_output: FrameOutput::default(),
         last_input: None,
         team_support: 0.0,
+        last_time_s: 0.0,
+        verdict_at_s: f64::NEG_INFINITY,
         sequence: 0,
         started: Instant::now(),
         counters: AgentCounters::default(),
         was_fallen: false,
         was_penalised: false,
         needs_model: true,
+        model_mirrored: false,
+        flagged: false,
+        next_status_s: f64::NEG_INFINITY,
+        next_model_s: f64::NEG_INFINITY,
         config: config.clone(),
     };
-    let mut status_timer = tokio::time::interval(config.status_interval);
-    let mut model_timer = tokio::time::interval(config.model_interval);
     tokio::pin!(shutdown);
     info!(team, player, "robot agent running");
     loop {
         if agent.needs_model {
-            // Without a model, after a fall or a penalty: the team's model, if any.
+            // Without a model, after a fall or a penalty, or with a model the team
+            // found mirrored: the team's model, if any.
             agent.needs_model = false;
             if !fetch_model(&session, &mut agent).await {
                 debug!("no merged model; learning alone");
+                if agent.model_mirrored {
+                    // The next verdict that says so asks again.
+                    agent.model_mirrored = false;
+                    agent.flagged = false;
+                }
             }
         }
         tokio::select! {
@@ -304,8 +366,9 @@ pub async fn run(
             sample = inputs.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode(&sample.payload().to_bytes(), team) {
-                    Ok(Envelope { body: Body::FrameInput(msg), player: p, .. }) if p == player => {
-                        if let Some(result) = agent.frame(msg) {
+                    Ok(Envelope { body: Body::FrameInput(msg), player: p, time_ms, .. }) if p == player => {
+                        let now = time_ms as f64 * 1e-3;
+                        if let Some(result) = agent.frame(msg, now) {
                             if let Some(c) = result.command {
                                 agent.counters.commands += 1;
                                 let record = CommandRecord {
@@ -316,6 +379,19 @@ pub async fn run(
                                 publish(&session, &mut agent, RobotTopic::Command, Body::Command(record)).await;
                             }
                             publish(&session, &mut agent, RobotTopic::Output, Body::FrameResult(result)).await;
+                            if due(&mut agent.next_status_s, now, config.status_interval) {
+                                if let Some(s) = agent.status() {
+                                    publish(&session, &mut agent, RobotTopic::Status, Body::Status(s)).await;
+                                    if let Some(ball) = agent.last_input.as_ref().and_then(|m| m.ball) {
+                                        publish(&session, &mut agent, RobotTopic::Ball, Body::Ball(ball)).await;
+                                    }
+                                }
+                            }
+                            if due(&mut agent.next_model_s, now, config.model_interval) {
+                                if let Some(delta) = agent.deltas.delta(agent.ra.model()) {
+                                    publish(&session, &mut agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
+                                }
+                            }
                         }
                     }
                     _ => agent.counters.dropped_invalid += 1,
@@ -363,21 +439,17 @@ pub async fn run(
                 if let Ok(Envelope { body: Body::Verdict(v), .. }) = decode(&sample.payload().to_bytes(), team) {
                     if v.player == player {
                         agent.counters.verdicts += 1;
+                        if v.model_mirrored && !agent.flagged {
+                            // The team says this robot learned the room turned: its
+                            // own model is no good; the team's replaces it.
+                            info!("the team server says this robot's model is mirrored; taking the team's");
+                            agent.needs_model = true;
+                            agent.model_mirrored = true;
+                        }
+                        agent.flagged = v.model_mirrored;
                         agent.team_support = f64::from(v.mirrored_support);
+                        agent.verdict_at_s = agent.last_time_s;
                     }
-                }
-            }
-            _ = status_timer.tick() => {
-                if let Some(s) = agent.status() {
-                    publish(&session, &mut agent, RobotTopic::Status, Body::Status(s)).await;
-                    if let Some(ball) = agent.last_input.as_ref().and_then(|m| m.ball) {
-                        publish(&session, &mut agent, RobotTopic::Ball, Body::Ball(ball)).await;
-                    }
-                }
-            }
-            _ = model_timer.tick() => {
-                if let Some(delta) = agent.deltas.delta(agent.ra.model()) {
-                    publish(&session, &mut agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
                 }
             }
         }

@@ -128,6 +128,22 @@ impl RoomAwareness {
         Ok(())
     }
 
+    /// Replaces a model that was learned at the mirrored pose by `model` (the
+    /// team's) at time `now`: the view direction and the confidences start afresh,
+    /// and learning waits until the new model confirms the pose (see
+    /// [`BehaviourController::suspend_training`]).
+    pub fn replace_mirrored_model(
+        &mut self,
+        model: BackgroundModel,
+        now: f64,
+    ) -> Result<(), crate::model::ModelError> {
+        self.set_model(model)?;
+        self.filter.reset();
+        self.confidence.reset();
+        self.controller.suspend_training(now);
+        Ok(())
+    }
+
     pub fn filter(&self) -> &ViewDirectionFilter {
         &self.filter
     }

@@ -96,6 +96,8 @@ impl DeltaTracker {
     }
 
     /// The tiles whose count changed since the last call, or `None` if none did.
+    /// A tile the robot no longer knows (its model was replaced) goes with count
+    /// 0: the receiver forgets what it had from this robot there.
     pub fn delta(&mut self, model: &BackgroundModel) -> Option<ModelDelta> {
         let tiles = model.tiles();
         self.sent_counts.resize(tiles.len(), 0);
@@ -139,6 +141,21 @@ mod tests {
         m.set_tile(5, t);
         m.set_carpet(Some([88.0, 106.0, 94.0]));
         m
+    }
+
+    #[test]
+    fn a_tile_forgotten_by_a_replaced_model_is_sent_as_forgotten_and_passes_validation() {
+        let mut tracker = DeltaTracker::new();
+        let m = model();
+        assert_eq!(tracker.delta(&m).map(|d| d.tiles.len()), Some(1));
+        // The model is replaced by one that knows another tile only.
+        let mut other = BackgroundModel::new(m.geometry());
+        other.set_tile(7, *m.tile(5));
+        let d = tracker.delta(&other).expect("two tiles changed");
+        let counts: Vec<(u16, u32)> = d.tiles.iter().map(|t| (t.index, t.count)).collect();
+        assert_eq!(counts, vec![(5, 0), (7, 3)]);
+        protocol::validate(&protocol::Body::ModelDelta(d)).expect("a forgotten tile is valid in a delta");
+        assert_eq!(tracker.delta(&other), None);
     }
 
     #[test]

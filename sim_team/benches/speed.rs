@@ -10,16 +10,15 @@ use std::time::Instant;
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
 use robot_agent::image::YuyvBuffer;
-use robot_agent::RoomAwarenessParams;
 use sim_team::game::{setups, GameSettings, HOMES};
 use sim_team::render::{Effects, Renderer};
 use sim_team::venue::Venue;
-use sim_team::world::{Disturbances, Plan, World, WorldParams};
+use sim_team::world::{Awareness, Disturbances, Plan, World, WorldParams};
 
 fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (f64, f64) {
     let settings = GameSettings {
         robots_per_team: 5,
-        awareness: Some(RoomAwarenessParams::default()),
+        awareness: Awareness::Local(Box::default()),
         world: WorldParams {
             width,
             height,

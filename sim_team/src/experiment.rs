@@ -17,8 +17,10 @@ use robot_agent::{Command, ParamError, RoomAwarenessParams};
 use serde::Serialize;
 
 use crate::field::dims;
+use crate::game::HOMES;
+use crate::team::{TeamLink, TeamOptions};
 use crate::venue::Venue;
-use crate::world::{EventKind, Plan, RobotSetup, World, WorldParams};
+use crate::world::{Awareness, EventKind, Plan, RobotSetup, World, WorldParams};
 
 /// What runs on the robot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
@@ -30,25 +32,38 @@ pub enum Mode {
     Paper,
     /// This project's room awareness on one robot (the default configuration).
     Solo,
+    /// This project's room awareness in a five-robot team over Zenoh: robot agents
+    /// and a team server (shared model, shared ball, cross-checks).
+    Team,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 3] = [Mode::SlOnly, Mode::Paper, Mode::Solo];
+    pub const ALL: [Mode; 4] = [Mode::SlOnly, Mode::Paper, Mode::Solo, Mode::Team];
 
     pub fn name(self) -> &'static str {
         match self {
             Mode::SlOnly => "sl-only",
             Mode::Paper => "paper",
             Mode::Solo => "solo",
+            Mode::Team => "team",
         }
     }
 
-    /// The room-awareness parameters of the mode; `None` for self-localization only.
+    /// The room-awareness parameters of the mode (of its agents, for
+    /// [`Mode::Team`]); `None` for self-localization only.
     pub fn awareness(self) -> Result<Option<RoomAwarenessParams>, ParamError> {
         Ok(match self {
             Mode::SlOnly => None,
             Mode::Paper => Some(RoomAwarenessParams::paper()?),
-            Mode::Solo => Some(RoomAwarenessParams::default()),
+            Mode::Solo | Mode::Team => Some(RoomAwarenessParams::default()),
+        })
+    }
+
+    /// Where the mode's room awareness runs in the world.
+    pub fn world_awareness(self) -> Result<Awareness, ParamError> {
+        Ok(match self {
+            Mode::Team => Awareness::Remote,
+            m => m.awareness()?.into(),
         })
     }
 }
@@ -133,7 +148,19 @@ pub fn start_pose(index: usize, trials: usize) -> RobotPose {
     }
 }
 
-/// Runs trial `index` of `trials`.
+/// The world of trial `index`: its seed.
+fn trial_params(protocol: &Protocol, index: usize) -> WorldParams {
+    WorldParams {
+        seed: protocol
+            .world
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(index as u64),
+        ..protocol.world.clone()
+    }
+}
+
+/// Runs trial `index` of `trials` with the room awareness (if any) in the world.
 pub fn run_trial(
     test: Test,
     awareness: Option<&RoomAwarenessParams>,
@@ -143,20 +170,8 @@ pub fn run_trial(
     trials: usize,
 ) -> TrialOutcome {
     let start = start_pose(index, trials);
-    // The route, in the frame of the robot's belief after the mirroring: from the
-    // penalty position of the half it believes it is in to the other and back.
-    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
-    let far = [-near[0], 0.0];
-    let world_params = WorldParams {
-        seed: protocol
-            .world
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(index as u64),
-        ..protocol.world.clone()
-    };
     let mut world = World::new(
-        &world_params,
+        &trial_params(protocol, index),
         venue.clone(),
         &[RobotSetup {
             team: 0,
@@ -164,13 +179,81 @@ pub fn run_trial(
             start,
             believed_start: start,
             plan: Plan::Stand,
-            awareness: awareness.cloned(),
+            awareness: awareness.cloned().into(),
             accidents: false,
         }],
     );
-    let learn_steps = (protocol.learn_s * world_params.rate_hz).round() as u64;
+    match score_trial::<std::convert::Infallible>(test, protocol, &mut world, start, &mut |w| {
+        w.step();
+        Ok(())
+    }) {
+        Ok(outcome) => outcome,
+        Err(never) => match never {},
+    }
+}
+
+/// Runs trial `index` of `trials` of [`Mode::Team`]: the robot under test (player
+/// 2) and four teammates standing at their kick-off positions, all learning, each
+/// with its room awareness in a robot agent, a team server, over Zenoh in
+/// lock-step. The ball lies in the half of the robot under test, away from the
+/// centre, where most teammates see it. Only the robot under test is mislocalised.
+pub fn run_team_trial(
+    test: Test,
+    protocol: &Protocol,
+    venue: &Venue,
+    options: &TeamOptions,
+    index: usize,
+    trials: usize,
+) -> anyhow::Result<TrialOutcome> {
+    let start = start_pose(index, trials);
+    let mut setups = vec![RobotSetup {
+        team: 0,
+        player: 2,
+        start,
+        believed_start: start,
+        plan: Plan::Stand,
+        awareness: Awareness::Remote,
+        accidents: false,
+    }];
+    for (player, home) in [(1u8, HOMES[0]), (3, HOMES[2]), (4, HOMES[3]), (5, HOMES[4])] {
+        let pose = RobotPose::new(home[0], home[1], 0.0);
+        setups.push(RobotSetup {
+            team: 0,
+            player,
+            start: pose,
+            believed_start: pose,
+            plan: Plan::Stand,
+            awareness: Awareness::Remote,
+            accidents: false,
+        });
+    }
+    let mut world = World::new(&trial_params(protocol, index), venue.clone(), &setups);
+    world.set_ball([0.7 * start.x(), 0.3 * start.y()]);
+    let robots: Vec<(u8, u8)> = setups.iter().map(|s| (s.team, s.player)).collect();
+    let mut link = TeamLink::start(options.clone(), &[0], &robots)?;
+    let outcome = score_trial(test, protocol, &mut world, start, &mut |w| link.step(w))?;
+    link.stop()?;
+    Ok(outcome)
+}
+
+/// The protocol on a world whose robot 0 is the robot under test, started at
+/// `start`: learning, mirroring, then until the pose has been right for
+/// `settle_s` or the limit; `step` advances the world by a tick.
+fn score_trial<E>(
+    test: Test,
+    protocol: &Protocol,
+    world: &mut World,
+    start: RobotPose,
+    step: &mut dyn FnMut(&mut World) -> Result<(), E>,
+) -> Result<TrialOutcome, E> {
+    // The route, in the frame of the robot's belief after the mirroring: from the
+    // penalty position of the half it believes it is in to the other and back.
+    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
+    let far = [-near[0], 0.0];
+    let rate_hz = world.params().rate_hz;
+    let learn_steps = (protocol.learn_s * rate_hz).round() as u64;
     for _ in 0..learn_steps {
-        world.step();
+        step(world)?;
     }
     let t0 = world.time();
     if let Some(r) = world.robot_mut(0) {
@@ -183,7 +266,8 @@ pub fn run_trial(
     let mut wrong_signals = 0;
     let mut last_signal: Option<(f64, Command)> = None;
     let mut streak: Option<(f64, Option<(f64, Command)>)> = None;
-    let limit_steps = (protocol.limit_s * world_params.rate_hz).round() as u64;
+    let limit_steps = (protocol.limit_s * rate_hz).round() as u64;
+    // Wrong signals of every robot count; the resolving signal is the tested robot's.
     let collect = |world: &mut World, commands: &mut Vec<(f64, Command)>, wrong: &mut u32| {
         let mut latest = None;
         for e in world.drain_events() {
@@ -192,10 +276,13 @@ pub fn run_trial(
                 pose_was_right,
             } = e.kind
             {
-                commands.push((e.time - t0, command));
                 if command == Command::FlipPose && pose_was_right {
                     *wrong += 1;
                 }
+                if e.robot != 0 {
+                    continue;
+                }
+                commands.push((e.time - t0, command));
                 if matches!(command, Command::FlipPose | Command::PurgeReflection) {
                     latest = Some((e.time - t0, command));
                 }
@@ -204,10 +291,10 @@ pub fn run_trial(
         latest
     };
     // Commands of the learning phase.
-    let _ = collect(&mut world, &mut commands, &mut wrong_signals);
+    let _ = collect(world, &mut commands, &mut wrong_signals);
     for _ in 0..limit_steps {
-        world.step();
-        if let Some(s) = collect(&mut world, &mut commands, &mut wrong_signals) {
+        step(world)?;
+        if let Some(s) = collect(world, &mut commands, &mut wrong_signals) {
             last_signal = Some(s);
         }
         let since = world.time() - t0;
@@ -237,7 +324,7 @@ pub fn run_trial(
         Some((from, cause)) => (Some(from), cause),
         None => (None, None),
     };
-    TrialOutcome {
+    Ok(TrialOutcome {
         resolved_by: cause.map(|(_, c)| c),
         signal_s: cause.map(|(t, _)| t),
         correct_s,
@@ -245,7 +332,7 @@ pub fn run_trial(
         final_error_m,
         commands,
         simulated_s: world.time(),
-    }
+    })
 }
 
 /// The summary of one mode and test, as in the paper's Table 1 and beyond.
@@ -320,28 +407,30 @@ pub fn summarize(mode: Mode, test: Test, outcomes: &[TrialOutcome]) -> Summary {
     }
 }
 
-/// Runs `trials` trials on up to `jobs` threads; the outcomes come back in trial
-/// order, so the result does not depend on `jobs`.
-pub fn run_trials(
-    test: Test,
-    awareness: Option<&RoomAwarenessParams>,
-    protocol: &Protocol,
-    venue: &Venue,
+/// Runs `trials` trials (`trial(i)` runs trial `i`) on up to `jobs` threads; the
+/// outcomes come back in trial order, so the result does not depend on `jobs`.
+/// The first error stops the run.
+pub fn run_trials<T: Send, E: Send>(
     trials: usize,
     jobs: usize,
+    trial: &(dyn Fn(usize) -> Result<T, E> + Sync),
     on_done: &(dyn Fn(usize) + Sync),
-) -> Vec<TrialOutcome> {
+) -> Result<Vec<T>, E> {
     let jobs = jobs.clamp(1, trials.max(1));
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let results = std::sync::Mutex::new(vec![None; trials]);
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let results = std::sync::Mutex::new((0..trials).map(|_| None).collect::<Vec<_>>());
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if i >= trials {
+                if i >= trials || failed.load(std::sync::atomic::Ordering::Relaxed) {
                     break;
                 }
-                let outcome = run_trial(test, awareness, protocol, venue, i, trials);
+                let outcome = trial(i);
+                if outcome.is_err() {
+                    failed.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
                 if let Ok(mut r) = results.lock() {
                     r[i] = Some(outcome);
                 }

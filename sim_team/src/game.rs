@@ -3,12 +3,14 @@
 //! with some robots put down mirrored (a bad start), and play with falls and
 //! penalties. Reports per robot the time spent mirrored and the commands sent.
 
+use std::time::{Duration, Instant};
+
 use robot_agent::frames::RobotPose;
-use robot_agent::RoomAwarenessParams;
 use serde::Serialize;
 
+use crate::team::{TeamLink, TeamOptions, TeamReport};
 use crate::venue::Venue;
-use crate::world::{EventKind, Plan, RobotSetup, RobotStats, World, WorldParams};
+use crate::world::{Awareness, EventKind, Plan, RobotSetup, RobotStats, World, WorldParams};
 
 /// Settings of a game.
 #[derive(Clone, Debug)]
@@ -17,8 +19,9 @@ pub struct GameSettings {
     pub warm_up_s: f64,
     /// Playing time after kick-off, seconds.
     pub duration_s: f64,
-    /// Room awareness of every robot; `None`: self-localization only.
-    pub awareness: Option<RoomAwarenessParams>,
+    /// Where every robot's room awareness runs ([`Awareness::Remote`]: in robot
+    /// agents over Zenoh, see [`play_team`]).
+    pub awareness: Awareness,
     /// Field players of each team put down mirrored at kick-off.
     pub mirrored_starts: usize,
     /// Robots per team (1 to 5).
@@ -32,7 +35,7 @@ impl Default for GameSettings {
         Self {
             warm_up_s: 20.0,
             duration_s: 120.0,
-            awareness: Some(RoomAwarenessParams::default()),
+            awareness: Awareness::Local(Box::default()),
             mirrored_starts: 1,
             robots_per_team: 5,
             world: WorldParams {
@@ -92,20 +95,76 @@ pub struct GameReport {
     pub goals: Vec<(f64, u8)>,
 }
 
-/// Plays a game; `on_second` is called with the simulated time after kick-off
-/// once per simulated second.
+/// Plays a game with the room awareness in the world (or none); `on_second` is
+/// called with the simulated time after kick-off once per simulated second.
 pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64)) -> GameReport {
-    let setups = setups(settings);
+    let mut world = World::new(&settings.world, venue, &setups(settings));
+    let step = &mut |w: &mut World| {
+        w.step();
+        Ok::<(), std::convert::Infallible>(())
+    };
+    match run_game(settings, &mut world, step, on_second) {
+        Ok(report) => report,
+        Err(never) => match never {},
+    }
+}
+
+/// Plays a game with every robot's room awareness in a robot agent and a team
+/// server per team, over Zenoh in lock-step (`settings.awareness` is taken as
+/// [`Awareness::Remote`]). With `real_time` the ticks are paced to the wall clock
+/// (the demo); otherwise the game runs as fast as the agents answer.
+pub fn play_team(
+    settings: &GameSettings,
+    venue: Venue,
+    options: &TeamOptions,
+    real_time: bool,
+    on_second: &mut dyn FnMut(f64),
+) -> anyhow::Result<(GameReport, TeamReport)> {
+    let settings = GameSettings {
+        awareness: Awareness::Remote,
+        ..settings.clone()
+    };
+    let setups = setups(&settings);
     let mut world = World::new(&settings.world, venue, &setups);
+    let robots: Vec<(u8, u8)> = setups.iter().map(|s| (s.team, s.player)).collect();
+    let mut link = TeamLink::start(options.clone(), &[0, 1], &robots)?;
+    let dt = 1.0 / settings.world.rate_hz;
+    let started = Instant::now();
+    let mut ticks = 0u64;
+    let report = run_game(
+        &settings,
+        &mut world,
+        &mut |w| {
+            if real_time {
+                let due = started + Duration::from_secs_f64(ticks as f64 * dt);
+                std::thread::sleep(due.saturating_duration_since(Instant::now()));
+            }
+            ticks += 1;
+            link.step(w)
+        },
+        on_second,
+    )?;
+    let team = link.stop()?;
+    Ok((report, team))
+}
+
+/// Warm-up, kick-off with the mirrored starts, play; `step` advances the world.
+fn run_game<E>(
+    settings: &GameSettings,
+    world: &mut World,
+    step: &mut dyn FnMut(&mut World) -> Result<(), E>,
+    on_second: &mut dyn FnMut(f64),
+) -> Result<GameReport, E> {
     let rate = settings.world.rate_hz;
     for _ in 0..(settings.warm_up_s * rate).round() as u64 {
-        world.step();
+        step(world)?;
     }
     let kick_off = world.time();
-    let per_team = setups.len() / 2;
-    let mut mirrored = vec![false; setups.len()];
-    for i in 0..setups.len() {
-        let field_player_rank = i % per_team;
+    let n = world.robots().len();
+    let per_team = n / 2;
+    let mut mirrored = vec![false; n];
+    for i in 0..n {
+        let field_player_rank = i % per_team.max(1);
         let Some(r) = world.robot_mut(i) else { continue };
         r.plan = Plan::Play {
             home: HOMES[field_player_rank],
@@ -123,7 +182,7 @@ pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64
     let mut goals = Vec::new();
     let steps = (settings.duration_s * rate).round() as u64;
     for k in 0..steps {
-        world.step();
+        step(world)?;
         for e in world.drain_events() {
             if let EventKind::Goal { team } = e.kind {
                 goals.push((e.time - kick_off, team));
@@ -145,10 +204,10 @@ pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64
             final_error_m: r.pose_error().0,
         })
         .collect();
-    GameReport {
+    Ok(GameReport {
         robots,
         score: world.score,
         simulated_s: world.time() - kick_off,
         goals,
-    }
+    })
 }

@@ -14,6 +14,8 @@ pub mod game;
 pub mod localization;
 pub mod perception;
 pub mod render;
+pub mod scenario;
+pub mod team;
 pub mod venue;
 pub mod venue_file;
 pub mod world;

@@ -9,9 +9,11 @@ use clap::{Parser, Subcommand};
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
 use robot_agent::image::YuyvBuffer;
-use sim_team::experiment::{run_trials, summarize, Mode, Protocol, Summary, Test};
-use sim_team::game::{play, GameSettings};
+use sim_team::experiment::{run_team_trial, run_trial, run_trials, summarize, Mode, Protocol, Summary, Test};
+use sim_team::game::{play, play_team, GameSettings};
 use sim_team::render::{Effects, Renderer};
+use sim_team::scenario::{self, Scenario, ScenarioSettings, ScenarioSummary};
+use sim_team::team::{Network, TeamOptions};
 use sim_team::venue::Venue;
 use sim_team::world::{Disturbances, WorldParams};
 
@@ -104,6 +106,11 @@ enum Cmd {
     /// robots walk on their own localization, fall (and get up with an unknown
     /// heading) and are penalised (and put back at a touchline).
     ///
+    /// With `--mode team` (the default) every robot's room awareness runs in a
+    /// robot agent and each team has a team server, over Zenoh: an embedded router
+    /// on a free loopback port, nothing to install. The world runs in lock-step
+    /// with the agents; `--real-time` paces it to the wall clock.
+    ///
     /// Example: sim_team game --duration-s 180 --mode sl-only
     Game {
         /// Playing time, simulated seconds.
@@ -113,8 +120,11 @@ enum Cmd {
         #[arg(long, default_value_t = 20.0)]
         warm_up_s: f64,
         /// What runs on every robot.
-        #[arg(long, value_enum, default_value_t = Mode::Solo)]
+        #[arg(long, value_enum, default_value_t = Mode::Team)]
         mode: Mode,
+        /// Pace the simulation to the wall clock (team mode).
+        #[arg(long)]
+        real_time: bool,
         /// Field players of each team put down mirrored at kick-off.
         #[arg(long, default_value_t = 1)]
         mirrored_starts: usize,
@@ -161,6 +171,45 @@ enum Cmd {
         #[command(flatten)]
         world: WorldArgs,
     },
+    /// Runs team scenarios: five robots with their room awareness in robot agents
+    /// and a team server, over Zenoh in lock-step, against five opponents.
+    ///
+    /// fallen: a field player is knocked down and gets up with an unknown heading;
+    /// measured: time from getting up until its heading is within 15 deg of the
+    /// truth (held 2 s). cold-start: a substitute with no model, put down
+    /// mirrored, joins 10 s after kick-off; measured: time until its pose is
+    /// correct (0.5 m, 30 deg, held 5 s). mirrored-teammate: one robot is mirrored
+    /// from the start and learns; measured: time until its pose is correct for
+    /// good (60 s of play), rejections of its contributions, wrong flips.
+    ///
+    /// Without --connect everything runs in this process on an embedded router.
+    /// With --connect the router, `team_server --team N` and `robot_agent run
+    /// --team N --player P` (players 1 to 5) run elsewhere; the simulator waits
+    /// for the agents' liveliness and drives them.
+    ///
+    /// Example: sim_team scenario fallen --trials 20 --json > fallen.json
+    Scenario {
+        /// Scenarios to run (all when none is given).
+        #[arg(value_enum)]
+        names: Vec<Scenario>,
+        /// Trials of each scenario.
+        #[arg(long, default_value_t = 20)]
+        trials: usize,
+        /// Print a machine-readable summary on stdout (the table goes to stderr).
+        #[arg(long)]
+        json: bool,
+        /// Worker threads (embedded trials run in parallel; results do not depend
+        /// on it beyond the timing of the servers' publications).
+        #[arg(long, default_value_t = default_jobs())]
+        jobs: usize,
+        /// SPL team number of the simulated team (and of the external agents).
+        #[arg(long, default_value_t = 1)]
+        team: u8,
+        #[command(flatten)]
+        world: WorldArgs,
+        #[command(flatten)]
+        network: protocol::net::NetworkArgs,
+    },
     /// Renders one robot's top-camera image of the hall as a PNG.
     ///
     /// Example: sim_team render --x -3 --y -2 --heading-deg 30 --out view.png
@@ -195,7 +244,8 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    robot_agent::logging::init_tracing();
+    // The embedded agents and servers say what goes wrong, not that they started.
+    robot_agent::logging::init_tracing("warn");
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -261,12 +311,36 @@ fn table(rows: &[Summary]) -> String {
     s
 }
 
+/// The scenarios' table.
+fn scenario_table(rows: &[ScenarioSummary]) -> String {
+    let mut s = format!(
+        "{:<18} {:>6} {:>7} {:>8} {:>6} {:>11} {:>8} {:>8}\n",
+        "scenario", "trials", "correct", "median s", "p95 s", "wrong flips", "rejected", "replaced"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<18} {:>6} {:>7} {:>8} {:>6} {:>11} {:>8} {:>8}\n",
+            r.scenario.name(),
+            r.trials,
+            pct(r.correct, r.trials),
+            fmt_s(r.median_s),
+            fmt_s(r.p95_s),
+            r.wrong_flips,
+            r.rejected_contributions
+                .map_or_else(|| "-".to_string(), |n| n.to_string()),
+            r.models_replaced
+        ));
+    }
+    s
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Game {
             duration_s,
             warm_up_s,
             mode,
+            real_time,
             mirrored_starts,
             falls_per_minute,
             penalties_per_minute,
@@ -289,7 +363,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let settings = GameSettings {
                 warm_up_s,
                 duration_s,
-                awareness: mode.awareness()?,
+                awareness: mode.world_awareness()?,
                 mirrored_starts,
                 robots_per_team: 5,
                 world: WorldParams {
@@ -301,11 +375,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let progress = std::io::stderr().is_terminal();
             let started = std::time::Instant::now();
-            let report = play(&settings, world.venue()?, &mut |t| {
+            let mut on_second = |t: f64| {
                 if progress {
                     eprint!("\rgame: {t:.0}/{duration_s:.0} s   ");
                 }
-            });
+            };
+            let (report, team) = if mode == Mode::Team {
+                let options = TeamOptions::default();
+                let (report, team) =
+                    play_team(&settings, world.venue()?, &options, real_time, &mut on_second)?;
+                (report, Some(team))
+            } else {
+                if real_time {
+                    anyhow::bail!("--real-time needs --mode team");
+                }
+                (play(&settings, world.venue()?, &mut on_second), None)
+            };
             if progress {
                 eprint!("\r\x1b[K");
             }
@@ -354,6 +439,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             let mirrored: f64 = report.robots.iter().map(|r| r.stats.mirrored_s).sum();
             let wrong: u32 = report.robots.iter().map(|r| r.stats.wrong_signals).sum();
+            if let Some(team) = &team {
+                for (number, c) in &team.servers {
+                    println!(
+                        "team server {number}: {} messages, {} model contributions accepted, {} rejected as mirrored, {} merged models sent, {} dropped",
+                        c.received,
+                        c.contributions_accepted,
+                        c.contributions_rejected_mirrored,
+                        c.queries_answered,
+                        c.dropped_invalid + c.dropped_version + c.dropped_foreign
+                    );
+                }
+            }
             println!(
                 "total: {mirrored:.1} robot-seconds mirrored, {wrong} wrong signals; {:.0} simulated s in {wall:.1} wall s",
                 report.simulated_s + warm_up_s
@@ -393,6 +490,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 for &m in &modes {
                     let awareness = m.awareness()?;
+                    let options = TeamOptions::default();
                     let done = std::sync::atomic::AtomicUsize::new(0);
                     let on_done = |_: usize| {
                         let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
@@ -400,7 +498,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                             eprint!("\r{} {}: trial {k}/{n}   ", m.name(), t.name());
                         }
                     };
-                    let outcomes = run_trials(t, awareness.as_ref(), &protocol, &venue, n, jobs, &on_done);
+                    let trial = |i: usize| {
+                        if m == Mode::Team {
+                            run_team_trial(t, &protocol, &venue, &options, i, n)
+                        } else {
+                            Ok(run_trial(t, awareness.as_ref(), &protocol, &venue, i, n))
+                        }
+                    };
+                    let outcomes = run_trials(n, jobs, &trial, &on_done)?;
                     if progress {
                         eprint!("\r\x1b[K");
                     }
@@ -420,6 +525,74 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {
                 print!("{}{footer}", table(&rows));
+            }
+            Ok(())
+        }
+        Cmd::Scenario {
+            names,
+            trials,
+            json,
+            jobs,
+            team,
+            world,
+            network,
+        } => {
+            let names = if names.is_empty() {
+                Scenario::ALL.to_vec()
+            } else {
+                names
+            };
+            let external = !network.connect.is_empty();
+            if external && names.contains(&Scenario::ColdStart) {
+                anyhow::bail!("cold-start starts its substitute's agent itself: run it without --connect");
+            }
+            if !(1..=254).contains(&team) {
+                anyhow::bail!("--team {team} must lie in 1..=254");
+            }
+            let options = TeamOptions {
+                network: if external {
+                    Network::External(network)
+                } else {
+                    Network::Embedded
+                },
+                team_numbers: [team, team.wrapping_add(1).max(1)],
+                ..TeamOptions::default()
+            };
+            // External agents are the same processes for every trial: one at a time.
+            let jobs = if external { 1 } else { jobs };
+            let venue = world.venue()?;
+            let settings = ScenarioSettings {
+                world: world.params()?,
+                ..ScenarioSettings::default()
+            };
+            let progress = std::io::stderr().is_terminal();
+            let started = std::time::Instant::now();
+            let mut rows = Vec::new();
+            for &name in &names {
+                let done = std::sync::atomic::AtomicUsize::new(0);
+                let on_done = |_: usize| {
+                    let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    if progress {
+                        eprint!("\r{}: trial {k}/{trials}   ", name.name());
+                    }
+                };
+                let trial = |i: usize| scenario::run(name, &settings, &venue, &options, i);
+                let outcomes = run_trials(trials, jobs, &trial, &on_done)?;
+                if progress {
+                    eprint!("\r\x1b[K");
+                }
+                rows.push(scenario::summarize(name, &outcomes));
+            }
+            let footer = format!(
+                "{:.0} simulated s in {:.1} wall s\n",
+                rows.iter().map(|r| r.simulated_s).sum::<f64>(),
+                started.elapsed().as_secs_f64()
+            );
+            if json {
+                eprint!("{}{footer}", scenario_table(&rows));
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}{footer}", scenario_table(&rows));
             }
             Ok(())
         }

@@ -123,6 +123,25 @@ pub enum Plan {
     Play { home: [f64; 2], goalkeeper: bool },
 }
 
+/// Where a robot's room awareness runs.
+#[derive(Clone, Debug, Default)]
+pub enum Awareness {
+    /// Nowhere: self-localization only.
+    #[default]
+    None,
+    /// In the world, with these parameters.
+    Local(Box<RoomAwarenessParams>),
+    /// Outside the world, in a robot agent: [`World::sense`] hands out the robot's
+    /// frames, [`World::act`] takes the agent's answers.
+    Remote,
+}
+
+impl From<Option<RoomAwarenessParams>> for Awareness {
+    fn from(p: Option<RoomAwarenessParams>) -> Self {
+        p.map_or(Awareness::None, |p| Awareness::Local(Box::new(p)))
+    }
+}
+
 /// How a robot starts.
 #[derive(Clone, Debug)]
 pub struct RobotSetup {
@@ -136,8 +155,7 @@ pub struct RobotSetup {
     /// mirror for a bad start).
     pub believed_start: RobotPose,
     pub plan: Plan,
-    /// Room awareness with these parameters; `None`: self-localization only.
-    pub awareness: Option<RoomAwarenessParams>,
+    pub awareness: Awareness,
     /// Whether falls and penalties happen to this robot.
     pub accidents: bool,
 }
@@ -201,9 +219,15 @@ pub struct SimRobot {
     pub activity: Activity,
     pub plan: Plan,
     pub localization: MonteCarloLocalization,
+    /// The room awareness when it runs in the world.
     pub awareness: Option<RoomAwareness>,
-    /// The room awareness's output of the last frame.
+    /// Whether the room awareness runs in an agent outside the world.
+    pub remote: bool,
+    /// The room awareness's output of the last frame (in the world).
     pub last_output: Option<FrameOutput>,
+    /// The last confidences in the current and the mirrored pose, wherever the
+    /// room awareness runs.
+    pub confidences: Option<[f64; 2]>,
     pub stats: RobotStats,
     accidents: bool,
     route_next: usize,
@@ -253,6 +277,23 @@ impl SimRobot {
     /// Lets falls and penalties happen to this robot, or not.
     pub fn set_accidents(&mut self, on: bool) {
         self.accidents = on;
+    }
+
+    /// Falls at `t`: lies for a while, then gets up with its heading changed by
+    /// an unknown amount and its position jittered.
+    fn fall(&mut self, t: f64, p: &WorldParams) {
+        let lying = self
+            .rng
+            .random_range(p.lying_s[0]..=p.lying_s[1].max(p.lying_s[0]));
+        let heading_change = self.rng.random_range(-PI..PI);
+        let n = Normal::new(0.0, 0.05).ok();
+        let (dx, dy) = n.map_or((0.0, 0.0), |n| (n.sample(&mut self.rng), n.sample(&mut self.rng)));
+        self.truth = RobotPose::new(self.truth.x() + dx, self.truth.y() + dy, self.truth.theta());
+        self.activity = Activity::Fallen {
+            get_up_at: t + lying,
+            heading_change,
+        };
+        self.stats.falls += 1;
     }
 
     /// Sets the self-localization to the mirrored pose (the paper's "incorrect"
@@ -336,11 +377,14 @@ impl World {
                     },
                     s.believed_start,
                 );
-                let awareness = s.awareness.as_ref().map(|p| {
-                    let mut p = p.clone();
-                    p.filter.seed = p.filter.seed.wrapping_add(seed);
-                    RoomAwareness::new(&p)
-                });
+                let awareness = match &s.awareness {
+                    Awareness::Local(p) => {
+                        let mut p = p.as_ref().clone();
+                        p.filter.seed = p.filter.seed.wrapping_add(seed);
+                        Some(RoomAwareness::new(&p))
+                    }
+                    Awareness::None | Awareness::Remote => None,
+                };
                 SimRobot {
                     team: s.team,
                     player: s.player,
@@ -350,7 +394,9 @@ impl World {
                     plan: s.plan.clone(),
                     localization,
                     awareness,
+                    remote: matches!(s.awareness, Awareness::Remote),
                     last_output: None,
+                    confidences: None,
                     stats: RobotStats::default(),
                     accidents: s.accidents,
                     route_next: 0,
@@ -405,6 +451,36 @@ impl World {
         self.ball
     }
 
+    /// Makes robot `i` fall now, as a fall in play would (the scenarios' push).
+    pub fn knock_down(&mut self, i: usize) {
+        let (t, p) = (self.time, &self.params);
+        if let Some(r) = self.robots.get_mut(i) {
+            if r.activity == Activity::Playing {
+                r.fall(t, p);
+                self.events.push(Event {
+                    time: t,
+                    robot: i,
+                    kind: EventKind::Fell,
+                });
+            }
+        }
+    }
+
+    /// Takes robot `i` off the field until `back_at` (simulated time); it comes
+    /// back as from a penalty, at a touchline of its own half (a substitute's way
+    /// in).
+    pub fn bench(&mut self, i: usize, back_at: f64) {
+        if let Some(r) = self.robots.get_mut(i) {
+            r.activity = Activity::Penalised { back_at };
+        }
+    }
+
+    /// Puts the ball down, still, at `p` (world frame).
+    pub fn set_ball(&mut self, p: [f64; 2]) {
+        self.ball = p;
+        self.ball_velocity = [0.0, 0.0];
+    }
+
     /// Takes the events since the last call.
     pub fn drain_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
@@ -417,8 +493,17 @@ impl World {
             .is_some_and(|r| matches!(&r.plan, Plan::Route(points) if r.route_next >= points.len()))
     }
 
-    /// Advances the world by one tick.
+    /// Advances the world by one tick. Robots with a [`Awareness::Remote`] room
+    /// awareness send no command in it (use [`World::sense`] and [`World::act`]).
     pub fn step(&mut self) {
+        let _ = self.sense();
+        self.act(&[]);
+    }
+
+    /// The first half of a tick: every robot moves, perceives and localises, and
+    /// one with its room awareness in the world runs it; the frames of the robots
+    /// whose room awareness runs outside come back, for [`World::act`].
+    pub fn sense(&mut self) -> Vec<SensorFrame> {
         let dt = 1.0 / self.params.rate_hz;
         let t = self.time;
         // Where everybody is at the start of the tick (world frame).
@@ -438,8 +523,38 @@ impl World {
             }
         }
         let strikers = self.strikers();
+        let mut frames = Vec::new();
         for i in 0..self.robots.len() {
-            self.step_robot(i, t, dt, strikers);
+            if let Some(frame) = self.step_robot(i, t, dt, strikers) {
+                frames.push(frame);
+            }
+        }
+        frames
+    }
+
+    /// The second half of a tick: the outside room awarenesses' answers to this
+    /// tick's frames (a robot without an answer sent no command), then the ball
+    /// and the clock.
+    pub fn act(&mut self, answers: &[RemoteAnswer]) {
+        let dt = 1.0 / self.params.rate_hz;
+        let t = self.time;
+        for a in answers {
+            let Some(r) = self.robots.get_mut(a.robot) else {
+                continue;
+            };
+            if !r.remote {
+                continue;
+            }
+            r.confidences = Some(a.confidences);
+            if let (Some(command), true) = (a.command, r.on_field()) {
+                let event = command_taken(r, command, t, a.robot);
+                self.events.push(event);
+            }
+        }
+        for r in self.robots.iter_mut().filter(|r| r.remote) {
+            if r.on_field() && r.is_mirrored() {
+                r.stats.mirrored_s += dt;
+            }
         }
         self.step_ball(dt);
         self.time += dt;
@@ -467,7 +582,7 @@ impl World {
         [best[0].1, best[1].1]
     }
 
-    fn step_robot(&mut self, i: usize, t: f64, dt: f64, strikers: [Option<usize>; 2]) {
+    fn step_robot(&mut self, i: usize, t: f64, dt: f64, strikers: [Option<usize>; 2]) -> Option<SensorFrame> {
         let p = self.params.clone();
         let ball_world = self.ball;
         let r = &mut self.robots[i];
@@ -494,7 +609,10 @@ impl World {
                     kind: EventKind::Unpenalised,
                 });
             }
-            Activity::Penalised { .. } => return,
+            Activity::Penalised { .. } => {
+                // An agent learns of the penalty from its frames.
+                return r.remote.then(|| blank_frame(r, i, t, self.tick, &p, false, true));
+            }
             Activity::Fallen {
                 get_up_at,
                 heading_change,
@@ -531,19 +649,10 @@ impl World {
                         robot: i,
                         kind: EventKind::Penalised,
                     });
-                    return;
+                    return r.remote.then(|| blank_frame(r, i, t, self.tick, &p, false, true));
                 }
                 if r.rng.random::<f64>() < p.falls_per_minute / 60.0 * dt {
-                    let lying = r.rng.random_range(p.lying_s[0]..=p.lying_s[1].max(p.lying_s[0]));
-                    let heading_change = r.rng.random_range(-PI..PI);
-                    let n = Normal::new(0.0, 0.05).ok();
-                    let (dx, dy) = n.map_or((0.0, 0.0), |n| (n.sample(&mut r.rng), n.sample(&mut r.rng)));
-                    r.truth = RobotPose::new(r.truth.x() + dx, r.truth.y() + dy, r.truth.theta());
-                    r.activity = Activity::Fallen {
-                        get_up_at: t + lying,
-                        heading_change,
-                    };
-                    r.stats.falls += 1;
+                    r.fall(t, &p);
                     self.events.push(Event {
                         time: t,
                         robot: i,
@@ -646,45 +755,82 @@ impl World {
         }
 
         // Room awareness.
-        let Some(ra) = r.awareness.as_mut() else {
+        if r.awareness.is_none() && !r.remote {
             if r.on_field() && r.is_mirrored() {
                 r.stats.mirrored_s += dt;
             }
-            return;
-        };
+            return None;
+        }
         let world_pose = to_world(r.team, r.truth);
         let camera = camera_pose(&world_pose, r.head, TorsoTilt::default(), &p.camera);
         self.occluders.clear();
-        if !fallen {
-            self.visible.clear();
-            self.visible
-                .extend(self.bodies.iter().filter(|(j, _)| *j != i).map(|(_, b)| *b));
-            self.visible.push(Body::Ball {
-                x: ball_world[0],
-                y: ball_world[1],
-            });
-            let dist = &p.disturbances;
-            let fx = Effects {
-                gain: 1.0 + 0.2 * dist.lighting * (TAU * t / 90.0).sin(),
-                white_balance: [
-                    8.0 * dist.lighting * (TAU * t / 70.0).sin(),
-                    8.0 * dist.lighting * (TAU * t / 110.0).cos(),
-                ],
-                noise: dist.noise,
-                noise_seed: self.tick.wrapping_mul(131).wrapping_add(i as u64),
-                spectators: dist.spectators,
-                time: t,
-                blur_px: yaw_rate * dist.exposure_ms * 1e-3 * self.renderer.intrinsics().fx,
-            };
-            self.renderer
-                .render(&self.venue, &camera, &self.visible, &fx, &mut self.image);
-            for b in &self.visible {
-                if let Some(rect) = occluder(self.renderer.intrinsics(), &camera, b) {
-                    self.occluders.push(rect);
-                }
-            }
-        }
         let belief = r.localization.summary();
+        if r.remote {
+            if fallen {
+                return Some(blank_frame(r, i, t, self.tick, &p, true, false));
+            }
+            let mut image = YuyvBuffer {
+                width: 0,
+                height: 0,
+                data: Vec::new(),
+            };
+            let view = View {
+                renderer: &mut self.renderer,
+                venue: &self.venue,
+                bodies: &self.bodies,
+                visible: &mut self.visible,
+                occluders: &mut self.occluders,
+            };
+            view.render(
+                &p.disturbances,
+                &camera,
+                i,
+                ball_world,
+                t,
+                self.tick,
+                yaw_rate,
+                &mut image,
+            );
+            let hfov = self.renderer.intrinsics().horizontal_fov();
+            let ball = see_ball(r, point_to_team(r.team, ball_world), hfov, &belief.estimate);
+            return Some(SensorFrame {
+                robot: i,
+                team: r.team,
+                player: r.player,
+                time: t,
+                tick: self.tick,
+                image,
+                estimate: belief.estimate,
+                spread: belief.spread,
+                reflection_share: belief.reflection_share,
+                heading_spread: belief.heading_spread,
+                head: r.head,
+                fallen: false,
+                penalised: false,
+                occluders: self.occluders.clone(),
+                ball,
+            });
+        }
+        if !fallen {
+            let view = View {
+                renderer: &mut self.renderer,
+                venue: &self.venue,
+                bodies: &self.bodies,
+                visible: &mut self.visible,
+                occluders: &mut self.occluders,
+            };
+            view.render(
+                &p.disturbances,
+                &camera,
+                i,
+                ball_world,
+                t,
+                self.tick,
+                yaw_rate,
+                &mut self.image,
+            );
+        }
+        let ra = r.awareness.as_mut()?;
         let out = ra.update(&FrameInput {
             occluders: &self.occluders,
             state: RobotState {
@@ -698,32 +844,15 @@ impl World {
             ..FrameInput::new(t, self.image.view(), belief.estimate, r.head)
         });
         r.last_output = Some(out);
+        r.confidences = Some([out.confidences.current, out.confidences.mirrored]);
         if let Some(command) = out.command {
-            let pose_was_right =
-                (belief.estimate.x() - r.truth.x()).hypot(belief.estimate.y() - r.truth.y()) < POSE_RIGHT_M;
-            match command {
-                Command::FlipPose => {
-                    r.stats.flips += 1;
-                    if pose_was_right {
-                        r.stats.wrong_signals += 1;
-                    }
-                }
-                Command::PurgeReflection => r.stats.purges += 1,
-                Command::ResetOrientation => r.stats.resets += 1,
-            }
-            r.localization.apply(command);
-            self.events.push(Event {
-                time: t,
-                robot: i,
-                kind: EventKind::Command {
-                    command,
-                    pose_was_right,
-                },
-            });
+            let event = command_taken(r, command, t, i);
+            self.events.push(event);
         }
         if r.on_field() && r.is_mirrored() {
             r.stats.mirrored_s += dt;
         }
+        None
     }
 
     fn step_ball(&mut self, dt: f64) {
@@ -758,6 +887,187 @@ impl World {
         } else if y.abs() > dims::HALF_WIDTH {
             self.ball = [x, y.signum() * (dims::HALF_WIDTH - 0.4)];
             self.ball_velocity = [0.0, 0.0];
+        }
+    }
+}
+
+/// A robot's frame for a room awareness outside the world (a robot agent): what
+/// its own software would send.
+#[derive(Clone, Debug)]
+pub struct SensorFrame {
+    /// Index of the robot in [`World::robots`].
+    pub robot: usize,
+    pub team: u8,
+    pub player: u8,
+    /// Simulated time at capture, seconds, and the tick.
+    pub time: f64,
+    pub tick: u64,
+    /// The top camera's image (black while the robot lies or is off the field).
+    pub image: YuyvBuffer,
+    /// The self-localization's belief (team frame).
+    pub estimate: RobotPose,
+    pub spread: f64,
+    pub reflection_share: f64,
+    pub heading_spread: f64,
+    pub head: HeadAngles,
+    pub fallen: bool,
+    pub penalised: bool,
+    /// Image regions hidden by robots and the ball.
+    pub occluders: Vec<PixelRect>,
+    pub ball: Option<BallSeen>,
+}
+
+/// A ball the robot sees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallSeen {
+    /// Relative to the robot (measured, with noise), metres.
+    pub relative: [f64; 2],
+    /// In the team frame per the robot's belief, metres.
+    pub field: [f64; 2],
+}
+
+/// An outside room awareness's answer to a [`SensorFrame`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RemoteAnswer {
+    pub robot: usize,
+    pub command: Option<Command>,
+    /// Confidence in the current and in the mirrored pose.
+    pub confidences: [f64; 2],
+}
+
+/// A robot's self-localization takes a room-awareness command; the event.
+fn command_taken(r: &mut SimRobot, command: Command, t: f64, i: usize) -> Event {
+    let estimate = r.localization.estimate();
+    let pose_was_right = (estimate.x() - r.truth.x()).hypot(estimate.y() - r.truth.y()) < POSE_RIGHT_M;
+    match command {
+        Command::FlipPose => {
+            r.stats.flips += 1;
+            if pose_was_right {
+                r.stats.wrong_signals += 1;
+            }
+        }
+        Command::PurgeReflection => r.stats.purges += 1,
+        Command::ResetOrientation => r.stats.resets += 1,
+    }
+    r.localization.apply(command);
+    Event {
+        time: t,
+        robot: i,
+        kind: EventKind::Command {
+            command,
+            pose_was_right,
+        },
+    }
+}
+
+/// The frame of a robot that lies or is off the field: a black image.
+fn blank_frame(
+    r: &SimRobot,
+    i: usize,
+    t: f64,
+    tick: u64,
+    p: &WorldParams,
+    fallen: bool,
+    penalised: bool,
+) -> SensorFrame {
+    let belief = r.localization.summary();
+    SensorFrame {
+        robot: i,
+        team: r.team,
+        player: r.player,
+        time: t,
+        tick,
+        image: YuyvBuffer {
+            width: p.width,
+            height: p.height,
+            data: [16u8, 128].repeat(p.width as usize * p.height as usize),
+        },
+        estimate: belief.estimate,
+        spread: belief.spread,
+        reflection_share: belief.reflection_share,
+        heading_spread: belief.heading_spread,
+        head: r.head,
+        fallen,
+        penalised,
+        occluders: Vec::new(),
+        ball: None,
+    }
+}
+
+/// Farthest a robot sees the ball, metres.
+const BALL_RANGE_M: f64 = 5.0;
+
+/// The ball as robot `r` sees it (`ball` in its team frame): in the camera's
+/// field of view and range, with a distance error growing with the distance,
+/// missed now and then; placed on the field by the robot's belief.
+fn see_ball(r: &mut SimRobot, ball: [f64; 2], hfov: f64, belief: &RobotPose) -> Option<BallSeen> {
+    let rel = r.truth.inverse().transform(Point2::new(ball[0], ball[1]));
+    let d = rel.norm();
+    let bearing = rel.angle();
+    if !(0.2..=BALL_RANGE_M).contains(&d) || normalize_angle(bearing - r.head.yaw).abs() > 0.5 * hfov {
+        return None;
+    }
+    if r.rng.random::<f64>() < 0.1 {
+        return None;
+    }
+    let dn = Normal::new(0.0, 0.03 + 0.05 * d).ok()?.sample(&mut r.rng);
+    let bn = Normal::new(0.0, 0.02).ok()?.sample(&mut r.rng);
+    let (d, a) = ((d + dn).max(0.1), bearing + bn);
+    let relative = [d * a.cos(), d * a.sin()];
+    let field = belief.transform(Point2::new(relative[0], relative[1]));
+    Some(BallSeen {
+        relative,
+        field: [field.x, field.y],
+    })
+}
+
+/// What a robot's camera sees: the renderer and what is in front of the venue.
+struct View<'a> {
+    renderer: &'a mut Renderer,
+    venue: &'a Venue,
+    bodies: &'a [(usize, Body)],
+    visible: &'a mut Vec<Body>,
+    occluders: &'a mut Vec<PixelRect>,
+}
+
+impl View<'_> {
+    /// Renders robot `i`'s camera image and notes the occluders.
+    #[allow(clippy::too_many_arguments)]
+    fn render(
+        self,
+        dist: &Disturbances,
+        camera: &CameraToField,
+        i: usize,
+        ball_world: [f64; 2],
+        t: f64,
+        tick: u64,
+        yaw_rate: f64,
+        image: &mut YuyvBuffer,
+    ) {
+        self.visible.clear();
+        self.visible
+            .extend(self.bodies.iter().filter(|(j, _)| *j != i).map(|(_, b)| *b));
+        self.visible.push(Body::Ball {
+            x: ball_world[0],
+            y: ball_world[1],
+        });
+        let fx = Effects {
+            gain: 1.0 + 0.2 * dist.lighting * (TAU * t / 90.0).sin(),
+            white_balance: [
+                8.0 * dist.lighting * (TAU * t / 70.0).sin(),
+                8.0 * dist.lighting * (TAU * t / 110.0).cos(),
+            ],
+            noise: dist.noise,
+            noise_seed: tick.wrapping_mul(131).wrapping_add(i as u64),
+            spectators: dist.spectators,
+            time: t,
+            blur_px: yaw_rate * dist.exposure_ms * 1e-3 * self.renderer.intrinsics().fx,
+        };
+        self.renderer.render(self.venue, camera, self.visible, &fx, image);
+        for b in self.visible.iter() {
+            if let Some(rect) = occluder(self.renderer.intrinsics(), camera, b) {
+                self.occluders.push(rect);
+            }
         }
     }
 }

@@ -42,7 +42,7 @@ fn seconds(name: &str, v: f64) -> anyhow::Result<Duration> {
 }
 
 fn main() -> ExitCode {
-    robot_agent::logging::init_tracing();
+    robot_agent::logging::init_tracing(robot_agent::logging::NODE_DEFAULT);
     let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
         Ok(r) => r,

@@ -10,10 +10,18 @@
 //! ```
 //!
 //! A model loaded from disk (an earlier session's merge) takes part as one more
-//! contributor. Only robots confident in their pose contribute. A contribution
-//! that matches the consensus of the others better when turned by half a circle
-//! than as it is (a robot that learned while mirrored) is rejected, and the robot
-//! is flagged.
+//! contributor, trusted like two robots. Only robots confident in their pose
+//! contribute.
+//!
+//! The mirror check is a vote, so the first robot to speak does not decide: every
+//! robot's statistics are kept, and after each contribution every robot is
+//! compared with the pool of *all* the others. One that matches them better
+//! turned by half a circle (it learned while mirrored) is *mirrored* when at
+//! least two others (or the stored model) speak against it: its statistics leave
+//! the merge and it is flagged. Against a single other robot it is *undecided*:
+//! neither is merged until a third one says which is right. A merged tile is
+//! published only when at least `min_support` accepted contributors know it, so
+//! no single robot's view reaches its teammates unconfirmed.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -41,6 +49,9 @@ pub struct MergeParams {
     /// Rejected as mirrored when the mean distance turned by half a circle times
     /// this is below the mean distance as it is.
     pub mirror_margin: f32,
+    /// Accepted contributors (the stored model counts as this many) a merged tile
+    /// needs before it is part of the merged model.
+    pub min_support: usize,
 }
 
 impl Default for MergeParams {
@@ -51,6 +62,7 @@ impl Default for MergeParams {
             max_spread_m: 0.6,
             min_shared_tiles: 4,
             mirror_margin: 1.2,
+            min_support: 2,
         }
     }
 }
@@ -64,6 +76,9 @@ pub enum Outcome {
     NotConfident,
     /// It learned while mirrored: rejected, the robot is flagged.
     Mirrored,
+    /// It disagrees with the one other robot there is: kept, not merged, until
+    /// another robot decides.
+    Undecided,
     /// Learned on another tile geometry.
     WrongGeometry,
 }
@@ -74,12 +89,23 @@ pub struct Merger {
     params: MergeParams,
     geometry: TileParams,
     match_params: MatchParams,
-    /// Contributor 0 is the model loaded from disk; players are 1..=20.
+    /// Every contributor's latest statistics; contributor 0 is the model loaded
+    /// from disk; players are 1..=20.
     contributions: BTreeMap<u8, Vec<TileStats>>,
+    /// Contributors whose statistics are merged.
+    accepted: BTreeSet<u8>,
     merged: BackgroundModel,
     version: u32,
     flagged: BTreeSet<u8>,
     rejected: u64,
+}
+
+/// How a contributor compares with the others.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Standing {
+    Accepted,
+    Mirrored,
+    Undecided,
 }
 
 /// The contributor key of the model loaded from disk.
@@ -92,6 +118,7 @@ impl Merger {
             geometry: geometry.clone(),
             match_params: MatchParams::default(),
             contributions: BTreeMap::new(),
+            accepted: BTreeSet::new(),
             merged: BackgroundModel::new(geometry),
             version: 0,
             flagged: BTreeSet::new(),
@@ -104,8 +131,8 @@ impl Merger {
         if stored.check_geometry(&self.geometry).is_ok() {
             self.merged.set_carpet(stored.carpet());
             self.contributions.insert(STORED, stored.tiles().to_vec());
-            let all: Vec<TileId> = (0..self.geometry.count() as TileId).collect();
-            self.remerge(&all);
+            self.accepted.insert(STORED);
+            self.remerge_all();
         }
         self
     }
@@ -146,11 +173,10 @@ impl Merger {
             return Outcome::NotConfident;
         }
         let count = self.geometry.count();
-        let mut tiles = self
+        let tiles = self
             .contributions
-            .get(&player)
-            .cloned()
-            .unwrap_or_else(|| vec![TileStats::default(); count]);
+            .entry(player)
+            .or_insert_with(|| vec![TileStats::default(); count]);
         for u in &delta.tiles {
             if let Some(t) = tiles.get_mut(usize::from(u.index)) {
                 *t = TileStats {
@@ -160,27 +186,57 @@ impl Merger {
                 };
             }
         }
-        if self.looks_mirrored(player, &tiles) {
-            self.flagged.insert(player);
-            self.rejected += 1;
-            return Outcome::Mirrored;
-        }
-        self.flagged.remove(&player);
         if self.merged.carpet().is_none() {
             self.merged.set_carpet(delta.carpet);
         }
-        self.contributions.insert(player, tiles);
+        // Everybody again: this contribution changes the others' pool too.
+        let standings: BTreeMap<u8, Standing> = self
+            .contributions
+            .keys()
+            .map(|&p| (p, self.standing(p)))
+            .collect();
+        let accepted: BTreeSet<u8> = standings
+            .iter()
+            .filter(|(_, s)| **s == Standing::Accepted)
+            .map(|(p, _)| *p)
+            .collect();
+        self.flagged = standings
+            .iter()
+            .filter(|(_, s)| **s == Standing::Mirrored)
+            .map(|(p, _)| *p)
+            .collect();
         let changed: Vec<TileId> = delta
             .tiles
             .iter()
             .map(|u| u.index)
             .filter(|&i| usize::from(i) < count)
             .collect();
-        self.remerge(&changed);
-        Outcome::Accepted(changed)
+        if accepted != self.accepted {
+            self.accepted = accepted;
+            self.remerge_all();
+        } else if self.accepted.contains(&player) {
+            self.remerge(&changed);
+        }
+        match standings.get(&player) {
+            Some(Standing::Accepted) => Outcome::Accepted(changed),
+            Some(Standing::Mirrored) => {
+                self.rejected += 1;
+                Outcome::Mirrored
+            }
+            _ => Outcome::Undecided,
+        }
     }
 
-    /// The consensus of every contributor but `player` for one tile.
+    /// How much a contributor's word weighs in the vote.
+    fn weight(&self, contributor: u8) -> usize {
+        if contributor == STORED {
+            self.params.min_support.max(2)
+        } else {
+            1
+        }
+    }
+
+    /// The pool of every contributor but `except` for one tile.
     fn consensus(&self, except: u8, id: TileId) -> Option<TileStats> {
         pool(
             self.contributions
@@ -191,8 +247,14 @@ impl Merger {
         )
     }
 
-    /// Whether `tiles` match the others' consensus better turned by half a circle.
-    fn looks_mirrored(&self, player: u8, tiles: &[TileStats]) -> bool {
+    /// A contributor against the pool of all the others.
+    fn standing(&self, player: u8) -> Standing {
+        if player == STORED {
+            return Standing::Accepted;
+        }
+        let Some(tiles) = self.contributions.get(&player) else {
+            return Standing::Undecided;
+        };
         let (mut direct, mut turned, mut shared) = (0.0f64, 0.0f64, 0usize);
         for (i, t) in tiles.iter().enumerate() {
             if t.count == 0 {
@@ -210,17 +272,46 @@ impl Merger {
             turned += f64::from(tile_distance(&self.match_params, n, &t.mean, &there));
             shared += 1;
         }
-        shared >= self.params.min_shared_tiles && turned * f64::from(self.params.mirror_margin) < direct
+        let looks_turned =
+            shared >= self.params.min_shared_tiles && turned * f64::from(self.params.mirror_margin) < direct;
+        if !looks_turned {
+            return Standing::Accepted;
+        }
+        let against: usize = self
+            .contributions
+            .keys()
+            .filter(|&&p| p != player)
+            .map(|&p| self.weight(p))
+            .sum();
+        if against >= 2 {
+            Standing::Mirrored
+        } else {
+            Standing::Undecided
+        }
     }
 
+    fn remerge_all(&mut self) {
+        let all: Vec<TileId> = (0..self.geometry.count() as TileId).collect();
+        self.remerge(&all);
+    }
+
+    /// The merged tiles `ids` from the accepted contributors; a tile fewer than
+    /// `min_support` of them know stays empty.
     fn remerge(&mut self, ids: &[TileId]) {
         let mut changed = false;
         for &id in ids {
-            let pooled = pool(
-                self.contributions.values().map(|t| t[usize::from(id)]),
-                self.params.n_cap,
-            )
-            .unwrap_or_default();
+            let known = || {
+                self.accepted
+                    .iter()
+                    .filter_map(|p| self.contributions.get(p).map(|t| (*p, t[usize::from(id)])))
+                    .filter(|(_, t)| t.count > 0)
+            };
+            let support: usize = known().map(|(p, _)| self.weight(p)).sum();
+            let pooled = if support >= self.params.min_support {
+                pool(known().map(|(_, t)| t), self.params.n_cap).unwrap_or_default()
+            } else {
+                TileStats::default()
+            };
             if *self.merged.tile(id) != pooled {
                 self.merged.set_tile(id, pooled);
                 changed = true;
@@ -338,36 +429,101 @@ mod tests {
         assert_eq!(pool(std::iter::empty(), 50.0), None);
     }
 
+    /// Both halves of the columns, as a robot that looked all around learns them.
+    fn around(g: &TileParams, mirrored: bool, count: u32) -> ModelDelta {
+        delta(g, (0..10).chain(18..28), mirrored, count)
+    }
+
     #[test]
     fn robots_that_agree_are_merged_and_a_mirrored_one_is_rejected_and_flagged() {
         let g = TileParams::default();
         let mut m = Merger::new(&MergeParams::default(), &g);
-        // Two robots learned the front half of the columns, one the back half.
-        let front = 0..10u16;
-        assert!(matches!(
-            m.contribute(1, &delta(&g, front.clone(), false, 20), Some(&confident())),
-            Outcome::Accepted(_)
-        ));
-        assert!(matches!(
-            m.contribute(2, &delta(&g, 18..28, false, 20), Some(&confident())),
-            Outcome::Accepted(_)
-        ));
+        for p in [1, 2] {
+            assert!(matches!(
+                m.contribute(p, &around(&g, false, 20), Some(&confident())),
+                Outcome::Accepted(_)
+            ));
+        }
         let v = m.version();
+        assert_eq!(m.merged().tile(3).mean, room_tile(3));
         // A robot that learned while mirrored: its column c holds what c + 18 shows.
         assert_eq!(
-            m.contribute(3, &delta(&g, front, true, 20), Some(&confident())),
+            m.contribute(3, &delta(&g, 0..10, true, 20), Some(&confident())),
             Outcome::Mirrored
         );
         assert!(m.flagged().contains(&3));
         assert_eq!(m.version(), v, "a rejected contribution changes nothing");
         assert_eq!(m.merged().tile(3).mean, room_tile(3));
         assert_eq!(m.rejected(), 1);
-        // When it sends a right one, it is accepted and no longer flagged.
+        // When it sends right ones for every tile it had, it is accepted and no
+        // longer flagged.
         assert!(matches!(
             m.contribute(3, &delta(&g, 0..10, false, 20), Some(&confident())),
             Outcome::Accepted(_)
         ));
         assert!(!m.flagged().contains(&3));
+    }
+
+    #[test]
+    fn a_tile_only_one_robot_knows_is_not_published_until_another_confirms_it() {
+        let g = TileParams::default();
+        let mut m = Merger::new(&MergeParams::default(), &g);
+        m.contribute(1, &delta(&g, 0..10, false, 20), Some(&confident()));
+        assert_eq!(m.merged().known_tiles(), 0);
+        m.contribute(2, &delta(&g, 5..15, false, 20), Some(&confident()));
+        let known: Vec<usize> = (0..20)
+            .filter(|&i| m.merged().tile(i as TileId).count > 0)
+            .collect();
+        assert_eq!(known, (5..10).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn the_first_robot_to_speak_does_not_decide_and_a_third_settles_a_disagreement() {
+        let g = TileParams::default();
+        let mut m = Merger::new(&MergeParams::default(), &g);
+        // The mirrored robot speaks first and alone: nobody to contradict it.
+        assert!(matches!(
+            m.contribute(4, &around(&g, true, 20), Some(&confident())),
+            Outcome::Accepted(_)
+        ));
+        // A right one disagrees with it: one against one, neither is merged.
+        assert_eq!(
+            m.contribute(1, &around(&g, false, 20), Some(&confident())),
+            Outcome::Undecided
+        );
+        assert_eq!(m.merged().known_tiles(), 0);
+        assert!(m.flagged().is_empty(), "one robot's word flags nobody");
+        // A third right one: the mirrored robot is outvoted, the right ones merged.
+        assert!(matches!(
+            m.contribute(2, &around(&g, false, 20), Some(&confident())),
+            Outcome::Accepted(_)
+        ));
+        assert_eq!(m.flagged().iter().copied().collect::<Vec<_>>(), vec![4]);
+        assert_eq!(m.merged().tile(3).mean, room_tile(3));
+        assert_eq!(m.merged().tile(20).mean, room_tile(20));
+    }
+
+    #[test]
+    fn a_robot_caught_mirrored_takes_what_it_gave_before_out_of_the_merge() {
+        let g = TileParams::default();
+        let mut m = Merger::new(&MergeParams::default(), &g);
+        // Robot 3 came first, with too few tiles to be checked: accepted unchecked.
+        assert!(matches!(
+            m.contribute(3, &delta(&g, 0..3, true, 20), Some(&confident())),
+            Outcome::Accepted(_)
+        ));
+        assert_ne!(m.merged().tile(1).mean, room_tile(1));
+        for p in [1, 2] {
+            m.contribute(p, &delta(&g, 0..36, false, 20), Some(&confident()));
+        }
+        // Its next delta shows it learned the room turned: all of it goes.
+        assert_eq!(
+            m.contribute(3, &delta(&g, 3..10, true, 20), Some(&confident())),
+            Outcome::Mirrored
+        );
+        for i in 0..10 {
+            assert_eq!(m.merged().tile(i).mean, room_tile(i), "tile {i}");
+        }
     }
 
     #[test]
@@ -401,8 +557,11 @@ mod tests {
     fn a_stored_model_takes_part_like_a_robot() {
         let g = TileParams::default();
         let mut first = Merger::new(&MergeParams::default(), &g);
-        first.contribute(1, &delta(&g, 0..36, false, 50), Some(&confident()));
+        for p in [1, 2] {
+            first.contribute(p, &delta(&g, 0..36, false, 50), Some(&confident()));
+        }
         let stored = first.merged().clone();
+        assert_eq!(stored.known_tiles(), 36);
         let mut m = Merger::new(&MergeParams::default(), &g).with_stored(stored.clone());
         assert_eq!(m.merged().tiles(), stored.tiles());
         // A mirrored newcomer is caught against the stored model alone.

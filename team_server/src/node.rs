@@ -137,6 +137,12 @@ impl State {
                         );
                     }
                     Outcome::NotConfident => {}
+                    Outcome::Undecided => {
+                        debug!(
+                            player,
+                            "model contribution disagrees with the one other robot: held back"
+                        )
+                    }
                     Outcome::WrongGeometry => {
                         self.counters.dropped_invalid += 1;
                         warn!(player, "model contribution on another tile geometry dropped");

@@ -72,6 +72,7 @@ fn frame(renderer: &mut Renderer, venue: &Venue, pose: RobotPose, t: f64, tick: 
         },
         spread: 0.05,
         reflection_share: 0.0,
+        heading_spread: 0.05,
         head_yaw: head.yaw as f32,
         head_pitch: head.pitch as f32,
         odometry_rotation: 0.0,
@@ -136,7 +137,7 @@ async fn lock_step(
             TEAM,
             player,
             tick as u32,
-            0,
+            tick * 100,
             Body::FrameInput(msg),
         ))
         .expect("encodes");

@@ -171,20 +171,18 @@ async fn robots_models_are_merged_a_mirrored_one_is_rejected_and_the_model_survi
         put(&robot, p, RobotTopic::Status, Body::Status(sure())).await;
     }
     tokio::time::sleep(Duration::from_millis(200)).await;
-    put(
-        &robot,
-        1,
-        RobotTopic::Model,
-        Body::ModelDelta(delta(0..10, false)),
-    )
-    .await;
-    put(
-        &robot,
-        2,
-        RobotTopic::Model,
-        Body::ModelDelta(delta(18..28, false)),
-    )
-    .await;
+    // Two robots that looked all around agree: a tile two know is merged.
+    for p in [1, 2] {
+        for columns in [0..10, 18..28] {
+            put(
+                &robot,
+                p,
+                RobotTopic::Model,
+                Body::ModelDelta(delta(columns, false)),
+            )
+            .await;
+        }
+    }
     let merged = wait_for_tiles(&robot, 20).await;
     assert_eq!(merged.tiles.len(), 20);
     // Player 3 learned while mirrored.
@@ -222,7 +220,7 @@ async fn robots_models_are_merged_a_mirrored_one_is_rejected_and_the_model_survi
     tokio::time::sleep(Duration::from_millis(300)).await;
     let counters = server.stop().await;
     assert_eq!(counters.contributions_rejected_mirrored, 1, "{counters:?}");
-    assert!(counters.contributions_accepted >= 2, "{counters:?}");
+    assert!(counters.contributions_accepted >= 4, "{counters:?}");
     assert_eq!(counters.dropped_foreign, 1, "{counters:?}");
     assert_eq!(counters.dropped_version, 1, "{counters:?}");
     assert!(file.exists(), "the merged model was not written");

@@ -1,0 +1,431 @@
+//! The simulated robots' team over real Zenoh: each robot's room awareness runs
+//! in a [`robot_agent`] node, the team service in a [`team_server`] node, and the
+//! world publishes every robot's frame as the robot's own software would.
+//!
+//! The world advances in lock-step: [`TeamLink::step`] publishes one tick's frames
+//! (on `robot/{player}/input`) and waits for every agent's result (on
+//! `robot/{player}/output`) before the world goes on, so team runs are faster than
+//! real time and every agent sees every frame. The agents and the server run on
+//! the frames' clock for what they publish; what the server publishes goes out on
+//! its own timer, so a team run is repeatable in its figures but not bit for bit.
+//!
+//! Two set-ups:
+//! * [`Network::Embedded`]: one process: a Zenoh router on a free loopback port,
+//!   a team server per team and an agent per robot, each agent with its own
+//!   session (the demo, the experiments, the tests);
+//! * [`Network::External`]: the world only; the router, servers and agents are
+//!   other processes (`team_server`, `robot_agent run`) reached with the given
+//!   network options.
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use anyhow::{anyhow, bail, Context};
+use protocol::keys::{self, RobotTopic};
+use protocol::net::{free_loopback_port, Mode, NetworkArgs};
+use protocol::{decode, encode, BallObservation, Body, CommandKind, Envelope, FrameInputMsg, Pose, Rect};
+use robot_agent::node::{run as run_agent, AgentConfig, AgentCounters};
+use robot_agent::{Command, RoomAwarenessParams};
+use team_server::node::{run as run_server, Counters, ServerConfig};
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+use tokio::time::timeout;
+use tracing::{debug, info};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::Sample;
+
+use crate::world::{RemoteAnswer, SensorFrame, World};
+
+/// How the world reaches the team.
+#[derive(Clone, Debug)]
+pub enum Network {
+    /// Router, servers and agents in this process, on loopback.
+    Embedded,
+    /// Router, servers and agents elsewhere; the world's session uses these
+    /// options (client mode unless they say otherwise).
+    External(NetworkArgs),
+}
+
+/// Settings of a team link.
+#[derive(Clone, Debug)]
+pub struct TeamOptions {
+    pub network: Network,
+    /// SPL team number of the world's team 0 and team 1.
+    pub team_numbers: [u8; 2],
+    /// Room-awareness parameters of the embedded agents.
+    pub params: RoomAwarenessParams,
+    /// Frame time between an agent's status messages, and between model deltas.
+    pub status_interval: Duration,
+    pub model_interval: Duration,
+    /// Wall time between the embedded servers' publications.
+    pub publish_interval: Duration,
+    /// Longest wait for anything: a session, an agent's answer, an agent to appear.
+    pub patience: Duration,
+}
+
+impl Default for TeamOptions {
+    fn default() -> Self {
+        Self {
+            network: Network::Embedded,
+            team_numbers: [1, 2],
+            params: RoomAwarenessParams::default(),
+            status_interval: Duration::from_millis(200),
+            model_interval: Duration::from_millis(500),
+            publish_interval: Duration::from_millis(100),
+            patience: Duration::from_secs(30),
+        }
+    }
+}
+
+type Stop = oneshot::Sender<()>;
+
+struct AgentTask {
+    stop: Stop,
+    task: JoinHandle<anyhow::Result<AgentCounters>>,
+    session: zenoh::Session,
+}
+
+struct ServerTask {
+    team: u8,
+    stop: Stop,
+    task: JoinHandle<anyhow::Result<Counters>>,
+}
+
+/// What the team counted in a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TeamReport {
+    /// Per SPL team number: the embedded server's counters.
+    pub servers: BTreeMap<u8, Counters>,
+    /// Per (team number, player): the embedded agent's counters.
+    pub agents: BTreeMap<(u8, u8), AgentCounters>,
+}
+
+/// The world's link to the team: sessions, tasks and the runtime they run on.
+pub struct TeamLink {
+    runtime: tokio::runtime::Runtime,
+    options: TeamOptions,
+    /// Where embedded agents connect.
+    endpoint: Option<String>,
+    router: Option<zenoh::Session>,
+    sim: zenoh::Session,
+    outputs: Subscriber<FifoChannelHandler<Sample>>,
+    servers: Vec<ServerTask>,
+    agents: BTreeMap<(u8, u8), AgentTask>,
+    /// Robots whose agent is known to run (external: seen alive).
+    running: std::collections::BTreeSet<(u8, u8)>,
+}
+
+fn z(e: zenoh::Error) -> anyhow::Error {
+    anyhow!("zenoh: {e}")
+}
+
+fn command(kind: CommandKind) -> Command {
+    match kind {
+        CommandKind::FlipPose => Command::FlipPose,
+        CommandKind::PurgeReflection => Command::PurgeReflection,
+        CommandKind::ResetOrientation => Command::ResetOrientation,
+    }
+}
+
+/// The message the robot's own software sends for a frame.
+pub fn frame_message(f: &SensorFrame) -> FrameInputMsg {
+    let rect = |r: &robot_agent::histogram::PixelRect| Rect {
+        u0: r.u0,
+        v0: r.v0,
+        u1: r.u1,
+        v1: r.v1,
+    };
+    FrameInputMsg {
+        tick: f.tick,
+        width: f.image.width,
+        height: f.image.height,
+        yuyv: f.image.data.clone(),
+        pose: Pose {
+            x: f.estimate.x() as f32,
+            y: f.estimate.y() as f32,
+            theta: f.estimate.theta() as f32,
+        },
+        spread: f.spread.clamp(0.0, 100.0) as f32,
+        reflection_share: f.reflection_share.clamp(0.0, 1.0) as f32,
+        heading_spread: f.heading_spread.clamp(0.0, 100.0) as f32,
+        head_yaw: f.head.yaw as f32,
+        head_pitch: f.head.pitch as f32,
+        odometry_rotation: 0.0,
+        fallen: f.fallen,
+        penalised: f.penalised,
+        occluders: f.occluders.iter().take(64).map(rect).collect(),
+        ball: f.ball.map(|b| BallObservation {
+            relative: [b.relative[0] as f32, b.relative[1] as f32],
+            field: [b.field[0] as f32, b.field[1] as f32],
+            age_ms: 0,
+            confidence: 0.9,
+        }),
+    }
+}
+
+impl TeamLink {
+    /// Starts the team: with [`Network::Embedded`] a router, a server for each
+    /// team number in `teams` and an agent for each robot in `robots` (world team
+    /// 0 or 1, player); with [`Network::External`] waits until the agents of
+    /// `robots` are alive.
+    pub fn start(options: TeamOptions, teams: &[u8], robots: &[(u8, u8)]) -> anyhow::Result<Self> {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .context("cannot start the runtime")?;
+        let patience = options.patience;
+        let (router, endpoint, sim, outputs) = runtime.block_on(async {
+            let (router, endpoint, sim_args) = match &options.network {
+                Network::Embedded => {
+                    let port = free_loopback_port().context("no free loopback port")?;
+                    let endpoint = format!("tcp/127.0.0.1:{port}");
+                    let router = open(
+                        NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None),
+                        Mode::Router,
+                        patience,
+                    )
+                    .await?;
+                    let sim = NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()));
+                    (Some(router), Some(endpoint), sim)
+                }
+                Network::External(args) => (None, None, args.clone()),
+            };
+            let sim = open(sim_args, Mode::Client, patience).await?;
+            let outputs = timeout(
+                patience,
+                sim.declare_subscriber(keys::every_team(RobotTopic::Output)),
+            )
+            .await
+            .context("declaring the output subscriber timed out")?
+            .map_err(z)?;
+            anyhow::Ok((router, endpoint, sim, outputs))
+        })?;
+        let mut link = TeamLink {
+            runtime,
+            options: options.clone(),
+            endpoint,
+            router,
+            sim,
+            outputs,
+            servers: Vec::new(),
+            agents: BTreeMap::new(),
+            running: Default::default(),
+        };
+        if let Some(router) = link.router.clone() {
+            for &t in teams {
+                let team = link.number(t);
+                let (stop, rx) = oneshot::channel::<()>();
+                let config = ServerConfig {
+                    team,
+                    publish_interval: options.publish_interval,
+                    ..ServerConfig::default()
+                };
+                let task = link.runtime.spawn(run_server(router.clone(), config, async {
+                    let _ = rx.await;
+                }));
+                link.servers.push(ServerTask { team, stop, task });
+            }
+        }
+        for &(t, player) in robots {
+            link.start_agent(t, player)?;
+        }
+        Ok(link)
+    }
+
+    fn number(&self, world_team: u8) -> u8 {
+        self.options.team_numbers[usize::from(world_team.min(1))]
+    }
+
+    /// Starts (embedded) or waits for (external) the agent of one robot; until
+    /// then the robot's frames are not sent.
+    pub fn start_agent(&mut self, world_team: u8, player: u8) -> anyhow::Result<()> {
+        let team = self.number(world_team);
+        let patience = self.options.patience;
+        if let Some(endpoint) = &self.endpoint {
+            let endpoint = endpoint.clone();
+            let config = AgentConfig {
+                status_interval: self.options.status_interval,
+                model_interval: self.options.model_interval,
+                ..AgentConfig::new(team, player, self.options.params.clone())
+            };
+            let agent = self.runtime.block_on(async {
+                let session = open(
+                    NetworkArgs::loopback(Mode::Client, None, Some(endpoint)),
+                    Mode::Client,
+                    patience,
+                )
+                .await?;
+                let (stop, rx) = oneshot::channel::<()>();
+                let task = tokio::spawn(run_agent(session.clone(), config, async {
+                    let _ = rx.await;
+                }));
+                anyhow::Ok(AgentTask { stop, task, session })
+            })?;
+            self.agents.insert((team, player), agent);
+        }
+        // Its input subscriber is declared before its token.
+        self.runtime
+            .block_on(wait_alive(&self.sim, team, player, patience))?;
+        self.running.insert((team, player));
+        Ok(())
+    }
+
+    /// Stops the embedded agent of one robot (a robot switched off); its frames
+    /// are no longer sent.
+    pub fn stop_agent(&mut self, world_team: u8, player: u8) -> anyhow::Result<Option<AgentCounters>> {
+        let team = self.number(world_team);
+        self.running.remove(&(team, player));
+        let Some(agent) = self.agents.remove(&(team, player)) else {
+            return Ok(None);
+        };
+        let patience = self.options.patience;
+        self.runtime.block_on(stop_agent(agent, patience)).map(Some)
+    }
+
+    /// One tick in lock-step: the world senses, every running agent answers its
+    /// robot's frame, the world acts.
+    pub fn step(&mut self, world: &mut World) -> anyhow::Result<()> {
+        let frames = world.sense();
+        let answers = self.exchange(&frames)?;
+        world.act(&answers);
+        Ok(())
+    }
+
+    /// Sends the frames of robots with a running agent and waits for every answer.
+    pub fn exchange(&mut self, frames: &[SensorFrame]) -> anyhow::Result<Vec<RemoteAnswer>> {
+        let mut waiting: BTreeMap<(u8, u8), (usize, u64)> = BTreeMap::new();
+        let patience = self.options.patience;
+        let sent: Vec<(String, Vec<u8>)> = frames
+            .iter()
+            .filter_map(|f| {
+                let team = self.number(f.team);
+                if !self.running.contains(&(team, f.player)) {
+                    return None;
+                }
+                waiting.insert((team, f.player), (f.robot, f.tick));
+                let envelope = Envelope::new(
+                    team,
+                    f.player,
+                    f.tick as u32,
+                    (f.time * 1000.0).round() as u64,
+                    Body::FrameInput(frame_message(f)),
+                );
+                Some(encode(&envelope).map(|bytes| (keys::robot(team, f.player, RobotTopic::Input), bytes)))
+            })
+            .collect::<Result<_, _>>()
+            .context("encoding a frame")?;
+        let sim = &self.sim;
+        let outputs = &self.outputs;
+        self.runtime.block_on(async {
+            for (key, bytes) in sent {
+                let put = sim
+                    .put(&key, bytes)
+                    .congestion_control(zenoh::qos::CongestionControl::Block);
+                timeout(patience, put)
+                    .await
+                    .with_context(|| format!("publishing on {key} timed out"))?
+                    .map_err(z)?;
+            }
+            let mut answers = Vec::with_capacity(waiting.len());
+            while !waiting.is_empty() {
+                let Ok(sample) = timeout(patience, outputs.recv_async()).await else {
+                    let missing: Vec<String> = waiting
+                        .keys()
+                        .map(|(t, p)| format!("team {t} player {p}"))
+                        .collect();
+                    bail!(
+                        "no answer within {patience:?} from the agents of {}",
+                        missing.join(", ")
+                    );
+                };
+                let sample = sample.map_err(|e| anyhow!("output subscriber closed: {e}"))?;
+                let Some((team, player, _)) = keys::parse_robot(sample.key_expr().as_str()) else {
+                    continue;
+                };
+                let Some(&(robot, tick)) = waiting.get(&(team, player)) else {
+                    continue;
+                };
+                match decode(&sample.payload().to_bytes(), team) {
+                    Ok(Envelope {
+                        body: Body::FrameResult(r),
+                        ..
+                    }) if r.tick == tick => {
+                        waiting.remove(&(team, player));
+                        answers.push(RemoteAnswer {
+                            robot,
+                            command: r.command.map(command),
+                            confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
+                        });
+                    }
+                    Ok(_) => {}
+                    Err(e) => debug!(error = %e, "invalid output"),
+                }
+            }
+            anyhow::Ok(answers)
+        })
+    }
+
+    /// Stops everything embedded; what the servers and agents counted.
+    pub fn stop(mut self) -> anyhow::Result<TeamReport> {
+        let patience = self.options.patience;
+        let agents = std::mem::take(&mut self.agents);
+        let servers = std::mem::take(&mut self.servers);
+        let (sim, router) = (self.sim.clone(), self.router.clone());
+        self.runtime.block_on(async move {
+            let mut report = TeamReport::default();
+            for (key, agent) in agents {
+                report.agents.insert(key, stop_agent(agent, patience).await?);
+            }
+            for s in servers {
+                let _ = s.stop.send(());
+                let counters = timeout(patience, s.task)
+                    .await
+                    .context("the team server did not stop in time")?
+                    .context("the team server task failed")??;
+                info!(team = s.team, ?counters, "team server stopped");
+                report.servers.insert(s.team, counters);
+            }
+            let _ = timeout(patience, sim.close()).await;
+            if let Some(router) = router {
+                let _ = timeout(patience, router.close()).await;
+            }
+            anyhow::Ok(report)
+        })
+    }
+}
+
+async fn open(args: NetworkArgs, mode: Mode, patience: Duration) -> anyhow::Result<zenoh::Session> {
+    let config = args.config(mode)?;
+    timeout(patience, protocol::net::open(config))
+        .await
+        .context("opening a Zenoh session timed out")?
+}
+
+async fn stop_agent(agent: AgentTask, patience: Duration) -> anyhow::Result<AgentCounters> {
+    let _ = agent.stop.send(());
+    let counters = timeout(patience, agent.task)
+        .await
+        .context("a robot agent did not stop in time")?
+        .context("a robot agent task failed")??;
+    let _ = timeout(patience, agent.session.close()).await;
+    Ok(counters)
+}
+
+/// Waits until the liveliness token of (team, player) is seen.
+async fn wait_alive(sim: &zenoh::Session, team: u8, player: u8, patience: Duration) -> anyhow::Result<()> {
+    let key = keys::alive(team, player);
+    let deadline = tokio::time::Instant::now() + patience;
+    loop {
+        let replies = sim.liveliness().get(&key).await.map_err(z)?;
+        while let Ok(Ok(reply)) = timeout(Duration::from_secs(2), replies.recv_async()).await {
+            if reply.result().is_ok() {
+                return Ok(());
+            }
+        }
+        if tokio::time::Instant::now() >= deadline {
+            bail!("the robot agent of team {team} player {player} did not appear within {patience:?} (is `robot_agent run --team {team} --player {player}` running and connected?)");
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
