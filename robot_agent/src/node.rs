@@ -7,8 +7,9 @@
 //!   any, on `robot/{player}/command`;
 //! * every `status_interval` of frame time: the status (and the ball, if seen) on
 //!   `robot/{player}/status|ball`;
-//! * every `model_interval` of frame time: the tiles learned since the last delta
-//!   on `robot/{player}/model`;
+//! * every `model_interval` of frame time: the tiles it learned itself since the
+//!   last delta on `robot/{player}/model` (never the team's tiles it took: the
+//!   server hears each robot's own view);
 //!
 //! The agent runs on the frames' clock (the input envelope's `time_ms`, the
 //! robot's time at capture), not on its own wall clock: what it does follows the
@@ -388,7 +389,7 @@ pub async fn run(
                                 }
                             }
                             if due(&mut agent.next_model_s, now, config.model_interval) {
-                                if let Some(delta) = agent.deltas.delta(agent.ra.model()) {
+                                if let Some(delta) = agent.deltas.delta(agent.ra.own_model()) {
                                     publish(&session, &mut agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
                                 }
                             }

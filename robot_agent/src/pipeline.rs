@@ -85,6 +85,8 @@ pub struct RoomAwareness {
     extractor: HistogramExtractor,
     carpet: CarpetTracker,
     model: BackgroundModel,
+    /// What this robot learned itself, without what it was given.
+    own: BackgroundModel,
     filter: ViewDirectionFilter,
     confidence: ConfidenceTracker,
     controller: BehaviourController,
@@ -103,6 +105,7 @@ impl RoomAwareness {
             extractor: HistogramExtractor::new(&params.histogram, &params.tiles),
             carpet: CarpetTracker::new(&params.photometric),
             model: BackgroundModel::new(&params.tiles),
+            own: BackgroundModel::new(&params.tiles),
             filter: ViewDirectionFilter::new(&params.filter),
             confidence: ConfidenceTracker::new(&params.confidence),
             controller: BehaviourController::new(&params.controller),
@@ -119,6 +122,13 @@ impl RoomAwareness {
 
     pub fn model(&self) -> &BackgroundModel {
         &self.model
+    }
+
+    /// What this robot learned itself (since it started, or since its model was
+    /// found mirrored), without the tiles it was given: what it contributes to a
+    /// team, so that the team hears each robot's own view and not its own echo.
+    pub fn own_model(&self) -> &BackgroundModel {
+        &self.own
     }
 
     /// Replaces the model (a venue's saved model, or the team's merged one).
@@ -138,6 +148,7 @@ impl RoomAwareness {
         now: f64,
     ) -> Result<(), crate::model::ModelError> {
         self.set_model(model)?;
+        self.own = BackgroundModel::new(&self.params.tiles);
         self.filter.reset();
         self.confidence.reset();
         self.controller.suspend_training(now);
@@ -257,6 +268,8 @@ impl RoomAwareness {
                 self.model.set_carpet(measured);
             }
             self.model.update(self.extractor.percepts(), &self.params.model);
+            self.own.set_carpet(self.model.carpet());
+            self.own.update(self.extractor.percepts(), &self.params.model);
             out.trained = true;
         }
         out

@@ -205,6 +205,12 @@ enum Cmd {
         /// SPL team number of the simulated team (and of the external agents).
         #[arg(long, default_value_t = 1)]
         team: u8,
+        /// Learning at the kick-off positions before play, simulated seconds.
+        #[arg(long, default_value_t = 20.0)]
+        warm_up_s: f64,
+        /// Longest time measured after the event, simulated seconds.
+        #[arg(long, default_value_t = 60.0)]
+        limit_s: f64,
         #[command(flatten)]
         world: WorldArgs,
         #[command(flatten)]
@@ -534,9 +540,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             jobs,
             team,
+            warm_up_s,
+            limit_s,
             world,
             network,
         } => {
+            for (name, v, min, max) in [
+                ("--warm-up-s", warm_up_s, 1.0, 600.0),
+                ("--limit-s", limit_s, 1.0, 3600.0),
+            ] {
+                if !(v.is_finite() && (min..=max).contains(&v)) {
+                    anyhow::bail!("{name} {v} must lie in {min}..={max}");
+                }
+            }
             let names = if names.is_empty() {
                 Scenario::ALL.to_vec()
             } else {
@@ -562,6 +578,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let jobs = if external { 1 } else { jobs };
             let venue = world.venue()?;
             let settings = ScenarioSettings {
+                warm_up_s,
+                limit_s,
                 world: world.params()?,
                 ..ScenarioSettings::default()
             };

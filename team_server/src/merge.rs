@@ -15,11 +15,13 @@
 //!
 //! The mirror check is a vote, so the first robot to speak does not decide: every
 //! robot's statistics are kept, and after each contribution every robot is
-//! compared with the pool of *all* the others. One that matches them better
-//! turned by half a circle (it learned while mirrored) is *mirrored* when at
-//! least two others (or the stored model) speak against it: its statistics leave
-//! the merge and it is flagged. Against a single other robot it is *undecided*:
-//! neither is merged until a third one says which is right. A merged tile is
+//! compared with each other one, pair by pair (a pool of the others would let a
+//! mirrored robot speak for tiles only it knows). A robot that matches the ones
+//! it shares enough tiles with better turned by half a circle (it learned while
+//! mirrored) is *mirrored* when at least two of them (or the stored model) see it
+//! turned and they outweigh those that see it as they do: its statistics leave
+//! the merge and it is flagged. Seen turned by a single other robot it is
+//! *undecided*: not merged until a third one says which is right. A merged tile is
 //! published only when at least `min_support` accepted contributors know it, so
 //! no single robot's view reaches its teammates unconfirmed.
 
@@ -236,18 +238,49 @@ impl Merger {
         }
     }
 
-    /// The pool of every contributor but `except` for one tile.
-    fn consensus(&self, except: u8, id: TileId) -> Option<TileStats> {
-        pool(
-            self.contributions
-                .iter()
-                .filter(|(p, _)| **p != except)
-                .map(|(_, t)| t[usize::from(id)]),
-            self.params.n_cap,
-        )
+    /// How `a`'s statistics compare with `b`'s: the same room (`Some(false)`),
+    /// the room turned by half a circle (`Some(true)`), or too little in common to
+    /// say. Each tile `a` knows is compared with `b`'s same tile and with `b`'s
+    /// tile half a circle round, where `b` knows them; both comparisons need
+    /// `min_shared_tiles` tiles, and one mean distance must beat the other by
+    /// `mirror_margin`.
+    fn relation(&self, a: &[TileStats], b: &[TileStats]) -> Option<bool> {
+        let n = self.params.n_cap;
+        let (mut direct, mut nd, mut turned, mut nt) = (0.0f64, 0usize, 0.0f64, 0usize);
+        for (i, t) in a.iter().enumerate() {
+            if t.count == 0 {
+                continue;
+            }
+            let here = &b[i];
+            if here.count > 0 {
+                direct += f64::from(tile_distance(&self.match_params, n, &t.mean, here));
+                nd += 1;
+            }
+            let there = &b[usize::from(self.geometry.mirrored(i as TileId))];
+            if there.count > 0 {
+                turned += f64::from(tile_distance(&self.match_params, n, &t.mean, there));
+                nt += 1;
+            }
+        }
+        let k = self.params.min_shared_tiles;
+        if nd < k || nt < k {
+            return None;
+        }
+        let (direct, turned) = (direct / nd as f64, turned / nt as f64);
+        let margin = f64::from(self.params.mirror_margin);
+        tracing::trace!(nd, nt, direct, turned, "pair");
+        if turned * margin < direct {
+            Some(true)
+        } else if direct * margin < turned {
+            Some(false)
+        } else {
+            None
+        }
     }
 
-    /// A contributor against the pool of all the others.
+    /// A contributor against each of the others, by vote: mirrored when those
+    /// that see it turned weigh at least two and outweigh those that see it as
+    /// they do; undecided when only one says so.
     fn standing(&self, player: u8) -> Standing {
         if player == STORED {
             return Standing::Accepted;
@@ -255,35 +288,21 @@ impl Merger {
         let Some(tiles) = self.contributions.get(&player) else {
             return Standing::Undecided;
         };
-        let (mut direct, mut turned, mut shared) = (0.0f64, 0.0f64, 0usize);
-        for (i, t) in tiles.iter().enumerate() {
-            if t.count == 0 {
+        let (mut same, mut turned) = (0usize, 0usize);
+        for (&other, theirs) in &self.contributions {
+            if other == player {
                 continue;
             }
-            let id = i as TileId;
-            let (Some(here), Some(there)) = (
-                self.consensus(player, id),
-                self.consensus(player, self.geometry.mirrored(id)),
-            ) else {
-                continue;
-            };
-            let n = self.params.n_cap;
-            direct += f64::from(tile_distance(&self.match_params, n, &t.mean, &here));
-            turned += f64::from(tile_distance(&self.match_params, n, &t.mean, &there));
-            shared += 1;
+            match self.relation(tiles, theirs) {
+                Some(true) => turned += self.weight(other),
+                Some(false) => same += self.weight(other),
+                None => {}
+            }
         }
-        let looks_turned =
-            shared >= self.params.min_shared_tiles && turned * f64::from(self.params.mirror_margin) < direct;
-        if !looks_turned {
-            return Standing::Accepted;
-        }
-        let against: usize = self
-            .contributions
-            .keys()
-            .filter(|&&p| p != player)
-            .map(|&p| self.weight(p))
-            .sum();
-        if against >= 2 {
+        tracing::trace!(player, same, turned, "mirror vote");
+        if turned <= same {
+            Standing::Accepted
+        } else if turned >= 2 {
             Standing::Mirrored
         } else {
             Standing::Undecided

@@ -298,3 +298,80 @@ async fn an_agent_works_alone_while_the_server_is_down_and_catches_up_when_it_co
     let _ = timeout(T, agent_session.close()).await;
     let _ = timeout(T, sim.close()).await;
 }
+
+/// The world's team over embedded Zenoh, as `sim_team paper --mode team` and
+/// `sim_team scenario` run it (shortened).
+mod in_the_world {
+    use sim_team::experiment::{run_team_trial, Protocol, Test};
+    use sim_team::scenario::{self, Scenario, ScenarioSettings};
+    use sim_team::team::TeamOptions;
+    use sim_team::venue::Venue;
+    use sim_team::world::{Disturbances, WorldParams};
+
+    fn world(seed: u64) -> WorldParams {
+        WorldParams {
+            disturbances: Disturbances::COMPETITION,
+            seed,
+            ..WorldParams::default()
+        }
+    }
+
+    fn short(seed: u64) -> ScenarioSettings {
+        ScenarioSettings {
+            warm_up_s: 10.0,
+            limit_s: 15.0,
+            world: world(seed),
+            ..ScenarioSettings::default()
+        }
+    }
+
+    #[test]
+    fn in_team_mode_a_mirrored_robot_beside_the_field_is_flipped_and_no_teammate_is() {
+        let protocol = Protocol {
+            learn_s: 10.0,
+            limit_s: 30.0,
+            settle_s: 3.0,
+            world: world(5),
+            ..Protocol::default()
+        };
+        let o = run_team_trial(
+            Test::HeadOnly,
+            &protocol,
+            &Venue::procedural(5),
+            &TeamOptions::default(),
+            0,
+            2,
+        )
+        .expect("the team runs");
+        assert!(o.correct_s.is_some_and(|t| t <= 10.0), "{o:?}");
+        assert_eq!(o.wrong_signals, 0, "{o:?}");
+    }
+
+    #[test]
+    fn a_mirrored_teammate_is_outvoted_takes_the_teams_model_and_nobody_is_flipped_wrongly() {
+        let o = scenario::run(
+            Scenario::MirroredTeammate,
+            &short(4),
+            &Venue::procedural(4),
+            &TeamOptions::default(),
+            0,
+        )
+        .expect("the team runs");
+        assert!(o.rejected_contributions >= 1, "{o:?}");
+        assert!(o.models_replaced >= 1, "{o:?}");
+        assert_eq!(o.wrong_flips, 0, "{o:?}");
+        assert!(o.time_s.is_some(), "it ended mirrored: {o:?}");
+    }
+
+    #[test]
+    fn a_knocked_down_robot_finds_its_heading_and_a_substitute_without_a_model_is_fixed() {
+        let venue = Venue::procedural(6);
+        let fallen = scenario::run(Scenario::Fallen, &short(6), &venue, &TeamOptions::default(), 1)
+            .expect("the team runs");
+        assert!(fallen.time_s.is_some_and(|t| t <= 5.0), "{fallen:?}");
+        let substitute = scenario::run(Scenario::ColdStart, &short(6), &venue, &TeamOptions::default(), 0)
+            .expect("the team runs");
+        assert!(substitute.time_s.is_some(), "{substitute:?}");
+        assert_eq!(fallen.wrong_flips + substitute.wrong_flips, 0);
+    }
+}
