@@ -44,3 +44,157 @@ fn ci_runs_the_readme_test_command_and_the_lints() {
     assert!(ci.contains("-D warnings") && ci.contains("--all-targets"));
     assert!(test.contains("--locked"));
 }
+
+/// The workspace's binaries, built by `cargo test --workspace` next to this test.
+fn binary(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test's own path");
+    let dir = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("target/<profile>/deps");
+    let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        path.exists(),
+        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary",
+        path.display()
+    );
+    path
+}
+
+/// A child process that is interrupted (as by Ctrl-C) and reaped when dropped.
+struct Process {
+    name: String,
+    child: std::process::Child,
+    log: PathBuf,
+}
+
+impl Process {
+    fn start(name: &str, bin: &str, args: &[&str], dir: &std::path::Path) -> Self {
+        let log = dir.join(format!("{name}.log"));
+        let out = std::fs::File::create(&log).expect("log file");
+        let child = std::process::Command::new(binary(bin))
+            .args(args)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdout(out.try_clone().expect("log file"))
+            .stderr(out)
+            .spawn()
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        Self {
+            name: name.to_string(),
+            child,
+            log,
+        }
+    }
+
+    /// Interrupts it and waits for it to end; its exit status and its output.
+    fn interrupt(mut self) -> (std::process::ExitStatus, String) {
+        let _ = std::process::Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let status = wait(&mut self.child, std::time::Duration::from_secs(30))
+            .unwrap_or_else(|| panic!("{} did not stop on SIGINT", self.name));
+        let log = std::fs::read_to_string(&self.log).unwrap_or_default();
+        (status, log)
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn wait(child: &mut std::process::Child, limit: std::time::Duration) -> Option<std::process::ExitStatus> {
+    let start = std::time::Instant::now();
+    while start.elapsed() < limit {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    None
+}
+
+#[test]
+fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly_on_ctrl_c() {
+    let dir = std::env::temp_dir().join(format!("room_awareness_e2e_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free loopback port")
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let server = Process::start(
+        "team_server",
+        "team_server",
+        &["--team", "7", "--listen", &endpoint, "--publish-s", "0.1"],
+        &dir,
+    );
+    let agents: Vec<Process> = (1..=5)
+        .map(|p| {
+            let player = p.to_string();
+            Process::start(
+                &format!("robot_agent_{p}"),
+                "robot_agent",
+                &[
+                    "run", "--team", "7", "--player", &player, "--connect", &endpoint, "--model-s", "0.5",
+                ],
+                &dir,
+            )
+        })
+        .collect();
+    // The simulator drives the five agents over the server's router.
+    let sim_log = dir.join("sim_team.json");
+    let mut sim = std::process::Command::new(binary("sim_team"))
+        .args([
+            "scenario",
+            "fallen",
+            "--trials",
+            "1",
+            "--team",
+            "7",
+            "--connect",
+            &endpoint,
+            "--warm-up-s",
+            "10",
+            "--limit-s",
+            "15",
+            "--json",
+        ])
+        .stdout(std::fs::File::create(&sim_log).expect("sim output"))
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .expect("sim_team starts");
+    let status = wait(&mut sim, std::time::Duration::from_secs(600));
+    if status.is_none() {
+        let _ = sim.kill();
+    }
+    let status = status.expect("the scenario ends within 10 minutes");
+    assert!(status.success(), "sim_team failed: {status}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sim_log).expect("sim output")).expect("JSON on stdout");
+    let fallen = &summary[0];
+    assert_eq!(fallen["scenario"], "fallen", "{summary}");
+    assert_eq!(fallen["trials"], 1, "{summary}");
+    assert_eq!(fallen["correct"], 1, "the fallen robot did not find its heading: {summary}");
+    assert_eq!(fallen["wrong_flips"], 0, "{summary}");
+
+    // Ctrl-C: every process says what it counted and exits successfully.
+    for agent in agents {
+        let name = agent.name.clone();
+        let (status, log) = agent.interrupt();
+        assert!(status.success(), "{name}: {status}\n{log}");
+        let frames = log
+            .split("frames: ")
+            .nth(1)
+            .and_then(|s| s.split(',').next())
+            .and_then(|n| n.trim().parse::<u64>().ok())
+            .unwrap_or_else(|| panic!("{name} printed no counters:\n{log}"));
+        assert!(frames > 100, "{name} saw {frames} frames");
+    }
+    let (status, log) = server.interrupt();
+    assert!(status.success(), "team_server: {status}\n{log}");
+    assert!(log.contains("contributions_accepted"), "{log}");
+    std::fs::remove_dir_all(&dir).ok();
+}
