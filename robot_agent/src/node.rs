@@ -17,7 +17,7 @@
 //! a robot does.
 //! * at start without a model, on getting up and on return from a penalty: a query
 //!   for the merged model (with a timeout), used at once;
-//! * merged-model deltas fill the tiles this robot knows less well than the team;
+//! * merged-model deltas fill the tiles this robot has not seen, with little weight;
 //! * the server's verdict on this robot feeds the behaviour controller; a verdict
 //!   that its model is mirrored (it learned while mirrored) replaces its model with
 //!   the team's;
@@ -41,6 +41,9 @@ use crate::image::YuyvImage;
 use crate::params::RoomAwarenessParams;
 use crate::pipeline::{FrameInput, FrameOutput, RoomAwareness};
 use crate::team::{apply, model_from_snapshot, DeltaTracker};
+
+/// The weight (count) a tile taken from the team's merged deltas starts with.
+const FILLED_TILE_COUNT: u32 = 5;
 
 /// How long a verdict of the server counts, seconds of frame time.
 const VERDICT_TTL_S: f64 = 2.0;
@@ -402,13 +405,16 @@ pub async fn run(
                 let Ok(sample) = sample else { break };
                 if let Ok(Envelope { body: Body::ModelDelta(d), .. }) = decode(&sample.payload().to_bytes(), team) {
                     if crate::team::same_geometry(&d.geometry, &config.params.tiles) {
-                        // Take the team's statistics where this robot knows less.
+                        // Take the team's statistics where this robot knows nothing,
+                        // with little weight: a tile looks a little different from
+                        // every place on the field, and once the robot sees it, its
+                        // own view should win quickly.
                         let mine = agent.ra.model();
                         let better: Vec<_> = d
                             .tiles
                             .iter()
-                            .filter(|u| mine.tiles().get(usize::from(u.index)).is_some_and(|t| t.count < u.count.min(50)))
-                            .copied()
+                            .filter(|u| u.count > 0 && mine.tiles().get(usize::from(u.index)).is_some_and(|t| t.count == 0))
+                            .map(|u| protocol::TileUpdate { count: u.count.min(FILLED_TILE_COUNT), ..*u })
                             .collect();
                         if !better.is_empty() {
                             let mut model = mine.clone();

@@ -276,6 +276,13 @@ fn score_trial<E>(
                 pose_was_right,
             } = e.kind
             {
+                tracing::debug!(
+                    time = e.time - t0,
+                    robot = e.robot,
+                    ?command,
+                    pose_was_right,
+                    "command"
+                );
                 if command == Command::FlipPose && pose_was_right {
                     *wrong += 1;
                 }

@@ -102,6 +102,17 @@ pub struct Merger {
     rejected: u64,
 }
 
+/// How two contributors' statistics compare.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Relation {
+    /// The same room.
+    Same,
+    /// The room turned by half a circle.
+    Turned,
+    /// Enough tiles in common, but neither clearly.
+    Unclear,
+}
+
 /// How a contributor compares with the others.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Standing {
@@ -244,7 +255,7 @@ impl Merger {
     /// tile half a circle round, where `b` knows them; both comparisons need
     /// `min_shared_tiles` tiles, and one mean distance must beat the other by
     /// `mirror_margin`.
-    fn relation(&self, a: &[TileStats], b: &[TileStats]) -> Option<bool> {
+    fn relation(&self, a: &[TileStats], b: &[TileStats]) -> Option<Relation> {
         let n = self.params.n_cap;
         let (mut direct, mut nd, mut turned, mut nt) = (0.0f64, 0usize, 0.0f64, 0usize);
         for (i, t) in a.iter().enumerate() {
@@ -269,18 +280,22 @@ impl Merger {
         let (direct, turned) = (direct / nd as f64, turned / nt as f64);
         let margin = f64::from(self.params.mirror_margin);
         tracing::trace!(nd, nt, direct, turned, "pair");
-        if turned * margin < direct {
-            Some(true)
+        Some(if turned * margin < direct {
+            Relation::Turned
         } else if direct * margin < turned {
-            Some(false)
+            Relation::Same
         } else {
-            None
-        }
+            Relation::Unclear
+        })
     }
 
     /// A contributor against each of the others, by vote: mirrored when those
     /// that see it turned weigh at least two and outweigh those that see it as
-    /// they do; undecided when only one says so.
+    /// they do; undecided when only one says so, or when it shares enough tiles
+    /// with others but none of them sees the room as it does (a broken camera, or
+    /// garbage within valid ranges); accepted when one confirms it, or when it
+    /// shares too little with anybody to be judged (its tiles then wait for a
+    /// second supporter before they are published).
     fn standing(&self, player: u8) -> Standing {
         if player == STORED {
             return Standing::Accepted;
@@ -288,22 +303,27 @@ impl Merger {
         let Some(tiles) = self.contributions.get(&player) else {
             return Standing::Undecided;
         };
-        let (mut same, mut turned) = (0usize, 0usize);
+        let (mut same, mut turned, mut unclear) = (0usize, 0usize, 0usize);
         for (&other, theirs) in &self.contributions {
             if other == player {
                 continue;
             }
             match self.relation(tiles, theirs) {
-                Some(true) => turned += self.weight(other),
-                Some(false) => same += self.weight(other),
+                Some(Relation::Turned) => turned += self.weight(other),
+                Some(Relation::Same) => same += self.weight(other),
+                Some(Relation::Unclear) => unclear += self.weight(other),
                 None => {}
             }
         }
-        tracing::trace!(player, same, turned, "mirror vote");
-        if turned <= same {
+        tracing::trace!(player, same, turned, unclear, "mirror vote");
+        if turned > same {
+            if turned >= 2 {
+                Standing::Mirrored
+            } else {
+                Standing::Undecided
+            }
+        } else if same > 0 || unclear == 0 {
             Standing::Accepted
-        } else if turned >= 2 {
-            Standing::Mirrored
         } else {
             Standing::Undecided
         }
@@ -481,6 +501,40 @@ mod tests {
             Outcome::Accepted(_)
         ));
         assert!(!m.flagged().contains(&3));
+    }
+
+    #[test]
+    fn a_teammate_that_sends_garbage_within_valid_ranges_is_held_back() {
+        let g = TileParams::default();
+        let mut m = Merger::new(&MergeParams::default(), &g);
+        for p in [1, 2] {
+            m.contribute(p, &around(&g, false, 20), Some(&confident()));
+        }
+        let before = m.merged().clone();
+        // Valid histograms (non-negative, summing to one) of no room at all.
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f32 / (1u64 << 53) as f32
+        };
+        let mut garbage = around(&g, false, 50);
+        for t in &mut garbage.tiles {
+            let raw: Vec<f32> = (0..BINS).map(|_| next()).collect();
+            let sum: f32 = raw.iter().sum();
+            for b in 0..BINS {
+                t.mean[b] = raw[b] / sum;
+                t.variance[b] = 0.001;
+            }
+        }
+        protocol::validate(&protocol::Body::ModelDelta(garbage.clone())).expect("valid ranges");
+        assert_eq!(m.contribute(5, &garbage, Some(&confident())), Outcome::Undecided);
+        assert_eq!(
+            m.merged().tiles(),
+            before.tiles(),
+            "the garbage reached the merged model"
+        );
     }
 
     #[test]

@@ -133,7 +133,7 @@ impl State {
                         self.counters.contributions_rejected_mirrored += 1;
                         warn!(
                             player,
-                            "model contribution matches the merged model turned by half a circle: rejected"
+                            "model contribution matches its teammates' turned by half a circle: rejected, robot flagged"
                         );
                     }
                     Outcome::NotConfident => {}
@@ -189,11 +189,15 @@ pub async fn run(
                 info!(path = %store.path().display(), tiles = m.known_tiles(), "merged model loaded");
                 merger = merger.with_stored(m);
             }
+            Ok(Loaded::FromBackup { model, error }) => {
+                warn!(%error, tiles = model.known_tiles(), "merged model refused (moved aside as .corrupt); using the previous good file (.bak)");
+                merger = merger.with_stored(model);
+            }
             Ok(Loaded::Missing) => {
                 info!(path = %store.path().display(), "no merged model yet; starting empty")
             }
             Err(e) => {
-                warn!(error = %e, "merged model refused; starting empty and keeping the file untouched until the first save")
+                warn!(error = %e, "merged model refused (moved aside as .corrupt) and no good previous file; starting empty")
             }
         }
     }

@@ -138,7 +138,15 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
                 &format!("robot_agent_{p}"),
                 "robot_agent",
                 &[
-                    "run", "--team", "7", "--player", &player, "--connect", &endpoint, "--model-s", "0.5",
+                    "run",
+                    "--team",
+                    "7",
+                    "--player",
+                    &player,
+                    "--connect",
+                    &endpoint,
+                    "--model-s",
+                    "0.5",
                 ],
                 &dir,
             )
@@ -173,11 +181,15 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
     let status = status.expect("the scenario ends within 10 minutes");
     assert!(status.success(), "sim_team failed: {status}");
     let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&sim_log).expect("sim output")).expect("JSON on stdout");
+        serde_json::from_str(&std::fs::read_to_string(&sim_log).expect("sim output"))
+            .expect("JSON on stdout");
     let fallen = &summary[0];
     assert_eq!(fallen["scenario"], "fallen", "{summary}");
     assert_eq!(fallen["trials"], 1, "{summary}");
-    assert_eq!(fallen["correct"], 1, "the fallen robot did not find its heading: {summary}");
+    assert_eq!(
+        fallen["correct"], 1,
+        "the fallen robot did not find its heading: {summary}"
+    );
     assert_eq!(fallen["wrong_flips"], 0, "{summary}");
 
     // Ctrl-C: every process says what it counted and exits successfully.

@@ -233,3 +233,36 @@ async fn robots_models_are_merged_a_mirrored_one_is_rejected_and_the_model_survi
     let _ = timeout(T, robot.close()).await;
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_server_that_cannot_write_its_model_file_keeps_serving_from_memory_and_counts_the_failures() {
+    let port = free_loopback_port().expect("a free port");
+    let dir = std::env::temp_dir().join(format!("team_server_nodisk_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    // A path under a regular file cannot be written, even by root.
+    let blocker = dir.join("not-a-directory");
+    std::fs::write(&blocker, b"x").expect("file");
+    let server = start_server(port, Some(blocker.join("venue.rawm"))).await;
+    let robot = client(port).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    for p in [1, 2] {
+        put(&robot, p, RobotTopic::Status, Body::Status(sure())).await;
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    for p in [1, 2] {
+        put(
+            &robot,
+            p,
+            RobotTopic::Model,
+            Body::ModelDelta(delta(0..10, false)),
+        )
+        .await;
+    }
+    let merged = wait_for_tiles(&robot, 10).await;
+    assert_eq!(merged.tiles.len(), 10);
+    let counters = server.stop().await;
+    assert!(counters.snapshot_failures >= 1, "{counters:?}");
+    assert_eq!(counters.snapshots_written, 0, "{counters:?}");
+    let _ = timeout(T, robot.close()).await;
+    std::fs::remove_dir_all(dir).ok();
+}
