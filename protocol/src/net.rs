@@ -43,6 +43,56 @@ pub struct NetworkArgs {
     /// Find routers and peers by multicast scouting (off: only --connect).
     #[arg(long)]
     pub multicast_scouting: bool,
+    /// User name to authenticate with (with --password-file); a team's robots
+    /// and tools use `team<N>`, e.g. `team5`.
+    #[arg(long, value_name = "NAME", requires = "password_file")]
+    pub user: Option<String>,
+    /// File whose first line is the password of --user (kept out of the command
+    /// line, where every process could read it).
+    #[arg(long, value_name = "FILE", requires = "user")]
+    pub password_file: Option<PathBuf>,
+    /// Routers: a file of `user:password` lines; a connection without one of
+    /// them is refused.
+    #[arg(long, value_name = "FILE")]
+    pub credentials: Option<PathBuf>,
+    /// Routers (with --credentials): each user `team<N>` may publish, subscribe,
+    /// query and declare liveliness only under `spl/team/<N>/**`; everything else
+    /// of a remote process is denied.
+    #[arg(long, requires = "credentials")]
+    pub isolate_teams: bool,
+}
+
+/// The team numbers of the `team<N>` users in a credentials file.
+pub fn team_users(credentials: &str) -> Vec<u8> {
+    let mut teams: Vec<u8> = credentials
+        .lines()
+        .filter_map(|l| l.split_once(':'))
+        .filter_map(|(user, _)| user.trim().strip_prefix("team")?.parse().ok())
+        .collect();
+    teams.sort_unstable();
+    teams.dedup();
+    teams
+}
+
+/// The access control that keeps every team's user in its own key space.
+pub fn team_isolation_acl(teams: &[u8]) -> String {
+    let messages = "[\"put\", \"delete\", \"declare_subscriber\", \"query\", \"reply\", \"declare_queryable\", \"liveliness_token\", \"liveliness_query\", \"declare_liveliness_subscriber\"]";
+    let mut rules = Vec::new();
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    for t in teams {
+        rules.push(format!(
+            "{{ id: \"team{t}\", permission: \"allow\", flows: [\"ingress\", \"egress\"], messages: {messages}, key_exprs: [\"spl/team/{t}/**\"] }}"
+        ));
+        subjects.push(format!("{{ id: \"team{t}\", usernames: [\"team{t}\"] }}"));
+        policies.push(format!("{{ rules: [\"team{t}\"], subjects: [\"team{t}\"] }}"));
+    }
+    format!(
+        "{{ enabled: true, default_permission: \"deny\", rules: [{}], subjects: [{}], policies: [{}] }}",
+        rules.join(", "),
+        subjects.join(", "),
+        policies.join(", ")
+    )
 }
 
 impl NetworkArgs {
@@ -54,6 +104,10 @@ impl NetworkArgs {
             listen: listen.into_iter().collect(),
             zenoh_config: None,
             multicast_scouting: false,
+            user: None,
+            password_file: None,
+            credentials: None,
+            isolate_teams: false,
         }
     }
 
@@ -96,6 +150,38 @@ impl NetworkArgs {
             self.multicast_scouting.to_string(),
         )?;
         set(&mut c, "scouting/delay", "0".to_string())?;
+        if let (Some(user), Some(file)) = (&self.user, &self.password_file) {
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| anyhow::anyhow!("password file {}: {e}", file.display()))?;
+            let password = text.lines().next().unwrap_or("").trim_end();
+            if password.is_empty() {
+                anyhow::bail!("password file {}: the first line is empty", file.display());
+            }
+            set(&mut c, "transport/auth/usrpwd/user", format!("{user:?}"))?;
+            set(&mut c, "transport/auth/usrpwd/password", format!("{password:?}"))?;
+        }
+        if let Some(file) = &self.credentials {
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| anyhow::anyhow!("credentials file {}: {e}", file.display()))?;
+            if !text.lines().any(|l| l.contains(':')) {
+                anyhow::bail!("credentials file {}: no `user:password` line", file.display());
+            }
+            set(
+                &mut c,
+                "transport/auth/usrpwd/dictionary_file",
+                format!("{:?}", file.display().to_string()),
+            )?;
+            if self.isolate_teams {
+                let teams = team_users(&text);
+                if teams.is_empty() {
+                    anyhow::bail!(
+                        "credentials file {}: --isolate-teams needs users named team<N>",
+                        file.display()
+                    );
+                }
+                set(&mut c, "access_control", team_isolation_acl(&teams))?;
+            }
+        }
         Ok(c)
     }
 }

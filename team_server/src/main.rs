@@ -30,6 +30,11 @@ struct Cli {
     /// Seconds between publications of merged deltas, the team ball and verdicts.
     #[arg(long, default_value_t = 0.2)]
     publish_s: f64,
+    /// Seconds between status lines in the log: robots present and flagged,
+    /// messages received and dropped (invalid, other format version, other team),
+    /// contributions accepted and rejected, failed writes of the model file.
+    #[arg(long, default_value_t = 10.0)]
+    status_s: f64,
     #[command(flatten)]
     network: NetworkArgs,
 }
@@ -66,6 +71,7 @@ async fn serve(cli: Cli) -> anyhow::Result<()> {
         model_path: cli.model,
         publish_interval: seconds("--publish-s", cli.publish_s)?,
         snapshot_interval: seconds("--snapshot-s", cli.snapshot_s)?,
+        status_interval: seconds("--status-s", cli.status_s)?,
         ..ServerConfig::default()
     };
     let zenoh_config = cli.network.config(Mode::Router)?;

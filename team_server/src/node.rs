@@ -29,6 +29,8 @@ pub struct ServerConfig {
     pub publish_interval: Duration,
     /// How often the merged model is written (when it changed).
     pub snapshot_interval: Duration,
+    /// How often the counters go to the log (`info`).
+    pub status_interval: Duration,
     pub tiles: TileParams,
     pub merge: MergeParams,
     pub crosscheck: CrossCheckParams,
@@ -41,6 +43,7 @@ impl Default for ServerConfig {
             model_path: None,
             publish_interval: Duration::from_millis(200),
             snapshot_interval: Duration::from_secs(10),
+            status_interval: Duration::from_secs(10),
             tiles: TileParams::default(),
             merge: MergeParams::default(),
             crosscheck: CrossCheckParams::default(),
@@ -236,6 +239,8 @@ pub async fn run(
         .map_err(z)?;
     let mut publish = tokio::time::interval(config.publish_interval);
     let mut snapshot_timer = tokio::time::interval(config.snapshot_interval);
+    let mut status_timer = tokio::time::interval(config.status_interval);
+    status_timer.tick().await;
     tokio::pin!(shutdown);
     info!(team, "team server running");
     loop {
@@ -286,6 +291,22 @@ pub async fn run(
                 publish_all(&session, &mut state).await;
             }
             _ = snapshot_timer.tick() => state.save(),
+            _ = status_timer.tick() => {
+                let c = &state.counters;
+                info!(
+                    present = ?state.present,
+                    flagged = ?state.merger.flagged(),
+                    merged_tiles = state.merger.merged().known_tiles(),
+                    received = c.received,
+                    dropped_invalid = c.dropped_invalid,
+                    dropped_version = c.dropped_version,
+                    dropped_foreign = c.dropped_foreign,
+                    accepted = c.contributions_accepted,
+                    rejected_mirrored = c.contributions_rejected_mirrored,
+                    snapshot_failures = c.snapshot_failures,
+                    "status"
+                );
+            }
         }
     }
     state.save();

@@ -266,3 +266,145 @@ async fn a_server_that_cannot_write_its_model_file_keeps_serving_from_memory_and
     let _ = timeout(T, robot.close()).await;
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn with_credentials_a_wrong_password_is_refused_and_another_team_can_neither_write_nor_read_a_teams_keys(
+) {
+    let dir = std::env::temp_dir().join(format!("team_server_auth_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let credentials = dir.join("credentials");
+    std::fs::write(&credentials, "team5:five-secret\nteam7:seven-secret\n").expect("file");
+    let password = |name: &str, pw: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, format!("{pw}\n")).expect("file");
+        p
+    };
+    let (right5, wrong5, right7) = (
+        password("p5", "five-secret"),
+        password("p5-wrong", "guess"),
+        password("p7", "seven-secret"),
+    );
+    let port = free_loopback_port().expect("a free port");
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let router = NetworkArgs {
+        credentials: Some(credentials.clone()),
+        isolate_teams: true,
+        ..NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None)
+    };
+    let session = timeout(T, zenoh::open(router.config(Mode::Router).expect("config")))
+        .await
+        .expect("open in time")
+        .expect("router");
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let task = tokio::spawn(run(
+        session.clone(),
+        ServerConfig {
+            team: TEAM,
+            publish_interval: Duration::from_millis(50),
+            ..ServerConfig::default()
+        },
+        async {
+            let _ = rx.await;
+        },
+    ));
+    let client = |user: &str, pw: &std::path::Path| NetworkArgs {
+        user: Some(user.to_string()),
+        password_file: Some(pw.to_path_buf()),
+        ..NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()))
+    };
+
+    // A wrong password: the router refuses the connection, the client cannot start.
+    let refused = timeout(
+        T,
+        zenoh::open(client("team5", &wrong5).config(Mode::Client).expect("config")),
+    )
+    .await
+    .expect("refused in time");
+    assert!(refused.is_err(), "a wrong password was accepted");
+
+    // Team 7's process, properly authenticated, writes into team 5's keys and
+    // asks for team 5's model: nothing arrives, nothing answers.
+    let intruder = timeout(
+        T,
+        zenoh::open(client("team7", &right7).config(Mode::Client).expect("config")),
+    )
+    .await
+    .expect("open in time")
+    .expect("team 7 connects");
+    let overheard = timeout(T, intruder.declare_subscriber(keys::server_model(TEAM)))
+        .await
+        .expect("in time")
+        .expect("subscriber");
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    for p in [1, 2] {
+        put(&intruder, p, RobotTopic::Status, Body::Status(sure())).await;
+        put(
+            &intruder,
+            p,
+            RobotTopic::Model,
+            Body::ModelDelta(delta(0..10, false)),
+        )
+        .await;
+    }
+    let replies = timeout(
+        T,
+        intruder
+            .get(keys::server_model(TEAM))
+            .timeout(Duration::from_secs(1)),
+    )
+    .await
+    .expect("in time")
+    .expect("get");
+    let mut answered = 0;
+    while let Ok(Ok(reply)) = timeout(Duration::from_secs(2), replies.recv_async()).await {
+        if reply.result().is_ok() {
+            answered += 1;
+        }
+    }
+    assert_eq!(answered, 0, "team 7 read team 5's model");
+
+    // Team 5's robots, with their password, are heard and answered.
+    let robot = timeout(
+        T,
+        zenoh::open(client("team5", &right5).config(Mode::Client).expect("config")),
+    )
+    .await
+    .expect("open in time")
+    .expect("team 5 connects");
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    for p in [1, 2] {
+        put(&robot, p, RobotTopic::Status, Body::Status(sure())).await;
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    for p in [1, 2] {
+        put(
+            &robot,
+            p,
+            RobotTopic::Model,
+            Body::ModelDelta(delta(0..10, false)),
+        )
+        .await;
+    }
+    let merged = wait_for_tiles(&robot, 10).await;
+    assert_eq!(merged.tiles.len(), 10);
+    assert!(
+        timeout(Duration::from_millis(500), overheard.recv_async())
+            .await
+            .is_err(),
+        "team 7 overheard team 5's merged model"
+    );
+    let _ = stop.send(());
+    let counters = timeout(T, task)
+        .await
+        .expect("stops in time")
+        .expect("joins")
+        .expect("runs");
+    assert_eq!(
+        counters.received, 4,
+        "only team 5's four messages arrive: {counters:?}"
+    );
+    let _ = timeout(T, intruder.close()).await;
+    let _ = timeout(T, robot.close()).await;
+    let _ = timeout(T, session.close()).await;
+    std::fs::remove_dir_all(dir).ok();
+}
