@@ -16,7 +16,8 @@
 //! frames, so a lock-step simulation faster than real time sees the same agent as
 //! a robot does.
 //! * at start without a model, on getting up and on return from a penalty: a query
-//!   for the merged model (with a timeout), used at once;
+//!   for the merged model (with a timeout), used at once: as the model when it has
+//!   none, else to fill the tiles it has not seen;
 //! * merged-model deltas fill the tiles this robot has not seen, with little weight;
 //! * the server's verdict on this robot feeds the behaviour controller; a verdict
 //!   that its model is mirrored (it learned while mirrored) replaces its model with
@@ -272,8 +273,30 @@ async fn fetch_model(session: &zenoh::Session, agent: &mut Agent) -> bool {
                 Ok(model) if model.known_tiles() > 0 => {
                     let used = if agent.model_mirrored {
                         agent.ra.replace_mirrored_model(model, agent.last_time_s)
-                    } else {
+                    } else if agent.ra.model().known_tiles() == 0 {
                         agent.ra.set_model(model)
+                    } else {
+                        // After a fall or a penalty its own model is still good:
+                        // the team's fills only what it has not seen.
+                        let mut own = agent.ra.model().clone();
+                        let unseen: Vec<protocol::TileUpdate> = s
+                            .tiles
+                            .iter()
+                            .filter(|u| {
+                                own.tiles()
+                                    .get(usize::from(u.index))
+                                    .is_some_and(|t| t.count == 0)
+                            })
+                            .map(|u| protocol::TileUpdate {
+                                count: u.count.min(FILLED_TILE_COUNT),
+                                ..*u
+                            })
+                            .collect();
+                        apply(&mut own, &unseen);
+                        if own.carpet().is_none() {
+                            own.set_carpet(model.carpet());
+                        }
+                        agent.ra.set_model(own)
                     };
                     if used.is_ok() {
                         agent.counters.merged_models_received += 1;
