@@ -11,6 +11,8 @@
 pub mod keys;
 #[cfg(feature = "net")]
 pub mod net;
+#[cfg(any(test, feature = "testkit"))]
+pub mod testkit;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -566,8 +568,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn every_message_kind_round_trips() {
+    /// One valid message of every kind.
+    fn every_body() -> Vec<Body> {
         let g = Geometry {
             radius: 7.0,
             bottom: 0.0,
@@ -581,7 +583,7 @@ mod tests {
             mean: [1.0 / 14.0; BINS],
             variance: [0.001; BINS],
         };
-        let bodies = [
+        vec![
             Body::Status(status()),
             Body::Ball(ball()),
             Body::ModelDelta(ModelDelta {
@@ -641,7 +643,12 @@ mod tests {
                 trained: true,
             }),
             Body::Compact(CompactStatus::new(&status(), Some(&ball()))),
-        ];
+        ]
+    }
+
+    #[test]
+    fn every_message_kind_round_trips() {
+        let bodies = every_body();
         for body in bodies {
             let e = Envelope::new(7, 3, 42, 123_456, body);
             let bytes = encode(&e).unwrap();
@@ -733,6 +740,23 @@ mod tests {
         bytes.extend_from_slice(&[0, 4, 2]);
         bytes.extend_from_slice(&[255, 0, 0, 0, 0, 0, 0, 0, 16]);
         assert!(decode(&bytes, 1).is_err());
+    }
+
+    #[test]
+    fn the_message_decoder_returns_a_valid_message_or_a_typed_error_for_any_bytes() {
+        for (k, body) in every_body().into_iter().enumerate() {
+            let valid = encode(&Envelope::new(7, 3, 42, 123_456, body)).unwrap();
+            crate::testkit::fuzz(
+                &format!("message kind {k}"),
+                crate::testkit::mutations(valid, 1024),
+                |bytes| {
+                    if let Ok(e) = decode(&bytes, 7) {
+                        proptest::prop_assert!(validate(&e.body).is_ok());
+                    }
+                    Ok(())
+                },
+            );
+        }
     }
 
     proptest::proptest! {

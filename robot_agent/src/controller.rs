@@ -2,7 +2,9 @@
 //! paper's three commands for the self-localization, and decides when the
 //! background may be learned.
 //!
-//! * *flip pose* when the mirrored pose has held a clear lead for `hold_s`;
+//! * *flip pose* when the mirrored pose has held a clear lead for `hold_s` (or the
+//!   team says the robot is mirrored and it is not sure itself), unless the team
+//!   confirms its pose;
 //! * *purge reflection* when the current pose has held a clear lead and the
 //!   self-localization still keeps particles in the reflection;
 //! * *reset orientation* when the robot gets up after a fall.
@@ -56,6 +58,9 @@ pub struct RobotState {
     /// The team server's support for this robot being mirrored, in [0, 1] (its
     /// ball is the teammates' ball mirrored, its model the team's turned).
     pub team_mirrored_support: f64,
+    /// The team server finds this robot's ball where its teammates see the ball
+    /// (away from the centre): its pose is not mirrored, and no flip is sent.
+    pub team_confirms_pose: bool,
 }
 
 /// What the current frame alone says: the ratio of the model distance at the
@@ -239,6 +244,7 @@ impl BehaviourController {
         let team_says_mirrored =
             state.team_mirrored_support >= p.team_flip_support && conf.current < p.flip_confidence;
         let mirrored_leads = settled
+            && !state.team_confirms_pose
             && ((conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead)
                 || team_says_mirrored);
         let current_leads = settled
@@ -347,6 +353,26 @@ mod tests {
         // After the cooldown, a confirmed pose resumes learning.
         assert!(!c.update(4.5, MIRRORED, None, &state).train);
         assert!(c.update(4.6, CORRECT, None, &state).train);
+    }
+
+    #[test]
+    fn the_team_vetoes_a_flip_when_it_confirms_the_pose_and_forces_one_when_it_says_mirrored() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let confirmed = RobotState {
+            team_confirms_pose: true,
+            ..RobotState::default()
+        };
+        assert!(run(&mut c, 0.0, 3.0, MIRRORED, confirmed).is_empty());
+        let unsure = Confidences {
+            current: 0.3,
+            mirrored: 0.4,
+        };
+        let team_says_mirrored = RobotState {
+            team_mirrored_support: 0.95,
+            ..RobotState::default()
+        };
+        let cmds = run(&mut c, 3.0, 4.0, unsure, team_says_mirrored);
+        assert_eq!(cmds.first().map(|c| c.1), Some(Command::FlipPose));
     }
 
     #[test]

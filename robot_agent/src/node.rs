@@ -103,6 +103,8 @@ struct Agent {
     last_output: FrameOutput,
     last_input: Option<FrameInputMsg>,
     team_support: f64,
+    /// The last verdict found this robot's ball where its teammates see it.
+    team_confirms: bool,
     /// Frame time of the last frame, and when the last verdict came (frame time).
     last_time_s: f64,
     verdict_at_s: f64,
@@ -172,6 +174,7 @@ impl Agent {
             yaw: f64::from(msg.head_yaw),
             pitch: f64::from(msg.head_pitch),
         };
+        let fresh = (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S;
         let input = FrameInput {
             odometry_rotation: f64::from(msg.odometry_rotation),
             occluders: &occluders,
@@ -182,11 +185,8 @@ impl Agent {
                 reflection_share: f64::from(msg.reflection_share),
                 heading_spread: f64::from(msg.heading_spread),
                 // A verdict holds for a while; a silent server says nothing.
-                team_mirrored_support: if (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S {
-                    self.team_support
-                } else {
-                    0.0
-                },
+                team_mirrored_support: if fresh { self.team_support } else { 0.0 },
+                team_confirms_pose: fresh && self.team_confirms,
             },
             ..FrameInput::new(time_s, image, pose, head)
         };
@@ -358,6 +358,7 @@ pub async fn run(
         last_output: FrameOutput::default(),
         last_input: None,
         team_support: 0.0,
+        team_confirms: false,
         last_time_s: 0.0,
         verdict_at_s: f64::NEG_INFINITY,
         sequence: 0,
@@ -478,6 +479,7 @@ pub async fn run(
                         }
                         agent.flagged = v.model_mirrored;
                         agent.team_support = f64::from(v.mirrored_support);
+                        agent.team_confirms = v.ball == protocol::BallCheck::Agrees;
                         agent.verdict_at_s = agent.last_time_s;
                     }
                 }

@@ -840,6 +840,7 @@ impl World {
                 reflection_share: belief.reflection_share,
                 heading_spread: belief.heading_spread,
                 team_mirrored_support: 0.0,
+                team_confirms_pose: false,
             },
             ..FrameInput::new(t, self.image.view(), belief.estimate, r.head)
         });

@@ -2,6 +2,7 @@
 
 mod alloc_counter;
 mod cli;
+mod decoders;
 mod pipeline;
 mod properties;
 mod real_data;

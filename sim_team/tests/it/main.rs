@@ -1,6 +1,7 @@
 //! Integration tests of the simulator: the paper's protocol, games, the CLI.
 
 mod cli;
+mod decoders;
 mod experiments;
 mod games;
 mod team;
