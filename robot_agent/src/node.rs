@@ -86,6 +86,8 @@ pub struct AgentCounters {
     pub verdicts: u64,
     /// Own models replaced by the team's after a verdict said they were mirrored.
     pub models_replaced: u64,
+    /// Frames received again (the sender missed the answer) and answered again.
+    pub repeated_frames: u64,
 }
 
 fn kind(c: Command) -> CommandKind {
@@ -102,6 +104,7 @@ struct Agent {
     deltas: DeltaTracker,
     last_output: FrameOutput,
     last_input: Option<FrameInputMsg>,
+    last_result: Option<FrameResult>,
     team_support: f64,
     /// The last verdict found this robot's ball where its teammates see it.
     team_confirms: bool,
@@ -357,6 +360,7 @@ pub async fn run(
         deltas: DeltaTracker::new(),
         last_output: FrameOutput::default(),
         last_input: None,
+        last_result: None,
         team_support: 0.0,
         team_confirms: false,
         last_time_s: 0.0,
@@ -396,7 +400,15 @@ pub async fn run(
                 match decode(&sample.payload().to_bytes(), team) {
                     Ok(Envelope { body: Body::FrameInput(msg), player: p, time_ms, .. }) if p == player => {
                         let now = time_ms as f64 * 1e-3;
+                        // A lock-step sender repeats a frame whose answer it missed:
+                        // the same answer again, the frame not processed twice.
+                        if let Some(last) = agent.last_result.filter(|r| msg.tick != 0 && r.tick == msg.tick) {
+                            agent.counters.repeated_frames += 1;
+                            publish(&session, &mut agent, RobotTopic::Output, Body::FrameResult(last)).await;
+                            continue;
+                        }
                         if let Some(result) = agent.frame(msg, now) {
+                            agent.last_result = Some(result);
                             if let Some(c) = result.command {
                                 agent.counters.commands += 1;
                                 let record = CommandRecord {

@@ -116,6 +116,9 @@ pub struct TeamLink {
     running: std::collections::BTreeSet<(u8, u8)>,
 }
 
+/// How long the world waits for an answer before it sends the frame again.
+const RESEND_AFTER: Duration = Duration::from_secs(1);
+
 fn z(e: zenoh::Error) -> anyhow::Error {
     anyhow!("zenoh: {e}")
 }
@@ -318,26 +321,41 @@ impl TeamLink {
         let sim = &self.sim;
         let outputs = &self.outputs;
         self.runtime.block_on(async {
-            for (key, bytes) in sent {
+            let publish = |key: String, bytes: Vec<u8>| async move {
                 let put = sim
                     .put(&key, bytes)
                     .congestion_control(zenoh::qos::CongestionControl::Block);
                 timeout(patience, put)
                     .await
                     .with_context(|| format!("publishing on {key} timed out"))?
-                    .map_err(z)?;
+                    .map_err(z)
+            };
+            for (key, bytes) in &sent {
+                publish(key.clone(), bytes.clone()).await?;
             }
             let mut answers = Vec::with_capacity(waiting.len());
+            let deadline = tokio::time::Instant::now() + patience;
             while !waiting.is_empty() {
-                let Ok(sample) = timeout(patience, outputs.recv_async()).await else {
-                    let missing: Vec<String> = waiting
-                        .keys()
-                        .map(|(t, p)| format!("team {t} player {p}"))
-                        .collect();
-                    bail!(
-                        "no answer within {patience:?} from the agents of {}",
-                        missing.join(", ")
-                    );
+                let Ok(sample) = timeout(RESEND_AFTER, outputs.recv_async()).await else {
+                    if tokio::time::Instant::now() >= deadline {
+                        let missing: Vec<String> = waiting
+                            .keys()
+                            .map(|(t, p)| format!("team {t} player {p}"))
+                            .collect();
+                        bail!(
+                            "no answer within {patience:?} from the agents of {}",
+                            missing.join(", ")
+                        );
+                    }
+                    // An agent restarted or a link dropped the frame or its answer:
+                    // the frame again (an agent answers a repeated tick without
+                    // processing it twice).
+                    for (key, bytes) in &sent {
+                        if keys::parse_robot(key).is_some_and(|(t, p, _)| waiting.contains_key(&(t, p))) {
+                            publish(key.clone(), bytes.clone()).await?;
+                        }
+                    }
+                    continue;
                 };
                 let sample = sample.map_err(|e| anyhow!("output subscriber closed: {e}"))?;
                 let Some((team, player, _)) = keys::parse_robot(sample.key_expr().as_str()) else {

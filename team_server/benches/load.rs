@@ -5,7 +5,10 @@
 //! put-to-receive latency measured in the same run as the baseline.
 //!
 //! `cargo bench -p team_server --bench load` (targets: ≥ 3000 messages/s, query
-//! p99 ≤ 10 ms). `-- --seconds N` sets the measured time (default 10).
+//! p99 ≤ 10 ms). `-- --seconds N` sets the measured time (default 10; the
+//! reliability run: `cargo bench -p team_server --bench load -- --seconds 60`).
+//! Also prints the process's peak resident memory. The probe is a put through the
+//! same router to a subscriber, as a robot's status travels to its server.
 
 use std::time::{Duration, Instant};
 
@@ -24,6 +27,13 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+/// `VmHWM` of this process (Linux), KiB.
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 async fn open(net: NetworkArgs, mode: Mode) -> anyhow::Result<zenoh::Session> {
@@ -215,6 +225,15 @@ async fn bench(seconds: f64) -> anyhow::Result<()> {
         percentile(&mut probe_ms, 0.99),
         probe_ms.len()
     );
+    // Everything (router, 20 servers, 100 robots' sessions, the querier) is this
+    // process: its peak resident memory bounds the server's.
+    match peak_rss_kib() {
+        Some(kib) => println!(
+            "peak resident memory of the whole process: {:.1} MiB",
+            kib as f64 / 1024.0
+        ),
+        None => println!("peak resident memory: not available on this system"),
+    }
     let _ = robots.close().await;
     let _ = querier.close().await;
     let _ = router.close().await;

@@ -348,6 +348,56 @@ mod in_the_world {
     }
 
     #[test]
+    fn a_restarted_agent_gets_the_teams_model_back_and_is_confident_again_without_relearning() {
+        use robot_agent::frames::RobotPose;
+        use sim_team::game::HOMES;
+        use sim_team::team::TeamLink;
+        use sim_team::world::{Awareness, Plan, RobotSetup, World};
+        let setups: Vec<RobotSetup> = (0..5u8)
+            .map(|k| {
+                let home = HOMES[usize::from(k)];
+                let pose = RobotPose::new(home[0], home[1], 0.0);
+                RobotSetup {
+                    team: 0,
+                    player: k + 1,
+                    start: pose,
+                    believed_start: pose,
+                    plan: Plan::Stand,
+                    awareness: Awareness::Remote,
+                    accidents: false,
+                }
+            })
+            .collect();
+        let mut world = World::new(&world(8), Venue::procedural(8), &setups);
+        let robots: Vec<(u8, u8)> = setups.iter().map(|s| (s.team, s.player)).collect();
+        let mut link = TeamLink::start(TeamOptions::default(), &[0], &robots).expect("the team starts");
+        for _ in 0..150 {
+            link.step(&mut world).expect("a tick");
+        }
+        // Player 3's agent is restarted: a new process would start the same way.
+        let before = link.stop_agent(0, 3).expect("stops").expect("it ran");
+        assert_eq!(before.frames, 150);
+        link.start_agent(0, 3).expect("starts again");
+        let mut confident_after = None;
+        for k in 0..50 {
+            link.step(&mut world).expect("a tick");
+            let c = world.robots()[2].confidences.expect("answered");
+            if confident_after.is_none() && c[0] >= 0.6 && c[0] > c[1] {
+                confident_after = Some(k);
+            }
+        }
+        let report = link.stop().expect("stops");
+        let again = &report.agents[&(1, 3)];
+        assert_eq!(again.merged_models_received, 1, "{again:?}");
+        assert_eq!(again.frames, 50);
+        assert!(
+            confident_after.is_some_and(|k| k <= 20),
+            "not confident within 2 s of the restart: {confident_after:?}"
+        );
+        assert!(world.robots().iter().all(|r| r.stats.flips == 0));
+    }
+
+    #[test]
     fn a_mirrored_teammate_is_outvoted_takes_the_teams_model_and_nobody_is_flipped_wrongly() {
         let o = scenario::run(
             Scenario::MirroredTeammate,
