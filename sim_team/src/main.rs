@@ -182,10 +182,12 @@ enum Cmd {
     /// from the start and learns; measured: time until its pose is correct for
     /// good (60 s of play), rejections of its contributions, wrong flips.
     ///
-    /// Without --connect everything runs in this process on an embedded router.
-    /// With --connect the router, `team_server --team N` and `robot_agent run
-    /// --team N --player P` (players 1 to 5) run elsewhere; the simulator waits
-    /// for the agents' liveliness and drives them.
+    /// Without --connect or --listen everything runs in this process on an
+    /// embedded router. With them the router, `team_server --team N` and
+    /// `robot_agent run --team N --player P` (players 1 to 5) run elsewhere; the
+    /// simulator waits for the agents' liveliness and drives them (with `--mode
+    /// peer --listen ENDPOINT` the agents connect to the simulator directly, as to
+    /// a robot's own software, and reach the server on their own).
     ///
     /// Example: sim_team scenario fallen --trials 20 --json > fallen.json
     Scenario {
@@ -558,7 +560,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 names
             };
-            let external = !network.connect.is_empty();
+            let external = !network.connect.is_empty() || !network.listen.is_empty();
             if external && names.contains(&Scenario::ColdStart) {
                 anyhow::bail!("cold-start starts its substitute's agent itself: run it without --connect");
             }

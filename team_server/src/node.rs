@@ -66,6 +66,9 @@ pub struct Counters {
     pub queries_answered: u64,
     pub snapshots_written: u64,
     pub snapshot_failures: u64,
+    /// Robots seen arriving and leaving (liveliness tokens).
+    pub robots_present: u64,
+    pub robots_absent: u64,
 }
 
 /// The server's state between messages.
@@ -275,11 +278,14 @@ pub async fn run(
                         match token.kind() {
                             SampleKind::Put => {
                                 if state.present.insert(player) {
+                                    state.counters.robots_present += 1;
                                     info!(player, "robot present");
                                 }
                             }
                             SampleKind::Delete => {
-                                state.present.remove(&player);
+                                if state.present.remove(&player) {
+                                    state.counters.robots_absent += 1;
+                                }
                                 state.crosscheck.remove(player);
                                 info!(player, "robot absent");
                             }

@@ -210,3 +210,140 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
     assert!(log.contains("contributions_accepted"), "{log}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_team_server_killed_mid_game_comes_back_with_its_model_file_while_the_robots_keep_working() {
+    let dir = std::env::temp_dir().join(format!("room_awareness_kill_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let free = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free loopback port")
+            .port()
+    };
+    let (sim_port, server_port) = (free(), free());
+    let sim_endpoint = format!("tcp/127.0.0.1:{sim_port}");
+    let server_endpoint = format!("tcp/127.0.0.1:{server_port}");
+    let model = dir.join("venue.rawm");
+    let model_arg = model.display().to_string();
+    let server_args = [
+        "--team",
+        "7",
+        "--listen",
+        &server_endpoint,
+        "--model",
+        &model_arg,
+        "--snapshot-s",
+        "1",
+        "--publish-s",
+        "0.1",
+    ];
+    let mut first = Process::start("team_server_1", "team_server", &server_args, &dir);
+    // Each agent talks to the robot's software (the simulator) directly and to the
+    // sideline server on its own, as on a robot.
+    let agents: Vec<Process> = (1..=5)
+        .map(|p| {
+            let player = p.to_string();
+            Process::start(
+                &format!("robot_agent_{p}"),
+                "robot_agent",
+                &[
+                    "run",
+                    "--team",
+                    "7",
+                    "--player",
+                    &player,
+                    "--connect",
+                    &sim_endpoint,
+                    "--connect",
+                    &server_endpoint,
+                    "--model-s",
+                    "0.5",
+                ],
+                &dir,
+            )
+        })
+        .collect();
+    let sim_out = dir.join("sim_team.json");
+    let mut sim = std::process::Command::new(binary("sim_team"))
+        .args([
+            "scenario",
+            "fallen",
+            "--trials",
+            "1",
+            "--team",
+            "7",
+            "--mode",
+            "peer",
+            "--listen",
+            &sim_endpoint,
+            "--warm-up-s",
+            "30",
+            "--limit-s",
+            "15",
+            "--json",
+        ])
+        .stdout(std::fs::File::create(&sim_out).expect("sim output"))
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .expect("sim_team starts");
+
+    // Once the server has written its model, it is killed (SIGKILL: no goodbye).
+    let start = std::time::Instant::now();
+    while !model.exists() {
+        assert!(
+            start.elapsed().as_secs() < 300,
+            "the server never wrote its model"
+        );
+        assert!(
+            sim.try_wait().expect("sim").is_none(),
+            "the scenario ended before the kill"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    first.child.kill().expect("SIGKILL");
+    let _ = first.child.wait();
+    let on_disk = robot_agent::model::BackgroundModel::load(&model)
+        .expect("the file the killed server left loads")
+        .known_tiles();
+    assert!(on_disk > 0);
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let second = Process::start("team_server_2", "team_server", &server_args, &dir);
+
+    // The robots kept working: the scenario ends as it should.
+    let status = wait(&mut sim, std::time::Duration::from_secs(600));
+    if status.is_none() {
+        let _ = sim.kill();
+    }
+    assert!(status.expect("the scenario ends within 10 minutes").success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sim_out).expect("sim output")).expect("JSON");
+    assert_eq!(summary[0]["correct"], 1, "{summary}");
+    for agent in agents {
+        let name = agent.name.clone();
+        let (status, log) = agent.interrupt();
+        assert!(status.success(), "{name}: {status}\n{log}");
+    }
+    let (status, log) = second.interrupt();
+    assert!(status.success(), "{log}");
+    // The restarted server loaded what the killed one had written, and the
+    // agents, finding it back, sent it their models again.
+    let loaded: usize = log
+        .lines()
+        .find(|l| l.contains("merged model loaded"))
+        .and_then(|l| l.split("tiles=").nth(1))
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("the restarted server loaded no model:\n{log}"));
+    assert_eq!(loaded, on_disk, "{log}");
+    let accepted: u64 = log
+        .split("contributions_accepted: ")
+        .nth(1)
+        .and_then(|s| s.split(',').next())
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or(0);
+    assert!(accepted > 0, "no agent came back to the restarted server:\n{log}");
+    drop(first);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -425,3 +425,113 @@ mod in_the_world {
         assert_eq!(fallen.wrong_flips + substitute.wrong_flips, 0);
     }
 }
+
+/// A TCP proxy on loopback whose link can be cut: while cut, it closes every
+/// connection it carries and every new one at once (the traffic is dropped).
+struct Proxy {
+    cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    links: std::sync::Arc<std::sync::Mutex<Vec<tokio::task::JoinHandle<()>>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Proxy {
+    async fn start(listen: u16, target: u16) -> Self {
+        let listener = tokio::net::TcpListener::bind(("127.0.0.1", listen))
+            .await
+            .expect("proxy port");
+        let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let links = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (c, l) = (cut.clone(), links.clone());
+        let task = tokio::spawn(async move {
+            while let Ok((mut inbound, _)) = listener.accept().await {
+                if c.load(std::sync::atomic::Ordering::SeqCst) {
+                    continue; // dropped: closed at once
+                }
+                let link = tokio::spawn(async move {
+                    if let Ok(mut outbound) = tokio::net::TcpStream::connect(("127.0.0.1", target)).await {
+                        let _ = tokio::io::copy_bidirectional(&mut inbound, &mut outbound).await;
+                    }
+                });
+                l.lock().expect("links").push(link);
+            }
+        });
+        Self { cut, links, task }
+    }
+
+    fn set_cut(&self, cut: bool) {
+        self.cut.store(cut, std::sync::atomic::Ordering::SeqCst);
+        if cut {
+            for link in self.links.lock().expect("links").drain(..) {
+                link.abort();
+            }
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_robot_whose_link_to_the_server_is_cut_for_ten_seconds_keeps_working_and_is_absent_and_back() {
+    let (sim_port, server_port, proxy_port) = (
+        free_loopback_port().expect("port"),
+        free_loopback_port().expect("port"),
+        free_loopback_port().expect("port"),
+    );
+    let sim_endpoint = format!("tcp/127.0.0.1:{sim_port}");
+    let server = Server::start(&format!("tcp/127.0.0.1:{server_port}")).await;
+    let proxy = Proxy::start(proxy_port, server_port).await;
+    // The robot's own software (the simulator) talks to the agent directly; the
+    // agent reaches the sideline server through the proxy (the Wi-Fi).
+    let sim = open(
+        NetworkArgs::loopback(Mode::Peer, Some(sim_endpoint.clone()), None),
+        Mode::Peer,
+    )
+    .await;
+    let outputs = timeout(
+        T,
+        sim.declare_subscriber(keys::all_robots(TEAM, RobotTopic::Output)),
+    )
+    .await
+    .expect("in time")
+    .expect("subscriber");
+    let mut net = NetworkArgs::loopback(Mode::Peer, None, Some(sim_endpoint));
+    net.connect.push(format!("tcp/127.0.0.1:{proxy_port}"));
+    let agent_session = open(net, Mode::Peer).await;
+    let (stop, task) = agent(agent_session.clone(), 1);
+    tokio::time::sleep(Duration::from_millis(800)).await;
+
+    let venue = Venue::procedural(3);
+    let mut renderer = Renderer::new(Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240));
+    let pose = RobotPose::new(-3.2, -3.5, 1.57);
+    // Before, during and after the cut the agent answers every frame.
+    let (mut tick, mut answered) = (0u64, 0u64);
+    for (secs, cut) in [(3u64, false), (10, true), (4, false)] {
+        proxy.set_cut(cut);
+        let until = std::time::Instant::now() + Duration::from_secs(secs);
+        while std::time::Instant::now() < until {
+            let f = frame(&mut renderer, &venue, pose, tick as f64 * 0.1, tick);
+            lock_step(&sim, &outputs, vec![(1, f)]).await;
+            tick += 1;
+            answered += 1;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+    let _ = stop.send(());
+    let c = timeout(T, task)
+        .await
+        .expect("in time")
+        .expect("joins")
+        .expect("runs");
+    assert_eq!(c.frames, answered, "{c:?}");
+    let counters = server.stop().await;
+    assert!(
+        counters.robots_absent >= 1,
+        "the server never marked it absent: {counters:?}"
+    );
+    assert!(
+        counters.robots_present >= 2,
+        "the server never saw it back: {counters:?}"
+    );
+    assert!(counters.contributions_accepted >= 1, "{counters:?}");
+    proxy.task.abort();
+    let _ = timeout(T, agent_session.close()).await;
+    let _ = timeout(T, sim.close()).await;
+}
