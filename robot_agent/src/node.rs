@@ -46,6 +46,11 @@ use crate::team::{apply, model_from_snapshot, DeltaTracker};
 /// The weight (count) a tile taken from the team's merged deltas starts with.
 const FILLED_TILE_COUNT: u32 = 5;
 
+/// A change of the pose between two frames beyond these is a jump (metres,
+/// radians): the verdicts on the old pose are dropped.
+const POSE_JUMP_M: f32 = 1.0;
+const POSE_JUMP_RAD: f64 = 1.0;
+
 /// How long a verdict of the server counts, seconds of frame time.
 const VERDICT_TTL_S: f64 = 2.0;
 
@@ -177,6 +182,16 @@ impl Agent {
             yaw: f64::from(msg.head_yaw),
             pitch: f64::from(msg.head_pitch),
         };
+        // A verdict is about the pose the robot had when it sent its ball: after a
+        // jump of the pose (a flip, a reset, a robot put down elsewhere) it no
+        // longer applies.
+        if let Some(last) = &self.last_input {
+            let moved = (last.pose.x - msg.pose.x).hypot(last.pose.y - msg.pose.y);
+            let turned = crate::frames::normalize_angle(f64::from(last.pose.theta - msg.pose.theta)).abs();
+            if moved > POSE_JUMP_M || turned > POSE_JUMP_RAD {
+                self.verdict_at_s = f64::NEG_INFINITY;
+            }
+        }
         let fresh = (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S;
         let input = FrameInput {
             odometry_rotation: f64::from(msg.odometry_rotation),
