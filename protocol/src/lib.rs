@@ -148,6 +148,10 @@ pub struct Verdict {
     pub model_mirrored: bool,
     /// Support for the robot being mirrored, in [0, 1] (0: none).
     pub mirrored_support: f32,
+    /// The robot's own time (its envelope's `time_ms`) of the ball this verdict
+    /// judged, 0 without one: a robot whose pose jumped since then ignores the
+    /// ball part of the verdict.
+    pub ball_time_ms: u64,
 }
 
 /// A command a robot's room awareness sent to its self-localization.
@@ -607,6 +611,7 @@ mod tests {
                 ball: BallCheck::Mirrored,
                 model_mirrored: false,
                 mirrored_support: 0.7,
+                ball_time_ms: 1200,
             }),
             Body::Command(CommandRecord {
                 command: CommandKind::FlipPose,

@@ -26,7 +26,7 @@
 //!   unreachable it keeps working alone; when the server's token appears again it
 //!   sends its whole model once more.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use protocol::keys::{self, RobotTopic};
 use protocol::{
@@ -113,11 +113,13 @@ struct Agent {
     team_support: f64,
     /// The last verdict found this robot's ball where its teammates see it.
     team_confirms: bool,
+    /// Frame time (ms) of the last jump of the pose: balls sent before it were
+    /// seen from another pose.
+    jumped_at_ms: u64,
     /// Frame time of the last frame, and when the last verdict came (frame time).
     last_time_s: f64,
     verdict_at_s: f64,
     sequence: u32,
-    started: Instant,
     counters: AgentCounters,
     was_fallen: bool,
     was_penalised: bool,
@@ -147,11 +149,13 @@ fn due(next: &mut f64, now: f64, interval: Duration) -> bool {
 impl Agent {
     fn envelope(&mut self, body: Body) -> Envelope {
         self.sequence = self.sequence.wrapping_add(1);
+        // The frames' clock (the robot's), so that the server's verdicts can
+        // name the ball they judged.
         Envelope::new(
             self.config.team,
             self.config.player,
             self.sequence,
-            self.started.elapsed().as_millis() as u64,
+            (self.last_time_s.max(0.0) * 1000.0).round() as u64,
             body,
         )
     }
@@ -190,6 +194,7 @@ impl Agent {
             let turned = crate::frames::normalize_angle(f64::from(last.pose.theta - msg.pose.theta)).abs();
             if moved > POSE_JUMP_M || turned > POSE_JUMP_RAD {
                 self.verdict_at_s = f64::NEG_INFINITY;
+                self.jumped_at_ms = (time_s.max(0.0) * 1000.0).round() as u64;
             }
         }
         let fresh = (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S;
@@ -378,10 +383,10 @@ pub async fn run(
         last_result: None,
         team_support: 0.0,
         team_confirms: false,
+        jumped_at_ms: 0,
         last_time_s: 0.0,
         verdict_at_s: f64::NEG_INFINITY,
         sequence: 0,
-        started: Instant::now(),
         counters: AgentCounters::default(),
         was_fallen: false,
         was_penalised: false,
@@ -505,9 +510,11 @@ pub async fn run(
                             agent.model_mirrored = true;
                         }
                         agent.flagged = v.model_mirrored;
-                        agent.team_support = f64::from(v.mirrored_support);
-                        agent.team_confirms = v.ball == protocol::BallCheck::Agrees;
-                        agent.verdict_at_s = agent.last_time_s;
+                        if v.ball_time_ms >= agent.jumped_at_ms {
+                            agent.team_support = f64::from(v.mirrored_support);
+                            agent.team_confirms = v.ball == protocol::BallCheck::Agrees;
+                            agent.verdict_at_s = agent.last_time_s;
+                        }
                     }
                 }
             }

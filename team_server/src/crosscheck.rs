@@ -43,6 +43,8 @@ struct Seen {
     ball: BallObservation,
     /// Server time when received, milliseconds.
     at_ms: u64,
+    /// The robot's time when it sent it.
+    sent_ms: u64,
 }
 
 /// Latest statuses and balls of a team's robots.
@@ -73,8 +75,17 @@ impl CrossCheck {
         self.statuses.get(&player)
     }
 
-    pub fn ball(&mut self, player: u8, ball: BallObservation, now_ms: u64) {
-        self.balls.insert(player, Seen { ball, at_ms: now_ms });
+    /// A robot's ball, received at `now_ms` (server time), sent at `sent_ms` (the
+    /// robot's time).
+    pub fn ball(&mut self, player: u8, ball: BallObservation, now_ms: u64, sent_ms: u64) {
+        self.balls.insert(
+            player,
+            Seen {
+                ball,
+                at_ms: now_ms,
+                sent_ms,
+            },
+        );
     }
 
     /// Forgets a robot that left.
@@ -170,6 +181,7 @@ impl CrossCheck {
             ball,
             model_mirrored,
             mirrored_support,
+            ball_time_ms: self.balls.get(&player).map_or(0, |s| s.sent_ms),
         }
     }
 }
@@ -200,7 +212,7 @@ mod tests {
         let mut c = CrossCheck::new(&CrossCheckParams::default());
         for &(p, [x, y]) in balls {
             c.status(p, sure());
-            c.ball(p, ball(x, y), 1000);
+            c.ball(p, ball(x, y), 1000, 1000);
         }
         c
     }

@@ -130,7 +130,7 @@ impl State {
         let now = self.now_ms();
         match (topic, envelope.body) {
             (RobotTopic::Status, Body::Status(s)) => self.crosscheck.status(player, s),
-            (RobotTopic::Ball, Body::Ball(b)) => self.crosscheck.ball(player, b, now),
+            (RobotTopic::Ball, Body::Ball(b)) => self.crosscheck.ball(player, b, now, envelope.time_ms),
             (RobotTopic::Model, Body::ModelDelta(d)) => {
                 let status = self.crosscheck.latest_status(player).copied();
                 match self.merger.contribute(player, &d, status.as_ref()) {
