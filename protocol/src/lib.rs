@@ -8,6 +8,7 @@
 //! team), so a hostile or broken packet is a typed [`ProtocolError`], never a panic
 //! or an unbounded allocation. Key expressions are in [`keys`].
 
+pub mod gamecontroller;
 pub mod keys;
 #[cfg(feature = "net")]
 pub mod net;
