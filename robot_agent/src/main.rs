@@ -63,6 +63,12 @@ enum Cmd {
         /// Seconds between model deltas.
         #[arg(long, default_value_t = 1.0)]
         model_s: f64,
+        /// Listen for the GameController's control data here (UDP; on a robot
+        /// `0.0.0.0:3838`): no learning while penalised or not playing, the team's
+        /// model on return from a penalty. Without it, only the robot software's
+        /// penalised flag counts.
+        #[arg(long, value_name = "ADDR")]
+        gamecontroller: Option<std::net::SocketAddr>,
         #[command(flatten)]
         network: protocol::net::NetworkArgs,
     },
@@ -101,11 +107,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             player,
             status_s,
             model_s,
+            gamecontroller,
             network,
         } => {
             let config = robot_agent::node::AgentConfig {
                 status_interval: seconds("--status-s", status_s)?,
                 model_interval: seconds("--model-s", model_s)?,
+                gamecontroller,
                 ..robot_agent::node::AgentConfig::new(team, player, params)
             };
             let zenoh_config = network.config(protocol::net::Mode::Peer)?;

@@ -22,6 +22,14 @@
 //! * the server's verdict on this robot feeds the behaviour controller; a verdict
 //!   that its model is mirrored (it learned while mirrored) replaces its model with
 //!   the team's;
+//! * with a GameController address, its control data: no learning while the
+//!   robot is penalised or the game is not being played, the team's model on
+//!   return from a penalty; packets of another length, header or version, or of
+//!   a game without the robot's team, are ignored and counted;
+//! * with a GameController address, its control data: no learning while the
+//!   robot is penalised or the game is not being played, the team's model on
+//!   return from a penalty; packets of another length, header or version, or of
+//!   a game without the robot's team, are ignored and counted;
 //! * a liveliness token `alive/{player}` while running. With the server
 //!   unreachable it keeps working alone; when the server's token appears again it
 //!   sends its whole model once more.
@@ -65,6 +73,10 @@ pub struct AgentConfig {
     pub model_interval: Duration,
     /// How long to wait for the merged model.
     pub query_timeout: Duration,
+    /// Where to listen for the GameController's control data (UDP, e.g.
+    /// `0.0.0.0:3838` on a robot); `None`: none, the robot software's penalised
+    /// flag alone.
+    pub gamecontroller: Option<std::net::SocketAddr>,
 }
 
 impl AgentConfig {
@@ -76,6 +88,7 @@ impl AgentConfig {
             status_interval: Duration::from_millis(200),
             model_interval: Duration::from_secs(1),
             query_timeout: Duration::from_secs(1),
+            gamecontroller: None,
         }
     }
 }
@@ -93,6 +106,10 @@ pub struct AgentCounters {
     pub models_replaced: u64,
     /// Frames received again (the sender missed the answer) and answered again.
     pub repeated_frames: u64,
+    /// GameController packets used, and ignored (another length, header or
+    /// version, or a game without this robot's team).
+    pub gamecontroller_packets: u64,
+    pub gamecontroller_ignored: u64,
 }
 
 fn kind(c: Command) -> CommandKind {
@@ -128,6 +145,10 @@ struct Agent {
     model_mirrored: bool,
     /// The last verdict said this robot's model is mirrored.
     flagged: bool,
+    /// What the GameController says: the game is being played, this robot is
+    /// penalised.
+    gc_playing: bool,
+    gc_penalised: bool,
     /// Frame time (seconds) at which the next status and model delta are due.
     next_status_s: f64,
     next_model_s: f64,
@@ -214,7 +235,9 @@ impl Agent {
             ..FrameInput::new(time_s, image, pose, head)
         };
         self.last_time_s = time_s;
-        self.ra.set_training_enabled(!msg.penalised);
+        // No learning while penalised or while the game is not being played.
+        self.ra
+            .set_training_enabled(!msg.penalised && !self.gc_penalised && self.gc_playing);
         let out = self.ra.update(&input);
         self.counters.frames += 1;
         // Getting up, coming back from a penalty: ask the team.
@@ -233,6 +256,31 @@ impl Agent {
         };
         self.last_input = Some(msg);
         Some(result)
+    }
+
+    /// A GameController control packet.
+    fn gamecontroller(&mut self, bytes: &[u8]) {
+        let data = match protocol::gamecontroller::ControlData::parse(bytes) {
+            Ok(d) => d,
+            Err(e) => {
+                self.counters.gamecontroller_ignored += 1;
+                debug!(error = %e, "GameController packet ignored");
+                return;
+            }
+        };
+        let Some(penalty) = data.penalty(self.config.team, self.config.player) else {
+            // Another game's packet.
+            self.counters.gamecontroller_ignored += 1;
+            return;
+        };
+        self.counters.gamecontroller_packets += 1;
+        self.gc_playing = data.state == protocol::gamecontroller::GameState::Playing;
+        let penalised = penalty != 0;
+        if self.gc_penalised && !penalised {
+            // Back from a penalty: the team's model.
+            self.needs_model = true;
+        }
+        self.gc_penalised = penalised;
     }
 
     fn status(&self) -> Option<RobotStatus> {
@@ -393,10 +441,21 @@ pub async fn run(
         needs_model: true,
         model_mirrored: false,
         flagged: false,
+        gc_playing: true,
+        gc_penalised: false,
         next_status_s: f64::NEG_INFINITY,
         next_model_s: f64::NEG_INFINITY,
         config: config.clone(),
     };
+    let gc_socket = match config.gamecontroller {
+        Some(addr) => Some(
+            tokio::net::UdpSocket::bind(addr)
+                .await
+                .map_err(|e| anyhow::anyhow!("cannot listen for the GameController on {addr}: {e}"))?,
+        ),
+        None => None,
+    };
+    let mut gc_buf = [0u8; 512];
     tokio::pin!(shutdown);
     info!(team, player, "robot agent running");
     loop {
@@ -415,6 +474,17 @@ pub async fn run(
         }
         tokio::select! {
             _ = &mut shutdown => break,
+            received = async {
+                match &gc_socket {
+                    Some(socket) => socket.recv_from(&mut gc_buf).await.map(|(n, _)| n),
+                    None => std::future::pending().await,
+                }
+            } => {
+                match received {
+                    Ok(n) => agent.gamecontroller(&gc_buf[..n]),
+                    Err(e) => debug!(error = %e, "GameController socket"),
+                }
+            }
             sample = inputs.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode(&sample.payload().to_bytes(), team) {

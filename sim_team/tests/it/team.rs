@@ -535,3 +535,137 @@ async fn a_robot_whose_link_to_the_server_is_cut_for_ten_seconds_keeps_working_a
     let _ = timeout(T, agent_session.close()).await;
     let _ = timeout(T, sim.close()).await;
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not_penalised() {
+    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
+    let port = free_loopback_port().expect("a free port");
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let sim = open(
+        NetworkArgs::loopback(Mode::Peer, Some(endpoint.clone()), None),
+        Mode::Peer,
+    )
+    .await;
+    let outputs = timeout(
+        T,
+        sim.declare_subscriber(keys::all_robots(TEAM, RobotTopic::Output)),
+    )
+    .await
+    .expect("in time")
+    .expect("subscriber");
+    let gc_addr: std::net::SocketAddr = {
+        let probe = std::net::UdpSocket::bind("127.0.0.1:0").expect("udp");
+        probe.local_addr().expect("addr")
+    };
+    let session = open(
+        NetworkArgs::loopback(Mode::Peer, None, Some(endpoint)),
+        Mode::Peer,
+    )
+    .await;
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let config = AgentConfig {
+        gamecontroller: Some(gc_addr),
+        ..AgentConfig::new(TEAM, 2, RoomAwarenessParams::default())
+    };
+    let task = tokio::spawn(run_agent(session.clone(), config, async {
+        let _ = rx.await;
+    }));
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let gc = std::net::UdpSocket::bind("127.0.0.1:0").expect("udp");
+    let send = |state: GameState, penalty: u8| {
+        let mut team = TeamInfo {
+            team_number: TEAM,
+            ..TeamInfo::default()
+        };
+        team.players[1].penalty = penalty;
+        let data = ControlData {
+            packet_number: 1,
+            players_per_team: 5,
+            competition_phase: 0,
+            competition_type: 0,
+            game_phase: 0,
+            state,
+            set_play: 0,
+            first_half: 1,
+            kicking_team: TEAM,
+            secs_remaining: 600,
+            secondary_time: 0,
+            teams: [team, TeamInfo::default()],
+        };
+        gc.send_to(&data.to_bytes(), gc_addr).expect("sent");
+    };
+    let venue = Venue::procedural(4);
+    let mut renderer = Renderer::new(Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240));
+    let pose = RobotPose::new(-3.2, -3.5, 1.57);
+    let mut tick = 0u64;
+    // Frames until the agent has seen the packet; how many it learned.
+    let mut learned_in = |n: usize, renderer: &mut Renderer| {
+        let mut frames = Vec::new();
+        for _ in 0..n {
+            frames.push(frame(renderer, &venue, pose, tick as f64 * 0.1, tick));
+            tick += 1;
+        }
+        frames
+    };
+    let mut count_trained = Vec::new();
+    for (state, penalty) in [
+        (GameState::Ready, 0u8),
+        (GameState::Playing, 0),
+        (GameState::Playing, 5),
+    ] {
+        send(state, penalty);
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        let mut trained = 0;
+        for f in learned_in(10, &mut renderer) {
+            let t = f.tick;
+            let bytes =
+                encode(&Envelope::new(TEAM, 2, t as u32, t * 100, Body::FrameInput(f))).expect("encodes");
+            let put = sim
+                .put(keys::robot(TEAM, 2, RobotTopic::Input), bytes)
+                .congestion_control(zenoh::qos::CongestionControl::Block);
+            timeout(T, put).await.expect("in time").expect("put");
+            loop {
+                let sample = timeout(T, outputs.recv_async())
+                    .await
+                    .expect("answer")
+                    .expect("sample");
+                if let Ok(Envelope {
+                    body: Body::FrameResult(r),
+                    ..
+                }) = decode(&sample.payload().to_bytes(), TEAM)
+                {
+                    if r.tick == t {
+                        trained += usize::from(r.trained);
+                        break;
+                    }
+                }
+            }
+        }
+        count_trained.push(trained);
+    }
+    // A packet of another version is ignored and counted.
+    let mut old = [0u8; 118];
+    old[..4].copy_from_slice(b"RGme");
+    old[4] = 17;
+    gc.send_to(&old, gc_addr).expect("sent");
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let _ = stop.send(());
+    let c = timeout(T, task)
+        .await
+        .expect("in time")
+        .expect("joins")
+        .expect("runs");
+    assert_eq!(
+        count_trained[0], 0,
+        "learned while not playing: {count_trained:?}"
+    );
+    assert!(
+        count_trained[1] > 0,
+        "never learned while playing: {count_trained:?}"
+    );
+    assert_eq!(count_trained[2], 0, "learned while penalised: {count_trained:?}");
+    assert_eq!(c.gamecontroller_packets, 3, "{c:?}");
+    assert_eq!(c.gamecontroller_ignored, 1, "{c:?}");
+    let _ = timeout(T, session.close()).await;
+    let _ = timeout(T, sim.close()).await;
+}
