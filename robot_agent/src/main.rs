@@ -65,8 +65,9 @@ enum Cmd {
         model_s: f64,
         /// Listen for the GameController's control data here (UDP; on a robot
         /// `0.0.0.0:3838`): no learning while penalised or not playing, the team's
-        /// model on return from a penalty. Without it, only the robot software's
-        /// penalised flag counts.
+        /// model on return from a penalty; with each status, the status packet
+        /// (pose, fallen, ball) back to the GameController's host, port 3939.
+        /// Without it, only the robot software's penalised flag counts.
         #[arg(long, value_name = "ADDR")]
         gamecontroller: Option<std::net::SocketAddr>,
         #[command(flatten)]

@@ -25,11 +25,13 @@
 //! * with a GameController address, its control data: no learning while the
 //!   robot is penalised or the game is not being played, the team's model on
 //!   return from a penalty; packets of another length, header or version, or of
-//!   a game without the robot's team, are ignored and counted;
+//!   a game without the robot's team, are ignored and counted; with each status,
+//!   the status packet (pose, fallen, ball) back to the GameController's host;
 //! * with a GameController address, its control data: no learning while the
 //!   robot is penalised or the game is not being played, the team's model on
 //!   return from a penalty; packets of another length, header or version, or of
-//!   a game without the robot's team, are ignored and counted;
+//!   a game without the robot's team, are ignored and counted; with each status,
+//!   the status packet (pose, fallen, ball) back to the GameController's host;
 //! * a liveliness token `alive/{player}` while running. With the server
 //!   unreachable it keeps working alone; when the server's token appears again it
 //!   sends its whole model once more.
@@ -77,6 +79,9 @@ pub struct AgentConfig {
     /// `0.0.0.0:3838` on a robot); `None`: none, the robot software's penalised
     /// flag alone.
     pub gamecontroller: Option<std::net::SocketAddr>,
+    /// Port of the GameController host the status packet goes to (with each
+    /// status, once a control packet told where the GameController is).
+    pub gamecontroller_return_port: u16,
 }
 
 impl AgentConfig {
@@ -89,6 +94,7 @@ impl AgentConfig {
             model_interval: Duration::from_secs(1),
             query_timeout: Duration::from_secs(1),
             gamecontroller: None,
+            gamecontroller_return_port: protocol::gamecontroller::RETURN_PORT,
         }
     }
 }
@@ -110,6 +116,8 @@ pub struct AgentCounters {
     /// version, or a game without this robot's team).
     pub gamecontroller_packets: u64,
     pub gamecontroller_ignored: u64,
+    /// Status packets sent to the GameController.
+    pub gamecontroller_returns: u64,
 }
 
 fn kind(c: Command) -> CommandKind {
@@ -149,6 +157,8 @@ struct Agent {
     /// penalised.
     gc_playing: bool,
     gc_penalised: bool,
+    /// Where the GameController's packets come from.
+    gc_host: Option<std::net::IpAddr>,
     /// Frame time (seconds) at which the next status and model delta are due.
     next_status_s: f64,
     next_model_s: f64,
@@ -323,6 +333,25 @@ async fn publish(session: &zenoh::Session, agent: &mut Agent, topic: RobotTopic,
     }
 }
 
+/// The status packet for the GameController from the latest frame's state.
+fn return_data(config: &AgentConfig, msg: &FrameInputMsg) -> protocol::gamecontroller::ReturnData {
+    let (ball_age, ball) = match msg.ball {
+        Some(b) => (
+            b.age_ms as f32 / 1000.0,
+            [b.relative[0] * 1000.0, b.relative[1] * 1000.0],
+        ),
+        None => (-1.0, [0.0, 0.0]),
+    };
+    protocol::gamecontroller::ReturnData {
+        player: config.player,
+        team: config.team,
+        fallen: msg.fallen,
+        pose: [msg.pose.x * 1000.0, msg.pose.y * 1000.0, msg.pose.theta],
+        ball_age,
+        ball,
+    }
+}
+
 /// Asks the team server for the merged model; `true` if one came and was used.
 async fn fetch_model(session: &zenoh::Session, agent: &mut Agent) -> bool {
     let team = agent.config.team;
@@ -443,6 +472,7 @@ pub async fn run(
         flagged: false,
         gc_playing: true,
         gc_penalised: false,
+        gc_host: None,
         next_status_s: f64::NEG_INFINITY,
         next_model_s: f64::NEG_INFINITY,
         config: config.clone(),
@@ -476,12 +506,18 @@ pub async fn run(
             _ = &mut shutdown => break,
             received = async {
                 match &gc_socket {
-                    Some(socket) => socket.recv_from(&mut gc_buf).await.map(|(n, _)| n),
+                    Some(socket) => socket.recv_from(&mut gc_buf).await,
                     None => std::future::pending().await,
                 }
             } => {
                 match received {
-                    Ok(n) => agent.gamecontroller(&gc_buf[..n]),
+                    Ok((n, from)) => {
+                        let used = agent.counters.gamecontroller_packets;
+                        agent.gamecontroller(&gc_buf[..n]);
+                        if agent.counters.gamecontroller_packets > used {
+                            agent.gc_host = Some(from.ip());
+                        }
+                    }
                     Err(e) => debug!(error = %e, "GameController socket"),
                 }
             }
@@ -514,6 +550,14 @@ pub async fn run(
                                     publish(&session, &mut agent, RobotTopic::Status, Body::Status(s)).await;
                                     if let Some(ball) = agent.last_input.as_ref().and_then(|m| m.ball) {
                                         publish(&session, &mut agent, RobotTopic::Ball, Body::Ball(ball)).await;
+                                    }
+                                    if let (Some(socket), Some(host), Some(msg)) = (&gc_socket, agent.gc_host, agent.last_input.as_ref()) {
+                                        let ret = return_data(&config, msg);
+                                        let to = std::net::SocketAddr::new(host, config.gamecontroller_return_port);
+                                        match socket.send_to(&ret.to_bytes(), to).await {
+                                            Ok(_) => agent.counters.gamecontroller_returns += 1,
+                                            Err(e) => debug!(error = %e, "cannot send the GameController status"),
+                                        }
                                     }
                                 }
                             }

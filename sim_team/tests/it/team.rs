@@ -537,7 +537,8 @@ async fn a_robot_whose_link_to_the_server_is_cut_for_ten_seconds_keeps_working_a
 }
 
 #[tokio::test(flavor = "multi_thread")]
-async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not_penalised() {
+async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not_penalised_and_reports_back()
+{
     use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
     let port = free_loopback_port().expect("a free port");
     let endpoint = format!("tcp/127.0.0.1:{port}");
@@ -563,15 +564,17 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
     )
     .await;
     let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let gc = std::net::UdpSocket::bind("127.0.0.1:0").expect("udp");
     let config = AgentConfig {
         gamecontroller: Some(gc_addr),
+        gamecontroller_return_port: gc.local_addr().expect("addr").port(),
+        status_interval: Duration::from_millis(100),
         ..AgentConfig::new(TEAM, 2, RoomAwarenessParams::default())
     };
     let task = tokio::spawn(run_agent(session.clone(), config, async {
         let _ = rx.await;
     }));
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let gc = std::net::UdpSocket::bind("127.0.0.1:0").expect("udp");
     let send = |state: GameState, penalty: u8| {
         let mut team = TeamInfo {
             team_number: TEAM,
@@ -666,6 +669,18 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
     assert_eq!(count_trained[2], 0, "learned while penalised: {count_trained:?}");
     assert_eq!(c.gamecontroller_packets, 3, "{c:?}");
     assert_eq!(c.gamecontroller_ignored, 1, "{c:?}");
+    // And it told the GameController where it is, in its status packets.
+    assert!(c.gamecontroller_returns > 0, "{c:?}");
+    gc.set_read_timeout(Some(Duration::from_secs(2)))
+        .expect("timeout");
+    let mut buf = [0u8; 64];
+    let (n, _) = gc.recv_from(&mut buf).expect("a status packet");
+    let ret = protocol::gamecontroller::ReturnData::parse(&buf[..n]).expect("valid for the GameController");
+    assert_eq!((ret.player, ret.team, ret.fallen), (2, TEAM, false));
+    assert!(
+        (ret.pose[0] + 3200.0).abs() < 1.0 && (ret.pose[1] + 3500.0).abs() < 1.0,
+        "{ret:?}"
+    );
     let _ = timeout(T, session.close()).await;
     let _ = timeout(T, sim.close()).await;
 }
