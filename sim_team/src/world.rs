@@ -765,52 +765,6 @@ impl World {
         let camera = camera_pose(&world_pose, r.head, TorsoTilt::default(), &p.camera);
         self.occluders.clear();
         let belief = r.localization.summary();
-        if r.remote {
-            if fallen {
-                return Some(blank_frame(r, i, t, self.tick, &p, true, false));
-            }
-            let mut image = YuyvBuffer {
-                width: 0,
-                height: 0,
-                data: Vec::new(),
-            };
-            let view = View {
-                renderer: &mut self.renderer,
-                venue: &self.venue,
-                bodies: &self.bodies,
-                visible: &mut self.visible,
-                occluders: &mut self.occluders,
-            };
-            view.render(
-                &p.disturbances,
-                &camera,
-                i,
-                ball_world,
-                t,
-                self.tick,
-                yaw_rate,
-                &mut image,
-            );
-            let hfov = self.renderer.intrinsics().horizontal_fov();
-            let ball = see_ball(r, point_to_team(r.team, ball_world), hfov, &belief.estimate);
-            return Some(SensorFrame {
-                robot: i,
-                team: r.team,
-                player: r.player,
-                time: t,
-                tick: self.tick,
-                image,
-                estimate: belief.estimate,
-                spread: belief.spread,
-                reflection_share: belief.reflection_share,
-                heading_spread: belief.heading_spread,
-                head: r.head,
-                fallen: false,
-                penalised: false,
-                occluders: self.occluders.clone(),
-                ball,
-            });
-        }
         if !fallen {
             let view = View {
                 renderer: &mut self.renderer,
@@ -829,6 +783,30 @@ impl World {
                 yaw_rate,
                 &mut self.image,
             );
+        }
+        if r.remote {
+            if fallen {
+                return Some(blank_frame(r, i, t, self.tick, &p, true, false));
+            }
+            let hfov = self.renderer.intrinsics().horizontal_fov();
+            let ball = see_ball(r, point_to_team(r.team, ball_world), hfov, &belief.estimate);
+            return Some(SensorFrame {
+                robot: i,
+                team: r.team,
+                player: r.player,
+                time: t,
+                tick: self.tick,
+                image: self.image.clone(),
+                estimate: belief.estimate,
+                spread: belief.spread,
+                reflection_share: belief.reflection_share,
+                heading_spread: belief.heading_spread,
+                head: r.head,
+                fallen: false,
+                penalised: false,
+                occluders: self.occluders.clone(),
+                ball,
+            });
         }
         let ra = r.awareness.as_mut()?;
         let out = ra.update(&FrameInput {
