@@ -148,15 +148,11 @@ pub fn start_pose(index: usize, trials: usize) -> RobotPose {
     }
 }
 
-/// The world of trial `index`: its seed.
-fn trial_params(protocol: &Protocol, index: usize) -> WorldParams {
+/// The world of trial `index` of a run on `world`: its own seed.
+pub fn trial_world(world: &WorldParams, index: usize) -> WorldParams {
     WorldParams {
-        seed: protocol
-            .world
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(index as u64),
-        ..protocol.world.clone()
+        seed: world.seed.wrapping_mul(1_000_003).wrapping_add(index as u64),
+        ..world.clone()
     }
 }
 
@@ -171,7 +167,7 @@ pub fn run_trial(
 ) -> TrialOutcome {
     let start = start_pose(index, trials);
     let mut world = World::new(
-        &trial_params(protocol, index),
+        &trial_world(&protocol.world, index),
         venue.clone(),
         &[RobotSetup {
             team: 0,
@@ -227,7 +223,7 @@ pub fn run_team_trial(
             accidents: false,
         });
     }
-    let mut world = World::new(&trial_params(protocol, index), venue.clone(), &setups);
+    let mut world = World::new(&trial_world(&protocol.world, index), venue.clone(), &setups);
     world.set_ball([0.7 * start.x(), 0.3 * start.y()]);
     let robots: Vec<(u8, u8)> = setups.iter().map(|s| (s.team, s.player)).collect();
     let mut link = TeamLink::start(options.clone(), &[0], &robots)?;

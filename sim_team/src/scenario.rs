@@ -21,7 +21,7 @@ use robot_agent::Command;
 use serde::Serialize;
 use tracing::{debug, trace};
 
-use crate::experiment::percentile;
+use crate::experiment::{percentile, trial_world};
 use crate::game::HOMES;
 use crate::team::{TeamLink, TeamOptions};
 use crate::venue::Venue;
@@ -276,14 +276,7 @@ pub fn run(
     options: &TeamOptions,
     index: usize,
 ) -> anyhow::Result<ScenarioOutcome> {
-    let params = WorldParams {
-        seed: settings
-            .world
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(index as u64),
-        ..settings.world.clone()
-    };
+    let params = trial_world(&settings.world, index);
     let setups = setups(scenario, index);
     let mut world = World::new(&params, venue.clone(), &setups);
     let subject = subject(scenario, index);
