@@ -27,11 +27,6 @@
 //!   return from a penalty; packets of another length, header or version, or of
 //!   a game without the robot's team, are ignored and counted; with each status,
 //!   the status packet (pose, fallen, ball) back to the GameController's host;
-//! * with a GameController address, its control data: no learning while the
-//!   robot is penalised or the game is not being played, the team's model on
-//!   return from a penalty; packets of another length, header or version, or of
-//!   a game without the robot's team, are ignored and counted; with each status,
-//!   the status packet (pose, fallen, ball) back to the GameController's host;
 //! * a liveliness token `alive/{player}` while running. With the server
 //!   unreachable it keeps working alone; when the server's token appears again it
 //!   sends its whole model once more.

@@ -11,6 +11,7 @@
 pub mod experiment;
 pub mod field;
 pub mod game;
+pub mod gamecontroller;
 pub mod localization;
 pub mod perception;
 pub mod render;

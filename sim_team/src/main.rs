@@ -125,6 +125,12 @@ enum Cmd {
         /// Pace the simulation to the wall clock (team mode).
         #[arg(long)]
         real_time: bool,
+        /// Team mode: do not act as the GameController. By default the simulator
+        /// sends the GameController's control data (game state, penalties) to
+        /// every agent over loopback UDP and takes their status packets, as the
+        /// real GameController does at a competition.
+        #[arg(long)]
+        no_gamecontroller: bool,
         /// Field players of each team put down mirrored at kick-off.
         #[arg(long, default_value_t = 1)]
         mirrored_starts: usize,
@@ -349,6 +355,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             warm_up_s,
             mode,
             real_time,
+            no_gamecontroller,
             mirrored_starts,
             falls_per_minute,
             penalties_per_minute,
@@ -389,7 +396,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             };
             let (report, team) = if mode == Mode::Team {
-                let options = TeamOptions::default();
+                let options = TeamOptions {
+                    gamecontroller: !no_gamecontroller,
+                    game_length_s: warm_up_s + duration_s,
+                    ..TeamOptions::default()
+                };
                 let (report, team) =
                     play_team(&settings, world.venue()?, &options, real_time, &mut on_second)?;
                 (report, Some(team))
@@ -456,6 +467,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         c.contributions_rejected_mirrored,
                         c.queries_answered,
                         c.dropped_invalid + c.dropped_version + c.dropped_foreign
+                    );
+                }
+                if let Some(gc) = &team.gamecontroller {
+                    let used: u64 = team.agents.values().map(|a| a.gamecontroller_packets).sum();
+                    let ignored: u64 = team.agents.values().map(|a| a.gamecontroller_ignored).sum();
+                    let returns: u64 = gc.returns.values().sum();
+                    println!(
+                        "GameController (simulated, loopback UDP): {} control packets sent, {used} used and {ignored} ignored by the agents; {returns} status packets from {} robots, {} refused",
+                        gc.packets_sent,
+                        gc.returns.len(),
+                        gc.returns_refused
                     );
                 }
             }

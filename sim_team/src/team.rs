@@ -9,6 +9,10 @@
 //! the frames' clock for what they publish; what the server publishes goes out on
 //! its own timer, so a team run is repeatable in its figures but not bit for bit.
 //!
+//! Embedded, the world also acts as the GameController on loopback
+//! ([`crate::gamecontroller`]): each agent gets the control data on its own
+//! port and sends its status packets back.
+//!
 //! Two set-ups:
 //! * [`Network::Embedded`]: one process: a Zenoh router on a free loopback port,
 //!   a team server per team and an agent per robot, each agent with its own
@@ -35,7 +39,9 @@ use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 
+use crate::gamecontroller::{GameControllerReport, SimGameController};
 use crate::world::{RemoteAnswer, SensorFrame, World};
+use protocol::gamecontroller::GameState;
 
 /// How the world reaches the team.
 #[derive(Clone, Debug)]
@@ -62,6 +68,11 @@ pub struct TeamOptions {
     pub publish_interval: Duration,
     /// Longest wait for anything: a session, an agent's answer, an agent to appear.
     pub patience: Duration,
+    /// Embedded: the world acts as the GameController on loopback (control data
+    /// to every agent, their status packets back).
+    pub gamecontroller: bool,
+    /// The game's length the GameController counts down from, seconds.
+    pub game_length_s: f64,
 }
 
 impl Default for TeamOptions {
@@ -74,6 +85,8 @@ impl Default for TeamOptions {
             model_interval: Duration::from_millis(500),
             publish_interval: Duration::from_millis(100),
             patience: Duration::from_secs(30),
+            gamecontroller: true,
+            game_length_s: 600.0,
         }
     }
 }
@@ -99,6 +112,8 @@ pub struct TeamReport {
     pub servers: BTreeMap<u8, Counters>,
     /// Per (team number, player): the embedded agent's counters.
     pub agents: BTreeMap<(u8, u8), AgentCounters>,
+    /// What the simulated GameController counted, if it ran.
+    pub gamecontroller: Option<GameControllerReport>,
 }
 
 /// The world's link to the team: sessions, tasks and the runtime they run on.
@@ -114,6 +129,7 @@ pub struct TeamLink {
     agents: BTreeMap<(u8, u8), AgentTask>,
     /// Robots whose agent is known to run (external: seen alive).
     running: std::collections::BTreeSet<(u8, u8)>,
+    gamecontroller: Option<SimGameController>,
 }
 
 /// How long the world waits for an answer before it sends the frame again.
@@ -214,7 +230,14 @@ impl TeamLink {
             servers: Vec::new(),
             agents: BTreeMap::new(),
             running: Default::default(),
+            gamecontroller: None,
         };
+        if link.router.is_some() && options.gamecontroller {
+            link.gamecontroller = Some(SimGameController::new(
+                options.team_numbers,
+                options.game_length_s,
+            )?);
+        }
         if let Some(router) = link.router.clone() {
             for &t in teams {
                 let team = link.number(t);
@@ -247,11 +270,15 @@ impl TeamLink {
         let patience = self.options.patience;
         if let Some(endpoint) = &self.endpoint {
             let endpoint = endpoint.clone();
-            let config = AgentConfig {
+            let mut config = AgentConfig {
                 status_interval: self.options.status_interval,
                 model_interval: self.options.model_interval,
                 ..AgentConfig::new(team, player, self.options.params.clone())
             };
+            if let Some(gc) = &mut self.gamecontroller {
+                config.gamecontroller = Some(gc.add_robot(team, player)?);
+                config.gamecontroller_return_port = gc.return_port()?;
+            }
             let agent = self.runtime.block_on(async {
                 let session = open(
                     NetworkArgs::loopback(Mode::Client, None, Some(endpoint)),
@@ -279,6 +306,9 @@ impl TeamLink {
     pub fn stop_agent(&mut self, world_team: u8, player: u8) -> anyhow::Result<Option<AgentCounters>> {
         let team = self.number(world_team);
         self.running.remove(&(team, player));
+        if let Some(gc) = &mut self.gamecontroller {
+            gc.remove_robot(team, player);
+        }
         let Some(agent) = self.agents.remove(&(team, player)) else {
             return Ok(None);
         };
@@ -286,9 +316,12 @@ impl TeamLink {
         self.runtime.block_on(stop_agent(agent, patience)).map(Some)
     }
 
-    /// One tick in lock-step: the world senses, every running agent answers its
-    /// robot's frame, the world acts.
+    /// One tick in lock-step: the GameController sends what is due, the world
+    /// senses, every running agent answers its robot's frame, the world acts.
     pub fn step(&mut self, world: &mut World) -> anyhow::Result<()> {
+        if let Some(gc) = &mut self.gamecontroller {
+            gc.tick(world, GameState::Playing)?;
+        }
         let frames = world.sense();
         let answers = self.exchange(&frames)?;
         world.act(&answers);
@@ -390,8 +423,15 @@ impl TeamLink {
         let agents = std::mem::take(&mut self.agents);
         let servers = std::mem::take(&mut self.servers);
         let (sim, router) = (self.sim.clone(), self.router.clone());
+        let gamecontroller = self.gamecontroller.take().map(|mut gc| {
+            gc.receive();
+            gc.report().clone()
+        });
         self.runtime.block_on(async move {
-            let mut report = TeamReport::default();
+            let mut report = TeamReport {
+                gamecontroller,
+                ..TeamReport::default()
+            };
             for (key, agent) in agents {
                 report.agents.insert(key, stop_agent(agent, patience).await?);
             }

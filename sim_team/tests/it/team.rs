@@ -398,6 +398,61 @@ mod in_the_world {
     }
 
     #[test]
+    fn the_world_as_gamecontroller_tells_every_agent_the_game_state_and_hears_their_status_packets() {
+        use robot_agent::frames::RobotPose;
+        use sim_team::team::TeamLink;
+        use sim_team::world::{Awareness, Plan, RobotSetup, World};
+        let setups: Vec<RobotSetup> = [[-2.0, 1.0], [-2.0, -1.0]]
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let pose = RobotPose::new(p[0], p[1], 0.3);
+                RobotSetup {
+                    team: 0,
+                    player: k as u8 + 1,
+                    start: pose,
+                    believed_start: pose,
+                    plan: Plan::Stand,
+                    awareness: Awareness::Remote,
+                    accidents: false,
+                }
+            })
+            .collect();
+        let mut world = World::new(&world(3), Venue::procedural(3), &setups);
+        let mut link = TeamLink::start(TeamOptions::default(), &[0], &[(0, 1), (0, 2)]).expect("starts");
+        for k in 0..60 {
+            if k == 20 {
+                world.bench(1, world.time() + 2.0);
+            }
+            link.step(&mut world).expect("a tick");
+        }
+        let estimate = world.robots()[0].estimate();
+        let report = link.stop().expect("stops");
+        let gc = report
+            .gamecontroller
+            .expect("the world acted as the GameController");
+        for player in 1..=2 {
+            let agent = &report.agents[&(1, player)];
+            assert!(agent.gamecontroller_packets >= 10, "{agent:?}");
+            assert_eq!(agent.gamecontroller_ignored, 0, "{agent:?}");
+            assert!(agent.gamecontroller_returns >= 10, "{agent:?}");
+            assert!(gc.returns_of(1, player) >= 10, "{gc:?}");
+        }
+        assert_eq!(gc.returns_refused, 0);
+        // The last status packet carries the pose the robot believed (mm).
+        let last = gc.last[&(1, 1)];
+        assert!(
+            (f64::from(last.pose[0]) - estimate.x() * 1000.0).abs() < 200.0,
+            "{last:?}"
+        );
+        assert!(
+            (f64::from(last.pose[1]) - estimate.y() * 1000.0).abs() < 200.0,
+            "{last:?}"
+        );
+        assert!(!last.fallen);
+    }
+
+    #[test]
     fn a_mirrored_teammate_is_outvoted_takes_the_teams_model_and_nobody_is_flipped_wrongly() {
         let o = scenario::run(
             Scenario::MirroredTeammate,
