@@ -204,6 +204,71 @@ pub fn evaluate(
     verdicts
 }
 
+/// Writes, for each image, `<dir>/<name>.png`: the image with the tiles
+/// projected at its true pose, each tile's perceived histogram, and as black
+/// ticks the mean of the model learned from the other images (the paper's Fig.
+/// 4 b); the caption gives the verdict. The paths written.
+pub fn write_pictures(
+    params: &RoomAwarenessParams,
+    images: &[PosedImage],
+    verdicts: &[ImageVerdict],
+    dir: &Path,
+) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    let mut extractor = HistogramExtractor::new(&params.histogram, &params.tiles);
+    let truth: Vec<Vec<Percept>> = images
+        .iter()
+        .map(|img| percepts_at(params, &mut extractor, img, &img.pose.robot_pose()))
+        .collect();
+    let mut written = Vec::new();
+    for (i, img) in images.iter().enumerate() {
+        let mut model = BackgroundModel::new(&params.tiles);
+        for (j, p) in truth.iter().enumerate() {
+            if j != i {
+                model.update(p, &params.model);
+            }
+        }
+        // The views of this image (the extractor keeps the last image's).
+        let percepts = percepts_at(params, &mut extractor, img, &img.pose.robot_pose());
+        let verdict = verdicts
+            .iter()
+            .find(|v| v.name == img.pose.name)
+            .map_or(String::new(), |v| {
+                format!(
+                    ": mirrored/true distance {:.2}, {}",
+                    v.margin,
+                    if v.correct() { "true pose" } else { "MIRRORED" }
+                )
+            });
+        let overlay = crate::pictures::CameraOverlay {
+            rgb: &img.image.to_rgb(),
+            width: img.image.width,
+            height: img.image.height,
+            views: extractor.views(),
+            percepts: &percepts,
+            histogram: &params.histogram,
+            model: Some(&model),
+            caption: format!("{}, {} tiles{verdict}", img.pose.name, percepts.len()),
+        };
+        let safe: String = img
+            .pose
+            .name
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let path = dir.join(format!("{safe}.png"));
+        overlay.save_png(&path)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

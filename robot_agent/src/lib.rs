@@ -29,6 +29,7 @@ pub mod model;
 pub mod node;
 pub mod params;
 pub mod photometric;
+pub mod pictures;
 pub mod pipeline;
 pub mod team;
 pub mod tiles;

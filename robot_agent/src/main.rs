@@ -26,7 +26,7 @@ enum Cmd {
     /// all images but one, then decide for that one between its true and its
     /// mirrored pose.
     ///
-    /// Example: robot_agent evaluate-images ../shared/data/physar
+    /// Example: robot_agent evaluate-images ../shared/data/physar --pictures /tmp/physar
     EvaluateImages {
         /// Folder with one sub-folder per image (`<name>/imagetop.jpg`).
         dir: PathBuf,
@@ -38,6 +38,11 @@ enum Cmd {
         /// searched for both poses alike.
         #[arg(long, default_value_t = 10.0)]
         heading_tolerance_deg: f64,
+        /// Also write, for each image, `<DIR>/<name>.png`: the image with the
+        /// tiles projected at its true pose, their perceived histograms and the
+        /// leave-one-out model's (the paper's Fig. 4 b).
+        #[arg(long, value_name = "DIR")]
+        pictures: Option<PathBuf>,
     },
     /// Prints the effective configuration as TOML.
     ///
@@ -142,6 +147,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dir,
             poses,
             heading_tolerance_deg,
+            pictures,
         } => {
             let poses = match poses {
                 Some(p) => {
@@ -176,6 +182,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     v.shift,
                     if v.correct() { "true pose" } else { "MIRRORED" }
                 );
+            }
+            if let Some(dir) = pictures {
+                for path in evaluate::write_pictures(&params, &images, &verdicts, &dir)? {
+                    println!("wrote {}", path.display());
+                }
             }
             let correct = verdicts.iter().filter(|v| v.correct()).count();
             let smallest = verdicts.iter().map(|v| v.margin).fold(f64::INFINITY, f64::min);

@@ -10,6 +10,7 @@
 
 pub mod experiment;
 pub mod field;
+pub mod figures;
 pub mod game;
 pub mod gamecontroller;
 pub mod localization;

@@ -416,6 +416,11 @@ impl MonteCarloLocalization {
         best
     }
 
+    /// The particles as (x, y, theta), team frame.
+    pub fn particles(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        self.particles.iter().map(|p| (p.x, p.y, p.theta))
+    }
+
     /// The estimate with its position spread (standard deviation around it, metres)
     /// and the share of particles nearer the mirrored estimate than the estimate.
     pub fn summary(&self) -> Summary {

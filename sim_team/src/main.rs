@@ -224,6 +224,21 @@ enum Cmd {
         #[command(flatten)]
         network: protocol::net::NetworkArgs,
     },
+    /// Draws the pictures of the README, like the paper's figures, from simulated
+    /// trials of its protocol: confidence histories with the commands marked
+    /// (head-only with this project's defaults and as published, walking), the
+    /// background model unrolled with a sector's histograms, the field from above
+    /// with the particles, and a camera image with the projected tiles. PNG, and
+    /// SVG for the charts.
+    ///
+    /// Example: sim_team figures --out docs/figures
+    Figures {
+        /// Folder for the pictures (created if missing).
+        #[arg(long, default_value = "docs/figures")]
+        out: PathBuf,
+        #[command(flatten)]
+        world: WorldArgs,
+    },
     /// Renders one robot's top-camera image of the hall as a PNG.
     ///
     /// Example: sim_team render --x -3 --y -2 --heading-deg 30 --out view.png
@@ -635,6 +650,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {
                 print!("{}{footer}", scenario_table(&rows));
+            }
+            Ok(())
+        }
+        Cmd::Figures { out, world } => {
+            let settings = sim_team::figures::FigureSettings {
+                world: world.params()?,
+                ..Default::default()
+            };
+            for path in sim_team::figures::write_figures(&out, &world.venue()?, &settings)? {
+                println!("wrote {}", path.display());
             }
             Ok(())
         }

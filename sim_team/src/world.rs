@@ -447,6 +447,12 @@ impl World {
         self.robots.get_mut(index)
     }
 
+    /// The camera image rendered last (of the last robot that rendered one in
+    /// the last tick): in a world of one robot, that robot's last frame.
+    pub fn last_image(&self) -> &YuyvBuffer {
+        &self.image
+    }
+
     pub fn ball(&self) -> [f64; 2] {
         self.ball
     }

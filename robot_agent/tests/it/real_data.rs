@@ -41,6 +41,26 @@ fn leave_one_out_on_the_real_images_decides_every_image_for_its_true_pose() {
 }
 
 #[test]
+fn evaluate_images_draws_each_real_image_with_its_tiles_and_the_tiles_it_used_in_yellow() {
+    let Some(data) = shared_data() else { return };
+    let params = RoomAwarenessParams::shipped_default().unwrap();
+    let poses = evaluate::parse_poses(evaluate::PHYSAR_POSES_TOML, "shipped").unwrap();
+    let images = evaluate::load_posed_images(&data.join("physar"), &poses).unwrap();
+    let verdicts = evaluate::evaluate(&params, &images, &EvaluateOptions::default());
+    let dir = std::env::temp_dir().join(format!("ra-physar-pictures-{}", std::process::id()));
+    let written = evaluate::write_pictures(&params, &images[..2], &verdicts, &dir).unwrap();
+    assert_eq!(written.len(), 2);
+    for (path, img) in written.iter().zip(&images) {
+        let png = image::open(path).unwrap().to_rgb8();
+        assert_eq!(png.dimensions(), (img.image.width, img.image.height));
+        // The outlines of the tiles used are drawn in yellow over the image.
+        let yellow = png.pixels().filter(|p| p.0 == [255, 255, 0]).count();
+        assert!(yellow > 500, "{}: {yellow} yellow pixels", path.display());
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
 fn the_raw_competition_frame_yields_normalised_histograms_of_the_hall() {
     let Some(data) = shared_data() else { return };
     let img = robot_agent::io::load_yuyv_file(&data.join("htwk/image.yuv422"), 640, 480).unwrap();
