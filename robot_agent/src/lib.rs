@@ -14,6 +14,7 @@
 //! [`node`] runs it on the team network (Zenoh), [`team`] converts models to and
 //! from the team protocol.
 
+pub mod agent;
 pub mod camera;
 pub mod confidence;
 pub mod controller;
@@ -31,6 +32,7 @@ pub mod params;
 pub mod photometric;
 pub mod pictures;
 pub mod pipeline;
+pub mod record;
 pub mod team;
 pub mod tiles;
 

@@ -75,14 +75,39 @@ enum Cmd {
         /// Without it, only the robot software's penalised flag counts.
         #[arg(long, value_name = "ADDR")]
         gamecontroller: Option<std::net::SocketAddr>,
+        /// Record the run to this MCAP file (camera images, inputs, results,
+        /// team and GameController messages, model snapshots; Foxglove opens
+        /// it; `robot_agent replay` runs it again).
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
         #[command(flatten)]
         network: protocol::net::NetworkArgs,
+    },
+    /// Replays recordings (`run --record`, `sim_team game --record`) through the
+    /// agent's logic, with the recorded parameters or those of `--config`, and
+    /// compares each frame's result with the recorded one. Exit code 1 if a
+    /// result differs while replaying with the recorded parameters.
+    ///
+    /// Example: robot_agent --config tuned.toml replay game/team1_player2.mcap
+    Replay {
+        /// MCAP files, one agent each.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Print a JSON summary per file instead of the table.
+        #[arg(long)]
+        json: bool,
     },
 }
 
 fn main() -> ExitCode {
-    robot_agent::logging::init_tracing(robot_agent::logging::NODE_DEFAULT);
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    // A node says what it does; a replay or an evaluation only what goes wrong
+    // (`RUST_LOG` overrides both).
+    robot_agent::logging::init_tracing(match cli.command {
+        Cmd::Run { .. } => robot_agent::logging::NODE_DEFAULT,
+        _ => "warn",
+    });
+    match run(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -114,12 +139,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             status_s,
             model_s,
             gamecontroller,
+            record,
             network,
         } => {
             let config = robot_agent::node::AgentConfig {
                 status_interval: seconds("--status-s", status_s)?,
                 model_interval: seconds("--model-s", model_s)?,
                 gamecontroller,
+                record,
                 ..robot_agent::node::AgentConfig::new(team, player, params)
             };
             let zenoh_config = network.config(protocol::net::Mode::Peer)?;
@@ -138,6 +165,46 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     .map_err(|e| anyhow::anyhow!("closing the session: {e}"))
             })?;
             Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Replay { files, json } => {
+            // The recorded parameters unless a configuration file is given.
+            let params = cli.config.as_ref().map(|_| params);
+            let mut differs = false;
+            if !json {
+                println!(
+                    "{:<40} {:>4} {:>6} {:>7} {:>9} {:>9} {:>10} {:>12}",
+                    "file", "team", "player", "frames", "identical", "different", "commands", "flips"
+                );
+            }
+            for file in &files {
+                let r = robot_agent::record::replay(file, params.as_ref())?;
+                differs |= r.different > 0;
+                if json {
+                    println!("{}", serde_json::to_string(&r)?);
+                    continue;
+                }
+                println!(
+                    "{:<40} {:>4} {:>6} {:>7} {:>9} {:>9} {:>4} -> {:<4} {:>4} -> {:<4}",
+                    file.display(),
+                    r.team,
+                    r.player,
+                    r.frames,
+                    r.identical,
+                    r.different,
+                    r.recorded_commands,
+                    r.replayed_commands,
+                    r.recorded_flips,
+                    r.replayed_flips
+                );
+                if let Some(tick) = r.first_different_tick {
+                    println!("  first different result at tick {tick}");
+                }
+            }
+            Ok(if differs && params.is_none() {
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
+            })
         }
         Cmd::PrintConfig => {
             print!("{}", params.to_toml());

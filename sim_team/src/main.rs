@@ -131,6 +131,12 @@ enum Cmd {
         /// real GameController does at a competition.
         #[arg(long)]
         no_gamecontroller: bool,
+        /// Team mode: every robot agent records its run to an MCAP file in this
+        /// folder (`team{t}_player{p}.mcap`; Foxglove opens them, `robot_agent
+        /// replay` runs them again). About 1.1 MB per robot and simulated second
+        /// at 320x240.
+        #[arg(long, value_name = "DIR")]
+        record: Option<PathBuf>,
         /// Field players of each team put down mirrored at kick-off.
         #[arg(long, default_value_t = 1)]
         mirrored_starts: usize,
@@ -371,6 +377,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             mode,
             real_time,
             no_gamecontroller,
+            record,
             mirrored_starts,
             falls_per_minute,
             penalties_per_minute,
@@ -411,7 +418,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             };
             let (report, team) = if mode == Mode::Team {
+                if let Some(dir) = &record {
+                    anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
+                        format!("cannot create {}", dir.display())
+                    })?;
+                }
                 let options = TeamOptions {
+                    record: record.clone(),
                     gamecontroller: !no_gamecontroller,
                     game_length_s: warm_up_s + duration_s,
                     ..TeamOptions::default()
@@ -422,6 +435,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 if real_time {
                     anyhow::bail!("--real-time needs --mode team");
+                }
+                if record.is_some() {
+                    anyhow::bail!("--record needs --mode team (the robot agents record)");
                 }
                 (play(&settings, world.venue()?, &mut on_second), None)
             };

@@ -73,6 +73,9 @@ pub struct TeamOptions {
     pub gamecontroller: bool,
     /// The game's length the GameController counts down from, seconds.
     pub game_length_s: f64,
+    /// Embedded: every agent records its run to an MCAP file in this folder
+    /// (`team{t}_player{p}.mcap`; `_2`, `_3`, ... for a restarted agent).
+    pub record: Option<std::path::PathBuf>,
 }
 
 impl Default for TeamOptions {
@@ -87,6 +90,7 @@ impl Default for TeamOptions {
             patience: Duration::from_secs(30),
             gamecontroller: true,
             game_length_s: 600.0,
+            record: None,
         }
     }
 }
@@ -130,6 +134,8 @@ pub struct TeamLink {
     /// Robots whose agent is known to run (external: seen alive).
     running: std::collections::BTreeSet<(u8, u8)>,
     gamecontroller: Option<SimGameController>,
+    /// Agents started so far, per robot (names the recordings).
+    starts: BTreeMap<(u8, u8), u32>,
 }
 
 /// How long the world waits for an answer before it sends the frame again.
@@ -231,6 +237,7 @@ impl TeamLink {
             agents: BTreeMap::new(),
             running: Default::default(),
             gamecontroller: None,
+            starts: BTreeMap::new(),
         };
         if link.router.is_some() && options.gamecontroller {
             link.gamecontroller = Some(SimGameController::new(
@@ -275,6 +282,16 @@ impl TeamLink {
                 model_interval: self.options.model_interval,
                 ..AgentConfig::new(team, player, self.options.params.clone())
             };
+            let starts = self.starts.entry((team, player)).or_default();
+            *starts += 1;
+            if let Some(dir) = &self.options.record {
+                let suffix = if *starts > 1 {
+                    format!("_{starts}")
+                } else {
+                    String::new()
+                };
+                config.record = Some(dir.join(format!("team{team}_player{player}{suffix}.mcap")));
+            }
             if let Some(gc) = &mut self.gamecontroller {
                 config.gamecontroller = Some(gc.add_robot(team, player)?);
                 config.gamecontroller_return_port = gc.return_port()?;

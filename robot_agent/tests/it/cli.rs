@@ -72,3 +72,14 @@ fn evaluate_images_prints_a_line_per_image_and_the_count_last() {
     assert_eq!(*lines.last().unwrap(), "correct 10/10");
     assert!(out.status.success());
 }
+
+#[test]
+fn replay_of_a_file_that_is_not_a_recording_says_which_file_and_exits_with_two() {
+    let path = std::env::temp_dir().join(format!("ra-cli-not-mcap-{}.mcap", std::process::id()));
+    std::fs::write(&path, b"not an mcap file at all").unwrap();
+    let out = agent().arg("replay").arg(&path).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not-mcap") && err.contains("MCAP"), "{err}");
+    std::fs::remove_file(path).ok();
+}

@@ -92,3 +92,56 @@ fn the_image_file_decoder_returns_an_image_or_an_error_for_any_bytes() {
         Ok(())
     });
 }
+
+/// A short valid recording (two frames of a tiny image).
+fn small_recording() -> Vec<u8> {
+    use robot_agent::agent::{Agent, AgentConfig, Processed};
+    use robot_agent::record::Recorder;
+    let path = std::env::temp_dir().join(format!("ra-fuzz-recording-{}.mcap", std::process::id()));
+    let config = AgentConfig::new(2, 3, RoomAwarenessParams::default());
+    let mut recorder = Recorder::create(&path, &config).expect("the recording");
+    let mut agent = Agent::new(config);
+    for k in 0..2u64 {
+        let msg = protocol::FrameInputMsg {
+            tick: k + 1,
+            width: 8,
+            height: 4,
+            yuyv: vec![100; 64],
+            pose: protocol::Pose::default(),
+            spread: 0.1,
+            reflection_share: 0.0,
+            heading_spread: 0.1,
+            head_yaw: 0.0,
+            head_pitch: 0.0,
+            odometry_rotation: 0.0,
+            fallen: false,
+            penalised: false,
+            occluders: Vec::new(),
+            ball: None,
+        };
+        recorder.input(&msg, 100 * k).expect("the recording");
+        if let Processed::New(r) = agent.input(msg, 100 * k) {
+            recorder
+                .result(&r, 100 * k, agent.last_output(), agent.room_awareness())
+                .expect("the recording");
+        }
+    }
+    recorder.finish(agent.room_awareness()).expect("the recording");
+    let bytes = std::fs::read(&path).expect("the recording");
+    std::fs::remove_file(path).ok();
+    bytes
+}
+
+#[test]
+fn the_recording_reader_replays_or_returns_an_error_for_any_bytes() {
+    let valid = small_recording();
+    assert_eq!(
+        robot_agent::record::replay_bytes(&valid, None).unwrap().identical,
+        2
+    );
+    let len = valid.len() + 64;
+    fuzz("recording", mutations(valid, len), |bytes| {
+        let _ = robot_agent::record::replay_bytes(&bytes, None);
+        Ok(())
+    });
+}

@@ -453,6 +453,63 @@ mod in_the_world {
     }
 
     #[test]
+    fn every_agent_records_its_run_and_the_recording_replays_to_the_same_result_for_every_frame() {
+        use robot_agent::frames::RobotPose;
+        use sim_team::team::TeamLink;
+        use sim_team::world::{Awareness, Plan, RobotSetup, World};
+        let dir = std::env::temp_dir().join(format!("sim-team-record-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let setups: Vec<RobotSetup> = [[-3.0, 1.0, 0.3], [-2.0, -1.0, 2.0]]
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let pose = RobotPose::new(p[0], p[1], p[2]);
+                RobotSetup {
+                    team: 0,
+                    player: k as u8 + 1,
+                    start: pose,
+                    believed_start: pose,
+                    plan: Plan::Stand,
+                    awareness: Awareness::Remote,
+                    accidents: false,
+                }
+            })
+            .collect();
+        let mut world = World::new(&world(11), Venue::procedural(11), &setups);
+        let options = TeamOptions {
+            record: Some(dir.clone()),
+            ..TeamOptions::default()
+        };
+        let mut link = TeamLink::start(options, &[0], &[(0, 1), (0, 2)]).expect("starts");
+        for k in 0..80 {
+            if k == 40 {
+                // Player 2 is mirrored: its agent flips it, and the replay must too.
+                world.robot_mut(1).expect("robot").mislocalize();
+            }
+            link.step(&mut world).expect("a tick");
+        }
+        let report = link.stop().expect("stops");
+        for player in 1..=2u8 {
+            let path = dir.join(format!("team1_player{player}.mcap"));
+            let replayed = robot_agent::record::replay(&path, None).expect("replays");
+            let agent = &report.agents[&(1, player)];
+            assert_eq!(replayed.frames, agent.frames, "{replayed:?}");
+            assert_eq!(replayed.identical, 80, "{replayed:?}");
+            assert_eq!(replayed.different, 0);
+            assert_eq!(replayed.replayed_commands, agent.commands);
+            assert!(
+                replayed.team_events > 0,
+                "team messages were recorded: {replayed:?}"
+            );
+        }
+        assert!(
+            world.robots()[1].stats.flips >= 1,
+            "the mirrored robot was flipped"
+        );
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
     fn a_mirrored_teammate_is_outvoted_takes_the_teams_model_and_nobody_is_flipped_wrongly() {
         let o = scenario::run(
             Scenario::MirroredTeammate,

@@ -1,0 +1,597 @@
+//! The robot agent's logic without I/O: what it does with each frame, each
+//! message of the team server and each GameController packet. [`crate::node`]
+//! feeds it from Zenoh and UDP; [`crate::record`] replays a recording through it,
+//! so a recorded run gives the same results again.
+
+use std::time::Duration;
+
+use protocol::{
+    decode, BallCheck, Body, CommandKind, Envelope, FrameInputMsg, FrameResult, ModelDelta, ModelSnapshot,
+    RobotStatus, TileUpdate, Verdict,
+};
+use tracing::{debug, info, warn};
+
+use crate::camera::HeadAngles;
+use crate::controller::{Command, RobotState};
+use crate::frames::RobotPose;
+use crate::histogram::PixelRect;
+use crate::image::YuyvImage;
+use crate::params::RoomAwarenessParams;
+use crate::pipeline::{FrameInput, FrameOutput, RoomAwareness};
+use crate::team::{apply, model_from_snapshot, DeltaTracker};
+
+/// The weight (count) a tile taken from the team's merged deltas starts with.
+const FILLED_TILE_COUNT: u32 = 5;
+
+/// A change of the pose between two frames beyond these is a jump (metres,
+/// radians): the verdicts on the old pose are dropped.
+const POSE_JUMP_M: f32 = 1.0;
+const POSE_JUMP_RAD: f64 = 1.0;
+
+/// How long a verdict of the server counts, seconds of frame time.
+const VERDICT_TTL_S: f64 = 2.0;
+
+/// Settings of the agent.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    pub team: u8,
+    pub player: u8,
+    pub params: RoomAwarenessParams,
+    /// Frame time between status messages and between model deltas.
+    pub status_interval: Duration,
+    pub model_interval: Duration,
+    /// How long to wait for the merged model.
+    pub query_timeout: Duration,
+    /// Where to listen for the GameController's control data (UDP, e.g.
+    /// `0.0.0.0:3838` on a robot); `None`: none, the robot software's penalised
+    /// flag alone.
+    pub gamecontroller: Option<std::net::SocketAddr>,
+    /// Port of the GameController host the status packet goes to (with each
+    /// status, once a control packet told where the GameController is).
+    pub gamecontroller_return_port: u16,
+    /// Record the run to this MCAP file ([`crate::record`]).
+    pub record: Option<std::path::PathBuf>,
+}
+
+impl AgentConfig {
+    pub fn new(team: u8, player: u8, params: RoomAwarenessParams) -> Self {
+        Self {
+            team,
+            player,
+            params,
+            status_interval: Duration::from_millis(200),
+            model_interval: Duration::from_secs(1),
+            query_timeout: Duration::from_secs(1),
+            gamecontroller: None,
+            gamecontroller_return_port: protocol::gamecontroller::RETURN_PORT,
+            record: None,
+        }
+    }
+}
+
+/// What the agent counted.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct AgentCounters {
+    pub frames: u64,
+    pub dropped_invalid: u64,
+    pub commands: u64,
+    pub merged_models_received: u64,
+    pub merged_deltas_applied: u64,
+    pub verdicts: u64,
+    /// Own models replaced by the team's after a verdict said they were mirrored.
+    pub models_replaced: u64,
+    /// Frames received again (the sender missed the answer) and answered again.
+    pub repeated_frames: u64,
+    /// GameController packets used, and ignored (another length, header or
+    /// version, or a game without this robot's team).
+    pub gamecontroller_packets: u64,
+    pub gamecontroller_ignored: u64,
+    /// Status packets sent to the GameController.
+    pub gamecontroller_returns: u64,
+}
+
+pub(crate) fn kind(c: Command) -> CommandKind {
+    match c {
+        Command::FlipPose => CommandKind::FlipPose,
+        Command::PurgeReflection => CommandKind::PurgeReflection,
+        Command::ResetOrientation => CommandKind::ResetOrientation,
+    }
+}
+
+/// One robot's agent: its room awareness and what it knows of the team.
+pub struct Agent {
+    config: AgentConfig,
+    ra: RoomAwareness,
+    deltas: DeltaTracker,
+    last_output: FrameOutput,
+    last_input: Option<FrameInputMsg>,
+    last_result: Option<FrameResult>,
+    team_support: f64,
+    /// The last verdict found this robot's ball where its teammates see it.
+    team_confirms: bool,
+    /// Frame time (ms) of the last jump of the pose: balls sent before it were
+    /// seen from another pose.
+    jumped_at_ms: u64,
+    /// Frame time of the last frame, and when the last verdict came (frame time).
+    last_time_s: f64,
+    verdict_at_s: f64,
+    sequence: u32,
+    counters: AgentCounters,
+    was_fallen: bool,
+    was_penalised: bool,
+    needs_model: bool,
+    /// The model to come replaces one the team found mirrored.
+    model_mirrored: bool,
+    /// The last verdict said this robot's model is mirrored.
+    flagged: bool,
+    /// What the GameController says: the game is being played, this robot is
+    /// penalised.
+    gc_playing: bool,
+    gc_penalised: bool,
+    /// Where the GameController's packets come from.
+    gc_host: Option<std::net::IpAddr>,
+    /// Frame time (seconds) at which the next status and model delta are due.
+    next_status_s: f64,
+    next_model_s: f64,
+}
+
+/// Whether something due at `*next` is due at `now`, and if so when next: every
+/// `interval` of frame time; a clock that jumped back (a restarted robot program,
+/// a new simulation) starts over.
+fn due(next: &mut f64, now: f64, interval: Duration) -> bool {
+    let interval = interval.as_secs_f64();
+    if now >= *next || now + interval < *next {
+        *next = now + interval;
+        true
+    } else {
+        false
+    }
+}
+
+/// `mine` with the team's statistics in the tiles it has not seen, each with
+/// little weight ([`FILLED_TILE_COUNT`]), and the team's carpet colour if it has
+/// none; and how many tiles were filled.
+fn fill_unseen(
+    mine: &crate::model::BackgroundModel,
+    team: &[TileUpdate],
+    carpet: Option<[f32; 3]>,
+) -> (crate::model::BackgroundModel, usize) {
+    let unseen: Vec<TileUpdate> = team
+        .iter()
+        .filter(|u| {
+            u.count > 0
+                && mine
+                    .tiles()
+                    .get(usize::from(u.index))
+                    .is_some_and(|t| t.count == 0)
+        })
+        .map(|u| TileUpdate {
+            count: u.count.min(FILLED_TILE_COUNT),
+            ..*u
+        })
+        .collect();
+    let mut model = mine.clone();
+    apply(&mut model, &unseen);
+    if model.carpet().is_none() {
+        model.set_carpet(carpet);
+    }
+    (model, unseen.len())
+}
+
+/// What became of an input frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Processed {
+    /// Processed: its result.
+    New(FrameResult),
+    /// The same tick again (a lock-step sender missed the answer): the same
+    /// answer, the frame not processed twice.
+    Repeated(FrameResult),
+    /// Not usable (image of the wrong size).
+    Invalid,
+}
+
+impl Agent {
+    pub fn new(config: AgentConfig) -> Self {
+        Self {
+            ra: RoomAwareness::new(&config.params),
+            deltas: DeltaTracker::new(),
+            last_output: FrameOutput::default(),
+            last_input: None,
+            last_result: None,
+            team_support: 0.0,
+            team_confirms: false,
+            jumped_at_ms: 0,
+            last_time_s: 0.0,
+            verdict_at_s: f64::NEG_INFINITY,
+            sequence: 0,
+            counters: AgentCounters::default(),
+            was_fallen: false,
+            was_penalised: false,
+            needs_model: true,
+            model_mirrored: false,
+            flagged: false,
+            gc_playing: true,
+            gc_penalised: false,
+            gc_host: None,
+            next_status_s: f64::NEG_INFINITY,
+            next_model_s: f64::NEG_INFINITY,
+            config,
+        }
+    }
+
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    pub fn counters(&self) -> &AgentCounters {
+        &self.counters
+    }
+
+    pub fn room_awareness(&self) -> &RoomAwareness {
+        &self.ra
+    }
+
+    /// What the room awareness made of the latest frame.
+    pub fn last_output(&self) -> &FrameOutput {
+        &self.last_output
+    }
+
+    /// The latest frame's input.
+    pub fn last_input(&self) -> Option<&FrameInputMsg> {
+        self.last_input.as_ref()
+    }
+
+    /// Where the GameController's packets come from, once one was used.
+    pub fn gamecontroller_host(&self) -> Option<std::net::IpAddr> {
+        self.gc_host
+    }
+
+    pub fn set_gamecontroller_host(&mut self, host: std::net::IpAddr) {
+        self.gc_host = Some(host);
+    }
+
+    pub fn count_gamecontroller_return(&mut self) {
+        self.counters.gamecontroller_returns += 1;
+    }
+
+    /// A frame captured at `time_ms` on the robot's clock.
+    pub fn input(&mut self, msg: FrameInputMsg, time_ms: u64) -> Processed {
+        if let Some(last) = self.last_result.filter(|r| msg.tick != 0 && r.tick == msg.tick) {
+            self.counters.repeated_frames += 1;
+            return Processed::Repeated(last);
+        }
+        match self.frame(msg, time_ms as f64 * 1e-3) {
+            Some(result) => {
+                self.last_result = Some(result);
+                if result.command.is_some() {
+                    self.counters.commands += 1;
+                }
+                Processed::New(result)
+            }
+            None => Processed::Invalid,
+        }
+    }
+
+    /// A message the node could not use (another kind, or undecodable).
+    pub fn count_invalid(&mut self) {
+        self.counters.dropped_invalid += 1;
+    }
+
+    /// Whether the team's model should be asked for now (once per need).
+    pub fn take_model_request(&mut self) -> bool {
+        std::mem::take(&mut self.needs_model)
+    }
+
+    /// Whether a status is due at the latest frame's time.
+    pub fn status_due(&mut self) -> bool {
+        due(
+            &mut self.next_status_s,
+            self.last_time_s,
+            self.config.status_interval,
+        )
+    }
+
+    /// The tiles learned since the last delta, if a delta is due at the latest
+    /// frame's time.
+    pub fn model_delta_due(&mut self) -> Option<ModelDelta> {
+        if due(
+            &mut self.next_model_s,
+            self.last_time_s,
+            self.config.model_interval,
+        ) {
+            self.deltas.delta(self.ra.own_model())
+        } else {
+            None
+        }
+    }
+
+    /// A reply to the query for the merged model (the envelope's bytes); `true`
+    /// if it was used.
+    pub fn model_reply(&mut self, payload: &[u8]) -> bool {
+        let team = self.config.team;
+        let s = match decode(payload, team) {
+            Ok(Envelope {
+                body: Body::ModelSnapshot(s),
+                ..
+            }) => s,
+            Ok(_) => {
+                self.counters.dropped_invalid += 1;
+                return false;
+            }
+            Err(e) => {
+                self.counters.dropped_invalid += 1;
+                debug!(error = %e, "invalid reply");
+                return false;
+            }
+        };
+        self.snapshot(&s)
+    }
+
+    fn snapshot(&mut self, s: &ModelSnapshot) -> bool {
+        let model = match model_from_snapshot(s, &self.config.params.tiles) {
+            Ok(model) if model.known_tiles() > 0 => model,
+            Ok(_) => return false,
+            Err(e) => {
+                warn!(error = %e, "merged model refused");
+                return false;
+            }
+        };
+        let used = if self.model_mirrored {
+            self.ra.replace_mirrored_model(model, self.last_time_s)
+        } else if self.ra.model().known_tiles() == 0 {
+            self.ra.set_model(model)
+        } else {
+            // After a fall or a penalty its own model is still good: the team's
+            // fills only what it has not seen.
+            let (own, _) = fill_unseen(self.ra.model(), &s.tiles, model.carpet());
+            self.ra.set_model(own)
+        };
+        if used.is_err() {
+            return false;
+        }
+        self.counters.merged_models_received += 1;
+        if self.model_mirrored {
+            self.counters.models_replaced += 1;
+        }
+        self.model_mirrored = false;
+        info!(tiles = s.tiles.len(), "merged model received");
+        true
+    }
+
+    /// The query for the merged model gave nothing usable.
+    pub fn no_model(&mut self) {
+        debug!("no merged model; learning alone");
+        if self.model_mirrored {
+            // The next verdict that says so asks again.
+            self.model_mirrored = false;
+            self.flagged = false;
+        }
+    }
+
+    /// A merged-model delta of the team server (the envelope's bytes): the
+    /// team's statistics fill the tiles this robot knows nothing of, with little
+    /// weight (a tile looks a little different from every place on the field,
+    /// and once the robot sees it, its own view should win quickly).
+    pub fn merged_delta(&mut self, payload: &[u8]) {
+        let Ok(Envelope {
+            body: Body::ModelDelta(d),
+            ..
+        }) = decode(payload, self.config.team)
+        else {
+            return;
+        };
+        if !crate::team::same_geometry(&d.geometry, &self.config.params.tiles) {
+            return;
+        }
+        let (model, filled) = fill_unseen(self.ra.model(), &d.tiles, d.carpet);
+        if filled == 0 {
+            return;
+        }
+        if self.ra.set_model(model).is_ok() {
+            self.counters.merged_deltas_applied += 1;
+        }
+    }
+
+    /// A verdict of the team server (the envelope's bytes).
+    pub fn verdict(&mut self, payload: &[u8]) {
+        let Ok(Envelope {
+            body: Body::Verdict(v),
+            ..
+        }) = decode(payload, self.config.team)
+        else {
+            return;
+        };
+        self.judged(&v);
+    }
+
+    fn judged(&mut self, v: &Verdict) {
+        if v.player != self.config.player {
+            return;
+        }
+        self.counters.verdicts += 1;
+        if v.model_mirrored && !self.flagged {
+            // The team says this robot learned the room turned: its own model is
+            // no good; the team's replaces it.
+            info!("the team server says this robot's model is mirrored; taking the team's");
+            self.needs_model = true;
+            self.model_mirrored = true;
+        }
+        self.flagged = v.model_mirrored;
+        if v.ball_time_ms >= self.jumped_at_ms {
+            self.team_support = f64::from(v.mirrored_support);
+            self.team_confirms = v.ball == BallCheck::Agrees;
+            self.verdict_at_s = self.last_time_s;
+        }
+    }
+
+    /// The team server's liveliness token appeared (`true`) or went.
+    pub fn server_presence(&mut self, present: bool) {
+        if present {
+            // The server is (back) up: it gets the whole model again, and a robot
+            // still without a model asks for the team's.
+            info!("team server present");
+            self.deltas.resend_all();
+            self.needs_model = self.ra.model().known_tiles() == 0;
+        } else {
+            info!("team server absent; working alone");
+        }
+    }
+
+    /// The envelope of a message this agent sends (its sequence number, the
+    /// frames' clock).
+    pub fn envelope(&mut self, body: Body) -> Envelope {
+        self.sequence = self.sequence.wrapping_add(1);
+        // The frames' clock (the robot's), so that the server's verdicts can
+        // name the ball they judged.
+        Envelope::new(
+            self.config.team,
+            self.config.player,
+            self.sequence,
+            (self.last_time_s.max(0.0) * 1000.0).round() as u64,
+            body,
+        )
+    }
+
+    /// One frame, captured at `time_s` on the robot's clock, through the room
+    /// awareness.
+    fn frame(&mut self, msg: FrameInputMsg, time_s: f64) -> Option<FrameResult> {
+        let Ok(image) = YuyvImage::new(msg.width, msg.height, &msg.yuyv) else {
+            self.counters.dropped_invalid += 1;
+            return None;
+        };
+        let occluders: Vec<PixelRect> = msg
+            .occluders
+            .iter()
+            .map(|r| PixelRect {
+                u0: r.u0,
+                v0: r.v0,
+                u1: r.u1,
+                v1: r.v1,
+            })
+            .collect();
+        let pose = RobotPose::new(
+            f64::from(msg.pose.x),
+            f64::from(msg.pose.y),
+            f64::from(msg.pose.theta),
+        );
+        let head = HeadAngles {
+            yaw: f64::from(msg.head_yaw),
+            pitch: f64::from(msg.head_pitch),
+        };
+        // A verdict is about the pose the robot had when it sent its ball: after a
+        // jump of the pose (a flip, a reset, a robot put down elsewhere) it no
+        // longer applies.
+        if let Some(last) = &self.last_input {
+            let moved = (last.pose.x - msg.pose.x).hypot(last.pose.y - msg.pose.y);
+            let turned = crate::frames::normalize_angle(f64::from(last.pose.theta - msg.pose.theta)).abs();
+            if moved > POSE_JUMP_M || turned > POSE_JUMP_RAD {
+                self.verdict_at_s = f64::NEG_INFINITY;
+                self.jumped_at_ms = (time_s.max(0.0) * 1000.0).round() as u64;
+            }
+        }
+        let fresh = (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S;
+        let input = FrameInput {
+            odometry_rotation: f64::from(msg.odometry_rotation),
+            occluders: &occluders,
+            state: RobotState {
+                fallen: msg.fallen,
+                penalised: msg.penalised,
+                localization_spread: f64::from(msg.spread),
+                reflection_share: f64::from(msg.reflection_share),
+                heading_spread: f64::from(msg.heading_spread),
+                // A verdict holds for a while; a silent server says nothing.
+                team_mirrored_support: if fresh { self.team_support } else { 0.0 },
+                team_confirms_pose: fresh && self.team_confirms,
+            },
+            ..FrameInput::new(time_s, image, pose, head)
+        };
+        self.last_time_s = time_s;
+        // No learning while penalised or while the game is not being played.
+        self.ra
+            .set_training_enabled(!msg.penalised && !self.gc_penalised && self.gc_playing);
+        let out = self.ra.update(&input);
+        self.counters.frames += 1;
+        // Getting up, coming back from a penalty: ask the team.
+        if (self.was_fallen && !msg.fallen) || (self.was_penalised && !msg.penalised) {
+            self.needs_model = true;
+        }
+        self.was_fallen = msg.fallen;
+        self.was_penalised = msg.penalised;
+        self.last_output = out;
+        let result = FrameResult {
+            tick: msg.tick,
+            confidence_current: out.confidences.current.clamp(0.0, 1.0) as f32,
+            confidence_mirrored: out.confidences.mirrored.clamp(0.0, 1.0) as f32,
+            command: out.command.map(kind),
+            trained: out.trained,
+        };
+        self.last_input = Some(msg);
+        Some(result)
+    }
+
+    /// A GameController control packet.
+    /// A GameController control packet; `true` if it was used.
+    pub fn gamecontroller(&mut self, bytes: &[u8]) -> bool {
+        let data = match protocol::gamecontroller::ControlData::parse(bytes) {
+            Ok(d) => d,
+            Err(e) => {
+                self.counters.gamecontroller_ignored += 1;
+                debug!(error = %e, "GameController packet ignored");
+                return false;
+            }
+        };
+        let Some(penalty) = data.penalty(self.config.team, self.config.player) else {
+            // Another game's packet.
+            self.counters.gamecontroller_ignored += 1;
+            return false;
+        };
+        self.counters.gamecontroller_packets += 1;
+        self.gc_playing = data.state == protocol::gamecontroller::GameState::Playing;
+        let penalised = penalty != 0;
+        if self.gc_penalised && !penalised {
+            // Back from a penalty: the team's model.
+            self.needs_model = true;
+        }
+        self.gc_penalised = penalised;
+        true
+    }
+
+    /// The status from the latest frame.
+    pub fn status(&self) -> Option<RobotStatus> {
+        let msg = self.last_input.as_ref()?;
+        Some(RobotStatus {
+            pose: msg.pose,
+            spread: msg.spread,
+            confidence_current: self.last_output.confidences.current.clamp(0.0, 1.0) as f32,
+            confidence_mirrored: self.last_output.confidences.mirrored.clamp(0.0, 1.0) as f32,
+            fallen: msg.fallen,
+            penalised: msg.penalised,
+            model_version: self
+                .ra
+                .model()
+                .tiles()
+                .iter()
+                .map(|t| t.count)
+                .fold(0u32, u32::saturating_add),
+        })
+    }
+}
+
+/// The status packet for the GameController from the latest frame's state.
+pub fn return_data(config: &AgentConfig, msg: &FrameInputMsg) -> protocol::gamecontroller::ReturnData {
+    let (ball_age, ball) = match msg.ball {
+        Some(b) => (
+            b.age_ms as f32 / 1000.0,
+            [b.relative[0] * 1000.0, b.relative[1] * 1000.0],
+        ),
+        None => (-1.0, [0.0, 0.0]),
+    };
+    protocol::gamecontroller::ReturnData {
+        player: config.player,
+        team: config.team,
+        fallen: msg.fallen,
+        pose: [msg.pose.x * 1000.0, msg.pose.y * 1000.0, msg.pose.theta],
+        ball_age,
+        ball,
+    }
+}
