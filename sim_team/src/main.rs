@@ -1,7 +1,6 @@
 //! `sim_team`: the simulated SPL team: renders what a robot's top camera sees, runs
 //! the paper's experiments side by side with this project's modes, and plays games.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -290,6 +289,19 @@ fn main() -> ExitCode {
     }
 }
 
+/// A progress bar on stderr; hidden when stderr is not a terminal (a log, a
+/// pipe, CI), so only the results reach files.
+fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg:<28} [{bar:30}] {pos}/{len}  {elapsed} elapsed, eta {eta}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what.to_string());
+    bar
+}
+
 fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
@@ -410,13 +422,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     ..world.params()?
                 },
             };
-            let progress = std::io::stderr().is_terminal();
+            let bar = progress_bar(duration_s.round() as u64, "game, simulated s");
             let started = std::time::Instant::now();
-            let mut on_second = |t: f64| {
-                if progress {
-                    eprint!("\rgame: {t:.0}/{duration_s:.0} s   ");
-                }
-            };
+            let mut on_second = |t: f64| bar.set_position(t.round() as u64);
             let (report, team) = if mode == Mode::Team {
                 if let Some(dir) = &record {
                     anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
@@ -441,9 +449,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 (play(&settings, world.venue()?, &mut on_second), None)
             };
-            if progress {
-                eprint!("\r\x1b[K");
-            }
+            bar.finish_and_clear();
             let wall = started.elapsed().as_secs_f64();
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
@@ -538,7 +544,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 world: world.params()?,
                 ..Protocol::default()
             };
-            let progress = std::io::stderr().is_terminal();
             let started = std::time::Instant::now();
             let mut rows = Vec::new();
             for &t in &tests {
@@ -552,13 +557,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 for &m in &modes {
                     let awareness = m.awareness()?;
                     let options = TeamOptions::default();
-                    let done = std::sync::atomic::AtomicUsize::new(0);
-                    let on_done = |_: usize| {
-                        let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                        if progress {
-                            eprint!("\r{} {}: trial {k}/{n}   ", m.name(), t.name());
-                        }
-                    };
+                    let bar = progress_bar(n as u64, &format!("{} {}, trials", m.name(), t.name()));
+                    let on_done = |_: usize| bar.inc(1);
                     let trial = |i: usize| {
                         if m == Mode::Team {
                             run_team_trial(t, &protocol, &venue, &options, i, n)
@@ -567,9 +567,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         }
                     };
                     let outcomes = run_trials(n, jobs, &trial, &on_done)?;
-                    if progress {
-                        eprint!("\r\x1b[K");
-                    }
+                    bar.finish_and_clear();
                     rows.push(summarize(m, t, &outcomes));
                 }
             }
@@ -638,22 +636,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 world: world.params()?,
                 ..ScenarioSettings::default()
             };
-            let progress = std::io::stderr().is_terminal();
             let started = std::time::Instant::now();
             let mut rows = Vec::new();
             for &name in &names {
-                let done = std::sync::atomic::AtomicUsize::new(0);
-                let on_done = |_: usize| {
-                    let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                    if progress {
-                        eprint!("\r{}: trial {k}/{trials}   ", name.name());
-                    }
-                };
+                let bar = progress_bar(trials as u64, &format!("{}, trials", name.name()));
+                let on_done = |_: usize| bar.inc(1);
                 let trial = |i: usize| scenario::run(name, &settings, &venue, &options, i);
                 let outcomes = run_trials(trials, jobs, &trial, &on_done)?;
-                if progress {
-                    eprint!("\r\x1b[K");
-                }
+                bar.finish_and_clear();
                 rows.push(scenario::summarize(name, &outcomes));
             }
             let footer = format!(
