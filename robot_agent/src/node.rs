@@ -1,9 +1,11 @@
 //! The robot agent's Zenoh node: takes camera frames with the robot's state from
 //! the robot's own software (`robot/{player}/input`), runs the room awareness on
-//! them, and talks to the team server. It only wires data; the algorithm is
-//! [`RoomAwareness`].
+//! them, and talks to the team server. It only wires data: what the agent does
+//! with each frame and message is [`crate::agent::Agent`] (no I/O), the algorithm
+//! [`crate::pipeline::RoomAwareness`]; with `record`, everything it hands the
+//! agent goes to an MCAP file too ([`crate::record`]).
 //!
-//! * every frame: a [`FrameResult`] on `robot/{player}/output`, and the command, if
+//! * every frame: a [`protocol::FrameResult`] on `robot/{player}/output`, and the command, if
 //!   any, on `robot/{player}/command`;
 //! * every `status_interval` of frame time: the status (and the ball, if seen) on
 //!   `robot/{player}/status|ball`;
