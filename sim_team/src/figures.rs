@@ -263,34 +263,23 @@ pub fn write_figures(out: &Path, venue: &Venue, settings: &FigureSettings) -> an
         &mut written,
     )?;
     let paper = RoomAwarenessParams::paper()?;
-    let rec = trial(
-        Test::HeadOnly,
-        &paper,
-        settings,
-        venue,
-        &mut |_| Ok(()),
-        &mut |_| Ok(()),
-    )?;
-    history(
-        &rec,
-        "Head-only trial, the room awareness as published: mirrored at t = 0",
-        &out.join("confidence_head_only_paper"),
-        &mut written,
-    )?;
-    let rec = trial(
-        Test::Walking,
-        &ours,
-        settings,
-        venue,
-        &mut |_| Ok(()),
-        &mut |_| Ok(()),
-    )?;
-    history(
-        &rec,
-        "Walking trial (penalty mark to penalty mark and back), this project's defaults",
-        &out.join("confidence_walking"),
-        &mut written,
-    )?;
+    for (test, params, title, stem) in [
+        (
+            Test::HeadOnly,
+            &paper,
+            "Head-only trial, the room awareness as published: mirrored at t = 0",
+            "confidence_head_only_paper",
+        ),
+        (
+            Test::Walking,
+            &ours,
+            "Walking trial (penalty mark to penalty mark and back), this project's defaults",
+            "confidence_walking",
+        ),
+    ] {
+        let rec = trial(test, params, settings, venue, &mut |_| Ok(()), &mut |_| Ok(()))?;
+        history(&rec, title, &out.join(stem), &mut written)?;
+    }
     Ok(written)
 }
 
