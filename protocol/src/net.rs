@@ -209,3 +209,8 @@ pub async fn ctrl_c() {
 pub fn free_loopback_port() -> std::io::Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
 }
+
+/// A UDP port on 127.0.0.1 that was free a moment ago.
+pub fn free_loopback_udp_port() -> std::io::Result<u16> {
+    Ok(std::net::UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
+}

@@ -156,6 +156,47 @@ pub fn trial_world(world: &WorldParams, index: usize) -> WorldParams {
     }
 }
 
+/// The world of trial `index` of `trials` with its one robot, at its start pose
+/// beside the field (returned too), its room awareness as given.
+pub fn single_robot_world(
+    world: &WorldParams,
+    venue: &Venue,
+    index: usize,
+    trials: usize,
+    awareness: Awareness,
+) -> (World, RobotPose) {
+    let start = start_pose(index, trials);
+    let world = World::new(
+        &trial_world(world, index),
+        venue.clone(),
+        &[RobotSetup {
+            team: 0,
+            player: 1,
+            start,
+            believed_start: start,
+            plan: Plan::Stand,
+            awareness,
+            accidents: false,
+        }],
+    );
+    (world, start)
+}
+
+/// The protocol's mirroring of robot 0, which started at `start`: its
+/// self-localization is set to the mirrored pose; in the walking test it then
+/// walks, in the frame of its belief, from the penalty position of the half it
+/// believes it is in to the other and back.
+pub fn mirror_robot(world: &mut World, test: Test, start: RobotPose) {
+    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
+    let far = [-near[0], 0.0];
+    if let Some(r) = world.robot_mut(0) {
+        r.mislocalize();
+        if test == Test::Walking {
+            r.plan = Plan::Route(vec![near, far, near]);
+        }
+    }
+}
+
 /// Runs trial `index` of `trials` with the room awareness (if any) in the world.
 pub fn run_trial(
     test: Test,
@@ -165,20 +206,8 @@ pub fn run_trial(
     index: usize,
     trials: usize,
 ) -> TrialOutcome {
-    let start = start_pose(index, trials);
-    let mut world = World::new(
-        &trial_world(&protocol.world, index),
-        venue.clone(),
-        &[RobotSetup {
-            team: 0,
-            player: 1,
-            start,
-            believed_start: start,
-            plan: Plan::Stand,
-            awareness: awareness.cloned().into(),
-            accidents: false,
-        }],
-    );
+    let (mut world, start) =
+        single_robot_world(&protocol.world, venue, index, trials, awareness.cloned().into());
     match score_trial::<std::convert::Infallible>(test, protocol, &mut world, start, &mut |w| {
         w.step();
         Ok(())
@@ -242,22 +271,13 @@ fn score_trial<E>(
     start: RobotPose,
     step: &mut dyn FnMut(&mut World) -> Result<(), E>,
 ) -> Result<TrialOutcome, E> {
-    // The route, in the frame of the robot's belief after the mirroring: from the
-    // penalty position of the half it believes it is in to the other and back.
-    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
-    let far = [-near[0], 0.0];
     let rate_hz = world.params().rate_hz;
     let learn_steps = (protocol.learn_s * rate_hz).round() as u64;
     for _ in 0..learn_steps {
         step(world)?;
     }
     let t0 = world.time();
-    if let Some(r) = world.robot_mut(0) {
-        r.mislocalize();
-        if test == Test::Walking {
-            r.plan = Plan::Route(vec![near, far, near]);
-        }
-    }
+    mirror_robot(world, test, start);
     let mut commands = Vec::new();
     let mut wrong_signals = 0;
     let mut last_signal: Option<(f64, Command)> = None;

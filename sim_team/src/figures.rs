@@ -25,10 +25,10 @@ use robot_agent::pictures::{
 };
 use robot_agent::RoomAwarenessParams;
 
-use crate::experiment::{start_pose, trial_world, Test};
+use crate::experiment::{mirror_robot, single_robot_world, Test};
 use crate::field::{dims, line_segments};
 use crate::venue::Venue;
-use crate::world::{Awareness, EventKind, Plan, RobotSetup, World, WorldParams};
+use crate::world::{Awareness, EventKind, World, WorldParams};
 
 /// Settings of the figures' trials.
 #[derive(Clone, Debug)]
@@ -72,19 +72,12 @@ fn trial(
     at_learned: &mut dyn FnMut(&World) -> anyhow::Result<()>,
     after_mirroring: &mut dyn FnMut(&World) -> anyhow::Result<()>,
 ) -> anyhow::Result<Recording> {
-    let start = start_pose(0, 2);
-    let mut world = World::new(
-        &trial_world(&settings.world, 0),
-        venue.clone(),
-        &[RobotSetup {
-            team: 0,
-            player: 1,
-            start,
-            believed_start: start,
-            plan: Plan::Stand,
-            awareness: Awareness::Local(Box::new(params.clone())),
-            accidents: false,
-        }],
+    let (mut world, start) = single_robot_world(
+        &settings.world,
+        venue,
+        0,
+        2,
+        Awareness::Local(Box::new(params.clone())),
     );
     let rate = world.params().rate_hz;
     let learn_steps = (settings.learn_s * rate).round() as u64;
@@ -126,14 +119,7 @@ fn trial(
         record(&mut world, &mut rec);
     }
     at_learned(&world)?;
-    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
-    let far = [-near[0], 0.0];
-    if let Some(r) = world.robot_mut(0) {
-        r.mislocalize();
-        if test == Test::Walking {
-            r.plan = Plan::Route(vec![near, far, near]);
-        }
-    }
+    mirror_robot(&mut world, test, start);
     let after = if test == Test::Walking {
         settings.after_walking_s
     } else {

@@ -96,10 +96,7 @@ impl SimGameController {
     /// A free loopback port for the control data of (team number, player); the
     /// robot's agent listens there.
     pub fn add_robot(&mut self, team: u8, player: u8) -> anyhow::Result<SocketAddr> {
-        let port = UdpSocket::bind("127.0.0.1:0")
-            .and_then(|s| s.local_addr())
-            .context("no free loopback UDP port")?
-            .port();
+        let port = protocol::net::free_loopback_udp_port().context("no free loopback UDP port")?;
         let addr = SocketAddr::from(([127, 0, 0, 1], port));
         self.targets.insert((team, player), addr);
         Ok(addr)

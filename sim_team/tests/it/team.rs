@@ -666,10 +666,10 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
     .await
     .expect("in time")
     .expect("subscriber");
-    let gc_addr: std::net::SocketAddr = {
-        let probe = std::net::UdpSocket::bind("127.0.0.1:0").expect("udp");
-        probe.local_addr().expect("addr")
-    };
+    let gc_addr = std::net::SocketAddr::from((
+        [127, 0, 0, 1],
+        protocol::net::free_loopback_udp_port().expect("a free UDP port"),
+    ));
     let session = open(
         NetworkArgs::loopback(Mode::Peer, None, Some(endpoint)),
         Mode::Peer,
