@@ -75,26 +75,108 @@ struct FigureAt {
     colour: [u8; 3],
 }
 
+/// The spectators of one frame, grouped by wall, with an index along each wall:
+/// bit `k` of a bin is set when the wall's `k`-th figure overlaps the bin, so a
+/// ray that meets a wall tests only the figures near where it hits.
+#[derive(Clone, Debug, Default)]
+struct Spectators {
+    figures: Vec<FigureAt>,
+    /// `figures[a..b]` stand in front of wall `i` for `ranges[i] = (a, b)`.
+    ranges: Vec<(usize, usize)>,
+    /// [`Self::BINS`] bins per wall; empty when a wall has more than 64 figures
+    /// (then every figure of the wall is tested).
+    bins: Vec<u64>,
+}
+
+impl Spectators {
+    const BINS: usize = 64;
+
+    /// Where the venue's walking spectators are in this frame.
+    fn place(&mut self, venue: &Venue, fx: &Effects, index: bool) {
+        self.figures.clear();
+        let present = (fx.spectators.clamp(0.0, 1.0) * venue.figures.len() as f64).round() as usize;
+        for f in venue.figures.iter().take(present) {
+            let (s0, s1) = f.span_at(fx.time);
+            self.figures.push(FigureAt {
+                wall: f.wall,
+                s0,
+                s1,
+                bottom: f.bottom,
+                top: f.top,
+                colour: f.colour,
+            });
+        }
+        // A stable sort: each wall's figures keep the venue's order (the first
+        // one listed is in front).
+        self.figures.sort_by_key(|f| f.wall);
+        self.ranges.clear();
+        let mut start = 0;
+        for w in 0..venue.walls.len() {
+            let end = start + self.figures[start..].iter().take_while(|f| f.wall == w).count();
+            self.ranges.push((start, end));
+            start = end;
+        }
+        self.bins.clear();
+        if index && self.ranges.iter().all(|(a, b)| b - a <= 64) {
+            self.bins.resize(venue.walls.len() * Self::BINS, 0);
+            let n = Self::BINS as f64;
+            for (w, &(a, b)) in self.ranges.iter().enumerate() {
+                for (k, f) in self.figures[a..b].iter().enumerate() {
+                    // Bins that overlap [s0, s1), widened by one for rounding.
+                    let lo = ((f.s0 * n).floor() - 1.0).clamp(0.0, n - 1.0) as usize;
+                    let hi = ((f.s1 * n).floor() + 1.0).clamp(0.0, n - 1.0) as usize;
+                    for bin in &mut self.bins[w * Self::BINS..][lo..=hi] {
+                        *bin |= 1 << k;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The figure in front of wall `wall` at `s` along it and height `z`.
+    #[inline(always)]
+    fn at(&self, wall: usize, s: f64, z: f64) -> Option<&FigureAt> {
+        let (a, b) = self.ranges.get(wall).copied().unwrap_or((0, 0));
+        let figures = &self.figures[a..b];
+        let hit = |f: &&FigureAt| (f.s0..f.s1).contains(&s) && (f.bottom..f.top).contains(&z);
+        if self.bins.is_empty() {
+            return figures.iter().find(hit);
+        }
+        let bin = ((s * Self::BINS as f64) as i32).clamp(0, Self::BINS as i32 - 1) as usize;
+        let mut mask = self.bins[wall * Self::BINS + bin];
+        while mask != 0 {
+            let f = &figures[mask.trailing_zeros() as usize];
+            if hit(&f) {
+                return Some(f);
+            }
+            mask &= mask - 1;
+        }
+        None
+    }
+}
+
 /// Renders images at one resolution.
 #[derive(Clone, Debug)]
 pub struct Renderer {
     intrinsics: Intrinsics,
     floor_map: &'static FloorMap,
     /// Scratch: the spectators, the objects and those of the current row.
-    figures: Vec<FigureAt>,
-    /// `figures[a..b]` stand in front of wall `i` for `figure_ranges[i] = (a, b)`.
-    figure_ranges: Vec<(usize, usize)>,
+    spectators: Spectators,
     objects: Vec<Object>,
     active: Vec<Object>,
     planes: Vec<WallPlane>,
-    /// The colour and distance of each ray of the current row that ends on the
-    /// open floor.
-    row_colours: Vec<Option<([u8; 3], f64)>>,
+    row_planes: Vec<WallPlane>,
+    /// The colour of each pixel of the current row and the distance to what it
+    /// shows.
+    row_colours: Vec<[u8; 3]>,
+    row_dists: Vec<f64>,
     /// A floor rectangle around the camera that no wall or panorama overhangs,
     /// for the current frame.
     open_floor: Option<[f64; 4]>,
-    /// Turns the open-floor shortcut off (for the test that it changes nothing).
-    disable_open_floor: bool,
+    /// Turns every shortcut off (for the tests that they change no pixel): no
+    /// open floor, every wall and spectator tested for every ray, every object
+    /// for every pixel.
+    exhaustive: bool,
     /// Camera-frame ray components: `(cx − u) / fx` per column, `(cy − v) / fy`
     /// per row (the ray through a pixel is `[1, column, row]`).
     columns: Vec<f64>,
@@ -116,14 +198,15 @@ impl Renderer {
         Self {
             intrinsics,
             floor_map: FloorMap::shared(),
-            figures: Vec::new(),
-            figure_ranges: Vec::new(),
+            spectators: Spectators::default(),
             objects: Vec::new(),
             active: Vec::new(),
             planes: Vec::new(),
+            row_planes: Vec::new(),
             row_colours: Vec::new(),
+            row_dists: Vec::new(),
             open_floor: None,
-            disable_open_floor: false,
+            exhaustive: false,
             columns,
             rows,
             carpet: rgb_to_ycbcr_u8([40, 120, 50]),
@@ -157,36 +240,20 @@ impl Renderer {
             camera.rotate([0.0, 1.0, 0.0]),
             camera.rotate([0.0, 0.0, 1.0]),
         ];
-        let mut figures = std::mem::take(&mut self.figures);
-        figures.clear();
-        let present = (fx.spectators.clamp(0.0, 1.0) * venue.figures.len() as f64).round() as usize;
-        for f in venue.figures.iter().take(present) {
-            let (s0, s1) = f.span_at(fx.time);
-            figures.push(FigureAt {
-                wall: f.wall,
-                s0,
-                s1,
-                bottom: f.bottom,
-                top: f.top,
-                colour: f.colour,
-            });
-        }
-        // Grouped by wall, so a ray that meets a wall checks only its figures.
-        figures.sort_by_key(|f| f.wall);
-        let mut figure_ranges = std::mem::take(&mut self.figure_ranges);
-        figure_ranges.clear();
-        let mut start = 0;
-        for w in 0..venue.walls.len() {
-            let end = start + figures[start..].iter().take_while(|f| f.wall == w).count();
-            figure_ranges.push((start, end));
-            start = end;
-        }
+        let mut spectators = std::mem::take(&mut self.spectators);
+        spectators.place(venue, fx, !self.exhaustive);
         // The objects on the field with their screen rectangles.
         let mut objects = std::mem::take(&mut self.objects);
         objects.clear();
         let intr = &self.intrinsics;
+        let exhaustive = self.exhaustive;
         let mut add = |shape: Shape, lo: [f64; 3], hi: [f64; 3]| {
-            if let Some([u0, u1, v0, v1]) = screen_rect(intr, camera, lo, hi) {
+            let rect = if exhaustive {
+                Some([0, intr.width, 0, intr.height])
+            } else {
+                screen_rect(intr, camera, lo, hi)
+            };
+            if let Some([u0, u1, v0, v1]) = rect {
                 objects.push(Object {
                     shape,
                     u0,
@@ -245,39 +312,44 @@ impl Renderer {
                 ),
             }
         }
-        self.open_floor = if self.disable_open_floor {
+        self.open_floor = if self.exhaustive {
             None
         } else {
             open_floor(venue, origin)
         };
         let mut active = std::mem::take(&mut self.active);
-        let mut row_colours = std::mem::take(&mut self.row_colours);
-        row_colours.resize(w as usize, None);
+        let mut colours = std::mem::take(&mut self.row_colours);
+        colours.resize(w as usize, [0; 3]);
+        let mut dists = std::mem::take(&mut self.row_dists);
+        dists.resize(w as usize, 0.0);
         let mut planes = std::mem::take(&mut self.planes);
         planes.clear();
-        for wall in &venue.walls {
+        for (index, wall) in venue.walls.iter().enumerate() {
             let (ex, ey) = (wall.to[0] - wall.from[0], wall.to[1] - wall.from[1]);
             let inv_len2 = 1.0 / (ex * ex + ey * ey).max(1e-12);
             let (fx0, fy0) = (wall.from[0] - origin[0], wall.from[1] - origin[1]);
+            let (tx0, ty0) = (wall.to[0] - origin[0], wall.to[1] - origin[1]);
+            let num = -ey * fx0 + ex * fy0;
+            // The normal towards the camera's side negated, so that a ray meets the
+            // plane ahead exactly when `n · d > 0` (negation is exact).
+            let sign = if num < 0.0 { -1.0 } else { 1.0 };
             planes.push(WallPlane {
-                nx: -ey,
-                ny: ex,
-                num: -ey * fx0 + ex * fy0,
+                index,
+                nx: sign * -ey,
+                ny: sign * ex,
+                num: sign * num,
                 ex,
                 ey,
                 inv_len2,
                 s_origin: (-fx0 * ex - fy0 * ey) * inv_len2,
                 bottom: wall.bottom,
                 top: wall.top,
+                arc: Arc::of_segment([fx0, fy0], [tx0, ty0]),
             });
         }
-        let mut noise = fx.noise_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        let q8 = |v: f64| (v * 256.0).round() as i64;
-        let gain_q = q8(fx.gain);
-        let chroma_q = q8(fx.gain.sqrt());
-        let wb_q = [q8(fx.white_balance[0]), q8(fx.white_balance[1])];
-        // Half the width of the uniform noise, in 1/256 levels: sqrt(3) sigma.
-        let noise_q = q8(fx.noise.max(0.0) * 3.0f64.sqrt());
+        let mut row_planes = std::mem::take(&mut self.row_planes);
+        let tone = Tone::new(fx);
+        let mut noise = Noise::new(fx.noise_seed);
         let row_bytes = w as usize * 2;
         for (v, row) in out.data.chunks_exact_mut(row_bytes).enumerate() {
             active.clear();
@@ -294,103 +366,99 @@ impl Renderer {
                 r[0][1] + b * r[2][1],
                 r[0][2] + b * r[2][2],
             ];
-            // First the rays that end on the open floor, in a tight loop whose
-            // iterations do not wait on each other; then everything else.
-            for (&a, slot) in self.columns.iter().zip(row_colours.iter_mut()) {
-                let d = [
+            let ray = |a: f64| {
+                [
                     base[0] + a * r[1][0],
                     base[1] + a * r[1][1],
                     base[2] + a * r[1][2],
-                ];
-                *slot = None;
-                if let (Some([x0, y0, x1, y1]), true) = (self.open_floor, d[2] < -1e-9) {
-                    let t = -origin[2] / d[2];
-                    let (x, y) = (origin[0] + t * d[0], origin[1] + t * d[1]);
-                    if x > x0 && x < x1 && y > y0 && y < y1 {
-                        let c = match self.floor_map.get(x, y) {
-                            Floor::Line => self.line,
-                            Floor::Carpet => self.carpet,
-                            Floor::Beyond => venue.floor,
-                        };
-                        *slot = Some((c, t));
-                    }
-                }
-            }
-            for (pair, chunk) in row.chunks_exact_mut(4).enumerate() {
-                let mut ys = [0u8; 2];
-                let mut cb = 0i64;
-                let mut cr = 0i64;
-                for k in 0..2 {
-                    let u = pair * 2 + k;
-                    let a = self.columns[u];
-                    let d = [
-                        base[0] + a * r[1][0],
-                        base[1] + a * r[1][1],
-                        base[2] + a * r[1][2],
-                    ];
-                    let c = match row_colours[u] {
-                        Some((c, _)) if active.is_empty() => c,
-                        Some((c, t)) => self.trace_objects(&active, u as u32, origin, d, t, c),
-                        None => self.trace(
-                            venue,
-                            &figures,
-                            &figure_ranges,
-                            &planes,
-                            &active,
-                            u as u32,
-                            origin,
-                            d,
-                        ),
-                    };
-                    // Fixed point (8 fractional bits) from here on.
-                    let mut y = i64::from(c[0]) * gain_q;
-                    if noise_q > 0 {
-                        // xorshift: cheap, seeded, reproducible; uniform with the
-                        // standard deviation `fx.noise`.
-                        noise ^= noise << 13;
-                        noise ^= noise >> 7;
-                        noise ^= noise << 17;
-                        let q = (noise >> 40) as i64 - (1 << 23);
-                        y += (q * noise_q) >> 23;
-                    }
-                    ys[k] = ((y + 128) >> 8).clamp(0, 255) as u8;
-                    cb += i64::from(c[1]);
-                    cr += i64::from(c[2]);
-                }
-                // Chroma of the pair: the mean of the two, scaled about grey, shifted.
-                let chroma = |sum: i64, shift: i64| {
-                    (((sum - 256) * chroma_q / 2 + shift + (128 << 8) + 128) >> 8).clamp(0, 255) as u8
+                ]
+            };
+            // The walls that a ray of this row can meet: those whose directions
+            // from the camera overlap the row's (both arcs of azimuth).
+            row_planes.clear();
+            let (first, last) = (ray(self.columns[0]), ray(self.columns[w as usize - 1]));
+            let row_arc = Arc::of_segment([first[0], first[1]], [last[0], last[1]]);
+            row_planes.extend(
+                planes
+                    .iter()
+                    .filter(|p| match (row_arc, p.arc) {
+                        (Some(a), Some(b)) => exhaustive || a.overlaps(b),
+                        _ => true,
+                    })
+                    .copied(),
+            );
+            // What each ray meets behind the objects, and how far away: most end
+            // on the open floor around the camera, where no wall can come first.
+            for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut()) {
+                let d = ray(a);
+                let open = match self.open_floor {
+                    Some(rect) => self.open_floor_hit(venue, rect, origin, d),
+                    None => None,
                 };
-                chunk[0] = ys[0];
-                chunk[1] = chroma(cb, wb_q[0]);
-                chunk[2] = ys[1];
-                chunk[3] = chroma(cr, wb_q[1]);
+                (*colour, *dist) =
+                    open.unwrap_or_else(|| self.background(venue, &spectators, &row_planes, origin, d));
             }
+            // Then the objects, each over the columns of its screen rectangle.
+            for ob in &active {
+                for u in ob.u0 as usize..ob.u1 as usize {
+                    if let Some((t, c)) = self.object_hit(ob.shape, origin, ray(self.columns[u]), dists[u]) {
+                        dists[u] = t;
+                        colours[u] = c;
+                    }
+                }
+            }
+            tone.write_row(&colours, &mut noise, row);
         }
         self.objects = objects;
         self.active = active;
-        self.row_colours = row_colours;
+        self.row_colours = colours;
+        self.row_dists = dists;
         self.planes = planes;
-        self.figures = figures;
-        self.figure_ranges = figure_ranges;
+        self.row_planes = row_planes;
+        self.spectators = spectators;
         if fx.blur_px >= 1.0 {
             motion_blur(out, fx.blur_px);
         }
     }
 
-    /// The colour seen along one ray.
-    #[allow(clippy::too_many_arguments)]
-    fn trace(
+    /// The floor's colour and distance along a ray that ends on the open floor.
+    #[inline(always)]
+    fn open_floor_hit(
         &self,
         venue: &Venue,
-        figures: &[FigureAt],
-        figure_ranges: &[(usize, usize)],
-        planes: &[WallPlane],
-        objects: &[Object],
-        u: u32,
+        [x0, y0, x1, y1]: [f64; 4],
         o: [f64; 3],
         d: [f64; 3],
-    ) -> [u8; 3] {
+    ) -> Option<([u8; 3], f64)> {
+        if d[2] >= -1e-9 {
+            return None;
+        }
+        let t = -o[2] / d[2];
+        let (x, y) = (o[0] + t * d[0], o[1] + t * d[1]);
+        (x > x0 && x < x1 && y > y0 && y < y1).then(|| (self.floor_colour(venue, x, y), t))
+    }
+
+    #[inline(always)]
+    fn floor_colour(&self, venue: &Venue, x: f64, y: f64) -> [u8; 3] {
+        match self.floor_map.get(x, y) {
+            Floor::Line => self.line,
+            Floor::Carpet => self.carpet,
+            Floor::Beyond => venue.floor,
+        }
+    }
+
+    /// The colour and distance of what a ray meets first of the floor, ceiling,
+    /// panorama, walls and spectators (the objects on the field aside); the
+    /// distance is infinite for a ray that meets nothing.
+    #[allow(clippy::too_many_arguments)]
+    fn background(
+        &self,
+        venue: &Venue,
+        spectators: &Spectators,
+        planes: &[WallPlane],
+        o: [f64; 3],
+        d: [f64; 3],
+    ) -> ([u8; 3], f64) {
         let mut best = f64::INFINITY;
         let mut colour = venue.ceiling;
         // Ceiling and floor.
@@ -409,18 +477,7 @@ impl Renderer {
             best = -o[2] / d[2];
             let x = o[0] + best * d[0];
             let y = o[1] + best * d[1];
-            colour = match self.floor_map.get(x, y) {
-                Floor::Line => self.line,
-                Floor::Carpet => self.carpet,
-                Floor::Beyond => venue.floor,
-            };
-            // Most rays end on the open floor around the camera, where no wall or
-            // panorama can come first.
-            if let Some([x0, y0, x1, y1]) = self.open_floor {
-                if x > x0 && x < x1 && y > y0 && y < y1 {
-                    return self.trace_objects(objects, u, o, d, best, colour);
-                }
-            }
+            colour = self.floor_colour(venue, x, y);
         }
         // The panorama, seen from inside: the far root of the ray and the cylinder.
         if let Some(p) = &venue.panorama {
@@ -446,15 +503,11 @@ impl Renderer {
         }
         // Walls: the nearest hit, its colour looked up once after the loop.
         let mut hit: Option<(usize, f64, f64)> = None;
-        for (index, p) in planes.iter().enumerate() {
+        for p in planes {
             let denom = p.nx * d[0] + p.ny * d[1];
             // t = num / denom must lie in (1e-6, best): decided without dividing,
             // since most rays (those that meet the floor first) miss every wall.
-            let (num, denom) = if denom < 0.0 {
-                (-p.num, -denom)
-            } else {
-                (p.num, denom)
-            };
+            let num = p.num;
             if denom < 1e-12 || num <= 1e-6 * denom || num >= best * denom {
                 continue;
             }
@@ -465,97 +518,138 @@ impl Renderer {
                 continue;
             }
             best = t;
-            hit = Some((index, s, z));
+            hit = Some((p.index, s, z));
         }
         if let Some((index, s, z)) = hit {
             let wall = &venue.walls[index];
-            let (a, b) = figure_ranges.get(index).copied().unwrap_or((0, 0));
-            colour = figures[a..b]
-                .iter()
-                .find(|f| (f.s0..f.s1).contains(&s) && (f.bottom..f.top).contains(&z))
-                .map_or_else(
-                    || wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom)),
-                    |f| {
-                        // A head above the clothes.
-                        if z > f.top - 0.25 {
-                            [150, 110, 150]
-                        } else {
-                            f.colour
-                        }
-                    },
-                );
+            colour = spectators.at(index, s, z).map_or_else(
+                || wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom)),
+                |f| {
+                    // A head above the clothes.
+                    if z > f.top - 0.25 {
+                        [150, 110, 150]
+                    } else {
+                        f.colour
+                    }
+                },
+            );
         }
-        self.trace_objects(objects, u, o, d, best, colour)
+        (colour, best)
     }
 
-    /// Goal posts, crossbars, robots and the ball in front of what a ray met at
-    /// `best`: only those whose screen rectangle holds the pixel are tested.
+    /// Where a ray meets an object nearer than `best`, and the colour there.
     #[inline(always)]
-    fn trace_objects(
-        &self,
-        objects: &[Object],
-        u: u32,
-        o: [f64; 3],
-        d: [f64; 3],
-        mut best: f64,
-        mut colour: [u8; 3],
-    ) -> [u8; 3] {
-        for ob in objects {
-            if u < ob.u0 || u >= ob.u1 {
-                continue;
+    fn object_hit(&self, shape: Shape, o: [f64; 3], d: [f64; 3], best: f64) -> Option<(f64, [u8; 3])> {
+        match shape {
+            Shape::Cylinder {
+                x,
+                y,
+                radius,
+                height,
+                jersey,
+            } => {
+                let t = cylinder_hit(o, d, x, y, radius, height).filter(|&t| t < best)?;
+                let z = o[2] + t * d[2];
+                let colour = match jersey {
+                    None => self.white,
+                    Some(c) if (0.25..0.45).contains(&z) => c,
+                    Some(_) if z < 0.08 => self.grey,
+                    Some(_) => self.white,
+                };
+                Some((t, colour))
             }
-            match ob.shape {
-                Shape::Cylinder {
-                    x,
-                    y,
-                    radius,
-                    height,
-                    jersey,
-                } => {
-                    if let Some(t) = cylinder_hit(o, d, x, y, radius, height) {
-                        if t < best {
-                            best = t;
-                            let z = o[2] + t * d[2];
-                            colour = match jersey {
-                                None => self.white,
-                                Some(c) if (0.25..0.45).contains(&z) => c,
-                                Some(_) if z < 0.08 => self.grey,
-                                Some(_) => self.white,
-                            };
-                        }
-                    }
+            Shape::Crossbar { x } => {
+                if d[0].abs() <= 1e-9 {
+                    return None;
                 }
-                Shape::Crossbar { x } => {
-                    if d[0].abs() > 1e-9 {
-                        let t = (x - o[0]) / d[0];
-                        if t > 0.0 && t < best {
-                            let y = o[1] + t * d[1];
-                            let z = o[2] + t * d[2];
-                            if y.abs() <= dims::GOAL_POST_Y
-                                && (z - dims::GOAL_HEIGHT).abs() <= dims::GOAL_POST_RADIUS
-                            {
-                                best = t;
-                                colour = self.white;
-                            }
-                        }
-                    }
+                let t = (x - o[0]) / d[0];
+                if !(t > 0.0 && t < best) {
+                    return None;
                 }
-                Shape::Ball { x, y } => {
-                    if let Some(t) = sphere_hit(o, d, [x, y, BALL_RADIUS], BALL_RADIUS) {
-                        if t < best {
-                            best = t;
-                            let z = o[2] + t * d[2];
-                            colour = if (z * 40.0).sin() > 0.6 {
-                                self.grey
-                            } else {
-                                self.white
-                            };
-                        }
-                    }
-                }
+                let y = o[1] + t * d[1];
+                let z = o[2] + t * d[2];
+                (y.abs() <= dims::GOAL_POST_Y && (z - dims::GOAL_HEIGHT).abs() <= dims::GOAL_POST_RADIUS)
+                    .then_some((t, self.white))
+            }
+            Shape::Ball { x, y } => {
+                let t = sphere_hit(o, d, [x, y, BALL_RADIUS], BALL_RADIUS).filter(|&t| t < best)?;
+                let z = o[2] + t * d[2];
+                let colour = if (z * 40.0).sin() > 0.6 {
+                    self.grey
+                } else {
+                    self.white
+                };
+                Some((t, colour))
             }
         }
-        colour
+    }
+}
+
+/// The image disturbances of one frame as lookup tables: gain on Y, and gain and
+/// white balance on a pixel pair's summed Cb or Cr (fixed point, 8 fractional
+/// bits); noise added to Y before rounding.
+struct Tone {
+    /// `Y · gain + ½`, in 1/256 levels.
+    y: [i64; 256],
+    /// The pair's chroma from the sum of its two pixels' Cb (or Cr).
+    cb: [u8; 511],
+    cr: [u8; 511],
+    /// Half the width of the uniform noise, in 1/256 levels: √3 σ.
+    noise_q: i64,
+}
+
+impl Tone {
+    fn new(fx: &Effects) -> Self {
+        let q8 = |v: f64| (v * 256.0).round() as i64;
+        let gain_q = q8(fx.gain);
+        let chroma_q = q8(fx.gain.sqrt());
+        let chroma = |sum: i64, shift: i64| {
+            (((sum - 256) * chroma_q / 2 + shift + (128 << 8) + 128) >> 8).clamp(0, 255) as u8
+        };
+        let (wb_cb, wb_cr) = (q8(fx.white_balance[0]), q8(fx.white_balance[1]));
+        Self {
+            y: std::array::from_fn(|c| c as i64 * gain_q + 128),
+            cb: std::array::from_fn(|sum| chroma(sum as i64, wb_cb)),
+            cr: std::array::from_fn(|sum| chroma(sum as i64, wb_cr)),
+            noise_q: q8(fx.noise.max(0.0) * 3.0f64.sqrt()),
+        }
+    }
+
+    /// One image row in YUYV from its pixels' colours.
+    #[inline(always)]
+    fn write_row(&self, colours: &[[u8; 3]], noise: &mut Noise, row: &mut [u8]) {
+        for (pair, out) in colours.chunks_exact(2).zip(row.chunks_exact_mut(4)) {
+            let (a, b) = (pair[0], pair[1]);
+            let (mut ya, mut yb) = (self.y[usize::from(a[0])], self.y[usize::from(b[0])]);
+            if self.noise_q > 0 {
+                ya += noise.next(self.noise_q);
+                yb += noise.next(self.noise_q);
+            }
+            out[0] = (ya >> 8).clamp(0, 255) as u8;
+            out[1] = self.cb[usize::from(a[1]) + usize::from(b[1])];
+            out[2] = (yb >> 8).clamp(0, 255) as u8;
+            out[3] = self.cr[usize::from(a[2]) + usize::from(b[2])];
+        }
+    }
+}
+
+/// Per-pixel camera noise: xorshift, cheap, seeded and reproducible.
+struct Noise(u64);
+
+impl Noise {
+    fn new(seed: u64) -> Self {
+        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+
+    /// Uniform in `±half` (1/256 levels): a standard deviation of `half / √3`.
+    #[inline(always)]
+    fn next(&mut self, half: i64) -> i64 {
+        let n = &mut self.0;
+        *n ^= *n << 13;
+        *n ^= *n >> 7;
+        *n ^= *n << 17;
+        let q = (*n >> 40) as i64 - (1 << 23);
+        (q * half) >> 23
     }
 }
 
@@ -624,9 +718,13 @@ fn segment_meets_rect(a: [f64; 2], b: [f64; 2], r: [f64; 4]) -> bool {
 }
 
 /// A wall's plane seen from one camera position: `t = num / (n · d)` along a ray
-/// `d`, and the position along the wall `s = s_origin + t (d · e) / |e|²`.
+/// `d` (`num ≥ 0`), and the position along the wall `s = s_origin + t (d · e) / |e|²`.
 #[derive(Clone, Copy, Debug)]
 struct WallPlane {
+    /// Index in [`Venue::walls`].
+    index: usize,
+    /// The directions (azimuths) in which the camera sees the wall; `None`: any.
+    arc: Option<Arc>,
     nx: f64,
     ny: f64,
     num: f64,
@@ -636,6 +734,59 @@ struct WallPlane {
     s_origin: f64,
     bottom: f64,
     top: f64,
+}
+
+/// An arc of directions in the horizontal plane: from azimuth `start`
+/// counter-clockwise through `width` (below π).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Arc {
+    start: f64,
+    width: f64,
+}
+
+impl Arc {
+    /// Slack for rounding, radians: far more than the error of any azimuth here,
+    /// far less than a pixel.
+    const MARGIN: f64 = 1e-6;
+
+    /// The directions from the origin to the points of the segment `a`–`b`;
+    /// `None` when the segment passes (almost) through the origin, so that it
+    /// can lie in any direction.
+    fn of_segment(a: [f64; 2], b: [f64; 2]) -> Option<Self> {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = dx * dx + dy * dy;
+        let scale = (a[0] * a[0] + a[1] * a[1]).max(b[0] * b[0] + b[1] * b[1]).sqrt();
+        // The segment's point nearest the origin.
+        let k = if len2 > 0.0 {
+            (-(a[0] * dx + a[1] * dy) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (nx, ny) = (a[0] + k * dx, a[1] + k * dy);
+        if !scale.is_finite() || (nx * nx + ny * ny).sqrt() <= 1e-3 * scale {
+            return None;
+        }
+        let (za, zb) = (a[1].atan2(a[0]), b[1].atan2(b[0]));
+        let (start, end) = if a[0] * b[1] - a[1] * b[0] >= 0.0 {
+            (za, zb)
+        } else {
+            (zb, za)
+        };
+        Some(Self {
+            start,
+            width: (end - start).rem_euclid(std::f64::consts::TAU),
+        })
+    }
+
+    /// Whether the two arcs share a direction (or nearly).
+    fn overlaps(self, other: Self) -> bool {
+        use std::f64::consts::TAU;
+        let within = |a: Self, b: Self| {
+            let d = (b.start - a.start).rem_euclid(TAU);
+            d <= a.width + Self::MARGIN || d >= TAU - Self::MARGIN
+        };
+        within(self, other) || within(other, self)
+    }
 }
 
 /// What an object on the field is, for the ray caster.
@@ -671,41 +822,70 @@ struct Object {
 }
 
 /// The image rectangle of an axis-aligned box `[lo, hi]`, conservatively: the
-/// bounding box of its projected corners, the whole image if the camera is inside
-/// or beside it, `None` when it lies behind the camera.
+/// bounding box of the projection of its part that a pixel's ray can meet, `None`
+/// when no pixel's ray can meet it, the whole image when the camera is in it.
+///
+/// A ray meets the box no nearer than the box's distance `d` from the camera, so
+/// at a depth (camera x) of at least `d / k`, where `k` is the length of the
+/// longest pixel ray `(1, a, b)`: the box is clipped to that depth, and the rays of
+/// pixels outside the rectangle cannot meet what is left of it.
 fn screen_rect(
     intrinsics: &Intrinsics,
     camera: &CameraToField,
     lo: [f64; 3],
     hi: [f64; 3],
 ) -> Option<[u32; 4]> {
-    let inverse = camera.inverse();
     let (w, h) = (f64::from(intrinsics.width), f64::from(intrinsics.height));
-    let mut min = [f64::INFINITY; 2];
-    let mut max = [f64::NEG_INFINITY; 2];
-    let mut behind = 0;
-    for i in 0..8 {
-        let p = Point3::<Field>::new(
+    let whole = [0, intrinsics.width, 0, intrinsics.height];
+    let o = camera.translation();
+    let gap = |p: f64, lo: f64, hi: f64| (lo - p).max(p - hi).max(0.0);
+    let distance =
+        (gap(o.x, lo[0], hi[0]).powi(2) + gap(o.y, lo[1], hi[1]).powi(2) + gap(o.z, lo[2], hi[2]).powi(2))
+            .sqrt();
+    let (corner_a, corner_b) = (intrinsics.ray(0.0, 0.0), intrinsics.ray(w, h));
+    let k = (1.0
+        + corner_a[1].abs().max(corner_b[1].abs()).powi(2)
+        + corner_a[2].abs().max(corner_b[2].abs()).powi(2))
+    .sqrt();
+    let near = distance / k * (1.0 - 1e-9);
+    if near <= 1e-6 {
+        return Some(whole);
+    }
+    let inverse = camera.inverse();
+    let corners: [[f64; 3]; 8] = std::array::from_fn(|i| {
+        let c = inverse.transform(Point3::<Field>::new(
             if i & 1 == 0 { lo[0] } else { hi[0] },
             if i & 2 == 0 { lo[1] } else { hi[1] },
             if i & 4 == 0 { lo[2] } else { hi[2] },
-        );
-        let c = inverse.transform(p);
-        match intrinsics.project([c.x, c.y, c.z]) {
-            Some(uv) if c.x > 0.01 => {
-                for k in 0..2 {
-                    min[k] = min[k].min(uv[k]);
-                    max[k] = max[k].max(uv[k]);
-                }
+        ));
+        [c.x, c.y, c.z]
+    });
+    let mut min = [f64::INFINITY; 2];
+    let mut max = [f64::NEG_INFINITY; 2];
+    let mut include = |c: [f64; 3]| {
+        if let Some(uv) = intrinsics.project(c) {
+            for k in 0..2 {
+                min[k] = min[k].min(uv[k]);
+                max[k] = max[k].max(uv[k]);
             }
-            _ => behind += 1,
+        }
+    };
+    for (i, &c) in corners.iter().enumerate() {
+        if c[0] >= near {
+            include(c);
+        }
+        // Where the box's edges from this corner cross the clipping depth.
+        for bit in [1, 2, 4] {
+            let j = i | bit;
+            let e = corners[j];
+            if j != i && (c[0] >= near) != (e[0] >= near) {
+                let f = (near - c[0]) / (e[0] - c[0]);
+                include([near, c[1] + f * (e[1] - c[1]), c[2] + f * (e[2] - c[2])]);
+            }
         }
     }
-    if behind == 8 {
+    if min[0] > max[0] {
         return None;
-    }
-    if behind > 0 {
-        return Some([0, intrinsics.width, 0, intrinsics.height]);
     }
     let clip = |v: f64, m: f64| v.clamp(0.0, m) as u32;
     let r = [
@@ -820,6 +1000,7 @@ fn sphere_hit(o: [f64; 3], d: [f64; 3], c: [f64; 3], r: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
     use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, TorsoTilt};
     use robot_agent::frames::RobotPose;
 
@@ -923,27 +1104,129 @@ mod tests {
         assert_eq!(open_floor(&venue, [20.0, 0.0, 0.5]), None);
     }
 
+    /// A scene for the shortcut tests: a camera anywhere in the hall (also off
+    /// the field, low, looking up or down), robots standing or lying near it
+    /// (also overlapping it), the ball, spectators, lighting and noise.
+    fn scene() -> impl Strategy<Value = (RobotPose, HeadAngles, Vec<Body>, Effects)> {
+        let body = (-1.5f64..1.5, -1.5f64..1.5, any::<bool>(), 0u8..3)
+            .prop_map(|(dx, dy, fallen, kind)| (dx, dy, fallen, kind));
+        (
+            (-8.5f64..8.5, -6.5f64..6.5, -3.2f64..3.2),
+            (-2.0f64..2.0, -0.6f64..0.7),
+            proptest::collection::vec(body, 0..6),
+            (
+                0.7f64..1.3,
+                -10.0f64..10.0,
+                0.0f64..3.0,
+                any::<u64>(),
+                0.0f64..1.0,
+                0.0f64..60.0,
+            ),
+        )
+            .prop_map(
+                |((x, y, theta), (yaw, pitch), bodies, (gain, wb, noise, seed, spectators, time))| {
+                    let bodies = bodies
+                        .into_iter()
+                        .map(|(dx, dy, fallen, kind)| match kind {
+                            0 => Body::Ball { x: x + dx, y: y + dy },
+                            _ => Body::Robot {
+                                x: x + dx,
+                                y: y + dy,
+                                colour: rgb_to_ycbcr_u8([200, 30, 30]),
+                                fallen,
+                            },
+                        })
+                        .collect();
+                    let fx = Effects {
+                        gain,
+                        white_balance: [wb, -wb],
+                        noise,
+                        noise_seed: seed,
+                        spectators,
+                        time,
+                        blur_px: 0.0,
+                    };
+                    (RobotPose::new(x, y, theta), HeadAngles { yaw, pitch }, bodies, fx)
+                },
+            )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// The open floor, the walls culled by direction, the spectators' index
+        /// and the objects' screen rectangles only save work: every pixel is the
+        /// same as when every ray tests everything.
+        #[test]
+        fn the_shortcuts_change_no_pixel((pose, head, bodies, fx) in scene(), seed in 1u64..4) {
+            let params = CameraParams::default();
+            let venue = Venue::procedural(seed);
+            let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(64, 48));
+            let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
+            let mut fast = YuyvBuffer::filled(2, 2, [0, 0, 0]).unwrap();
+            r.render(&venue, &cam, &bodies, &fx, &mut fast);
+            let mut slow = fast.clone();
+            r.exhaustive = true;
+            r.render(&venue, &cam, &bodies, &fx, &mut slow);
+            prop_assert!(fast == slow, "{pose:?} {head:?} {bodies:?}");
+        }
+    }
+
     #[test]
-    fn the_open_floor_shortcut_changes_no_pixel() {
+    fn the_shortcuts_change_no_pixel_of_a_game_like_view() {
+        // A robot beside a goal, the crossbar reaching behind the camera, the
+        // other goal far away, a robot close in front: the cases the screen
+        // rectangles once gave up on (the whole image).
         let params = CameraParams::default();
-        let venue = Venue::procedural(2);
-        let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(96, 72));
-        for (i, pitch) in [-0.2, 0.15, 0.6].into_iter().enumerate() {
+        let venue = Venue::procedural(1);
+        let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
+        let bodies = [
+            Body::Robot {
+                x: 4.0,
+                y: 0.4,
+                colour: rgb_to_ycbcr_u8([30, 30, 200]),
+                fallen: false,
+            },
+            Body::Ball { x: 3.7, y: -0.2 },
+        ];
+        for yaw in [-1.6, -0.8, 0.0, 0.8, 1.6] {
             let cam = camera_pose(
-                &RobotPose::new(-3.0 + i as f64, 2.0, 0.4 * i as f64),
-                HeadAngles { yaw: 0.3, pitch },
+                &RobotPose::new(4.4, 0.0, 1.2),
+                HeadAngles { yaw, pitch: 0.1 },
                 TorsoTilt::default(),
                 &params,
             );
             let mut fast = YuyvBuffer::filled(2, 2, [0, 0, 0]).unwrap();
-            r.render(&venue, &cam, &[], &Effects::default(), &mut fast);
-            // The same frame with the shortcut off: every ray tests every wall.
+            r.render(&venue, &cam, &bodies, &Effects::default(), &mut fast);
             let mut slow = fast.clone();
-            r.disable_open_floor = true;
-            r.render(&venue, &cam, &[], &Effects::default(), &mut slow);
-            r.disable_open_floor = false;
-            assert_eq!(fast, slow, "pitch {pitch}");
+            r.exhaustive = true;
+            r.render(&venue, &cam, &bodies, &Effects::default(), &mut slow);
+            r.exhaustive = false;
+            assert_eq!(fast, slow, "yaw {yaw}");
         }
+    }
+
+    #[test]
+    fn a_box_behind_the_camera_has_no_screen_rectangle_and_one_around_it_the_whole_image() {
+        let params = CameraParams::default();
+        let intr = Intrinsics::from_params(&params).scaled_to(64, 48);
+        let cam = camera_pose(
+            &RobotPose::new(0.0, 0.0, 0.0),
+            HeadAngles { yaw: 0.0, pitch: 0.0 },
+            TorsoTilt::default(),
+            &params,
+        );
+        assert_eq!(
+            screen_rect(&intr, &cam, [-2.0, -0.1, 0.0], [-1.0, 0.1, 0.5]),
+            None
+        );
+        assert_eq!(
+            screen_rect(&intr, &cam, [-1.0, -1.0, 0.0], [1.0, 1.0, 1.0]),
+            Some([0, 64, 0, 48])
+        );
+        // A post beside the camera, reaching behind it: a part of the image.
+        let [u0, u1, v0, v1] = screen_rect(&intr, &cam, [-0.5, 0.3, 0.0], [1.0, 0.4, 0.9]).expect("in view");
+        assert!(u1 - u0 < 64 && v1 > v0, "{:?}", [u0, u1, v0, v1]);
     }
 
     #[test]

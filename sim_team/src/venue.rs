@@ -27,10 +27,11 @@ impl Texture {
         }
     }
     /// The texel at relative coordinates `u, v` in `[0, 1]` (v = 0 at the top).
+    #[inline]
     pub fn sample(&self, u: f64, v: f64) -> [u8; 3] {
-        let x = ((u * self.width as f64) as usize).min(self.width - 1);
-        let y = ((v * self.height as f64) as usize).min(self.height - 1);
-        self.texels[y * self.width + x]
+        // Through i64 (fewer instructions than a cast to usize, the same texel).
+        let texel = |r: f64, n: usize| ((r * n as f64) as i64).clamp(0, n as i64 - 1) as usize;
+        self.texels[texel(v, self.height) * self.width + texel(u, self.width)]
     }
     /// Paints a rectangle given in texels (clipped).
     fn rect(&mut self, x0: i64, y0: i64, x1: i64, y1: i64, c: [u8; 3]) {
