@@ -111,6 +111,28 @@ impl FloorMap {
         })
     }
 
+    /// Whether a point of the carpet at least [`Self::INNER_MARGIN`] inside its
+    /// edge is on a line: [`Self::get`] without the edge checks, the same answer.
+    #[inline(always)]
+    pub fn is_line_inside(&self, x: f64, y: f64) -> bool {
+        // In (0, COLUMNS − 1) and (0, ROWS − 1): no clamping needed.
+        let c = ((x + CARPET_HALF_LENGTH) * Self::PER_METRE) as i32 as usize;
+        let r = ((y + CARPET_HALF_WIDTH) * Self::PER_METRE) as i32 as usize;
+        let block = self.blocks[(r / 8) * Self::BLOCK_COLUMNS + c / 8];
+        block >> ((r % 8) * 8 + c % 8) & 1 != 0
+    }
+
+    /// How far inside the carpet's edge [`Self::is_line_inside`] may be asked, metres.
+    pub const INNER_MARGIN: f64 = 0.02;
+
+    /// The carpet shrunk by [`Self::INNER_MARGIN`]: `[x0, y0, x1, y1]`.
+    pub const INNER: [f64; 4] = [
+        -CARPET_HALF_LENGTH + Self::INNER_MARGIN,
+        -CARPET_HALF_WIDTH + Self::INNER_MARGIN,
+        CARPET_HALF_LENGTH - Self::INNER_MARGIN,
+        CARPET_HALF_WIDTH - Self::INNER_MARGIN,
+    ];
+
     /// The floor at a field point (to the nearest centimetre).
     #[inline]
     pub fn get(&self, x: f64, y: f64) -> Floor {

@@ -389,14 +389,50 @@ impl Renderer {
             );
             // What each ray meets behind the objects, and how far away: most end
             // on the open floor around the camera, where no wall can come first.
-            for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut()) {
-                let d = ray(a);
-                let open = match self.open_floor {
-                    Some(rect) => self.open_floor_hit(venue, rect, origin, d),
-                    None => None,
-                };
-                (*colour, *dist) =
-                    open.unwrap_or_else(|| self.background(venue, &spectators, &row_planes, origin, d));
+            // When both ends of the row meet the carpet well inside it and inside
+            // the open floor, every ray between does (the points lie on a line
+            // segment between them): a tight loop without those checks.
+            let on_carpet = match self.open_floor {
+                Some(open) if !self.exhaustive => {
+                    let inner = [
+                        open[0].max(FloorMap::INNER[0]),
+                        open[1].max(FloorMap::INNER[1]),
+                        open[2].min(FloorMap::INNER[2]),
+                        open[3].min(FloorMap::INNER[3]),
+                    ];
+                    [first, last].iter().all(|d| {
+                        let t = -origin[2] / d[2];
+                        let (x, y) = (origin[0] + t * d[0], origin[1] + t * d[1]);
+                        d[2] < -2e-9 && x > inner[0] && x < inner[2] && y > inner[1] && y < inner[3]
+                    })
+                }
+                _ => false,
+            };
+            if on_carpet {
+                let (line, carpet) = (self.line, self.carpet);
+                for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
+                {
+                    let d = ray(a);
+                    let t = -origin[2] / d[2];
+                    let (x, y) = (origin[0] + t * d[0], origin[1] + t * d[1]);
+                    *colour = if self.floor_map.is_line_inside(x, y) {
+                        line
+                    } else {
+                        carpet
+                    };
+                    *dist = t;
+                }
+            } else {
+                for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
+                {
+                    let d = ray(a);
+                    let open = match self.open_floor {
+                        Some(rect) => self.open_floor_hit(venue, rect, origin, d),
+                        None => None,
+                    };
+                    (*colour, *dist) =
+                        open.unwrap_or_else(|| self.background(venue, &spectators, &row_planes, origin, d));
+                }
             }
             // Then the objects, each over the columns of its screen rectangle.
             for ob in &active {
