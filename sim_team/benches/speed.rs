@@ -15,7 +15,7 @@ use sim_team::render::{Effects, Renderer};
 use sim_team::venue::Venue;
 use sim_team::world::{Awareness, Disturbances, Plan, World, WorldParams};
 
-fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (f64, f64) {
+fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (Vec<f64>, Vec<f64>) {
     let settings = GameSettings {
         robots_per_team: 5,
         awareness: Awareness::Local(Box::default()),
@@ -46,14 +46,36 @@ fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (f64, f64)
     for _ in 0..(2.0 * rate_hz) as usize {
         world.step();
     }
-    let steps = (seconds * rate_hz) as usize;
-    let start = Instant::now();
-    for _ in 0..steps {
-        world.step();
+    // The run in chunks, each timed on its own: this machine's speed varies from
+    // minute to minute (it is shared), and the spread of the chunks shows by how
+    // much while the run lasts.
+    let steps = ((seconds / CHUNKS as f64) * rate_hz).max(1.0) as usize;
+    let mut ratios = Vec::with_capacity(CHUNKS);
+    let mut per_frame = Vec::with_capacity(CHUNKS);
+    for _ in 0..CHUNKS {
+        let start = Instant::now();
+        for _ in 0..steps {
+            world.step();
+        }
+        let wall = start.elapsed().as_secs_f64();
+        ratios.push(steps as f64 / rate_hz / wall);
+        per_frame.push(wall / (steps as f64 * team.len() as f64));
     }
-    let wall = start.elapsed().as_secs_f64();
-    let simulated = steps as f64 / rate_hz;
-    (simulated / wall, wall / (steps as f64 * team.len() as f64))
+    (ratios, per_frame)
+}
+
+/// Chunks of each team run.
+const CHUNKS: usize = 6;
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
 }
 
 fn render_ms(width: u32, height: u32) -> f64 {
@@ -89,11 +111,16 @@ fn main() {
         render_ms(640, 480)
     );
     for (w, h, hz) in [(320, 240, 10.0), (640, 480, 30.0)] {
-        let (ratio, per_frame) = team_ratio(w, h, hz, seconds);
+        let (ratios, per_frame) = team_ratio(w, h, hz, seconds);
+        let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         println!(
             "five robots, {w}x{h} at {hz} Hz, rendering + percepts + localization + room awareness: \
-             {ratio:.1}x real time on one thread ({:.2} ms per robot frame)",
-            per_frame * 1e3
+             {:.1}x real time on one thread (median of {CHUNKS} chunks of {:.0} s; {lo:.1}x to {hi:.1}x; \
+             {:.2} ms per robot frame)",
+            median(&ratios),
+            seconds / CHUNKS as f64,
+            median(&per_frame) * 1e3
         );
     }
 }

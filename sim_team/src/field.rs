@@ -116,8 +116,8 @@ impl FloorMap {
     #[inline(always)]
     pub fn is_line_inside(&self, x: f64, y: f64) -> bool {
         // In (0, COLUMNS − 1) and (0, ROWS − 1): no clamping needed.
-        let c = ((x + CARPET_HALF_LENGTH) * Self::PER_METRE) as i32 as usize;
-        let r = ((y + CARPET_HALF_WIDTH) * Self::PER_METRE) as i32 as usize;
+        let c = ((x + CARPET_HALF_LENGTH) * Self::PER_METRE) as u32 as usize;
+        let r = ((y + CARPET_HALF_WIDTH) * Self::PER_METRE) as u32 as usize;
         let block = self.blocks[(r / 8) * Self::BLOCK_COLUMNS + c / 8];
         block >> ((r % 8) * 8 + c % 8) & 1 != 0
     }
@@ -139,11 +139,10 @@ impl FloorMap {
         if x.abs() >= CARPET_HALF_LENGTH || y.abs() >= CARPET_HALF_WIDTH {
             return Floor::Beyond;
         }
-        // Both lie in [0, COLUMNS] and [0, ROWS] here; through i32, which converts
-        // in fewer instructions than usize, to the same cell.
-        let c =
-            (((x + CARPET_HALF_LENGTH) * Self::PER_METRE) as i32).clamp(0, Self::COLUMNS as i32 - 1) as usize;
-        let r = (((y + CARPET_HALF_WIDTH) * Self::PER_METRE) as i32).clamp(0, Self::ROWS as i32 - 1) as usize;
+        // Through u32, which saturates like a cast to usize in fewer
+        // instructions: the same cell.
+        let c = (((x + CARPET_HALF_LENGTH) * Self::PER_METRE) as u32 as usize).min(Self::COLUMNS - 1);
+        let r = (((y + CARPET_HALF_WIDTH) * Self::PER_METRE) as u32 as usize).min(Self::ROWS - 1);
         let block = self.blocks[(r / 8) * Self::BLOCK_COLUMNS + c / 8];
         if block >> ((r % 8) * 8 + c % 8) & 1 != 0 {
             Floor::Line

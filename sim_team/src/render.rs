@@ -142,7 +142,7 @@ impl Spectators {
         if self.bins.is_empty() {
             return figures.iter().find(hit);
         }
-        let bin = ((s * Self::BINS as f64) as i32).clamp(0, Self::BINS as i32 - 1) as usize;
+        let bin = ((s * Self::BINS as f64) as u32 as usize).min(Self::BINS - 1);
         let mut mask = self.bins[wall * Self::BINS + bin];
         while mask != 0 {
             let f = &figures[mask.trailing_zeros() as usize];
@@ -1142,7 +1142,8 @@ mod tests {
 
     /// A scene for the shortcut tests: a camera anywhere in the hall (also off
     /// the field, low, looking up or down), robots standing or lying near it
-    /// (also overlapping it), the ball, spectators, lighting and noise.
+    /// (also overlapping it), the ball, spectators, lighting, noise and motion
+    /// blur.
     fn scene() -> impl Strategy<Value = (RobotPose, HeadAngles, Vec<Body>, Effects)> {
         let body = (-1.5f64..1.5, -1.5f64..1.5, any::<bool>(), 0u8..3)
             .prop_map(|(dx, dy, fallen, kind)| (dx, dy, fallen, kind));
@@ -1158,9 +1159,16 @@ mod tests {
                 0.0f64..1.0,
                 0.0f64..60.0,
             ),
+            prop_oneof![Just(0.0), 1.0f64..4.0],
         )
             .prop_map(
-                |((x, y, theta), (yaw, pitch), bodies, (gain, wb, noise, seed, spectators, time))| {
+                |(
+                    (x, y, theta),
+                    (yaw, pitch),
+                    bodies,
+                    (gain, wb, noise, seed, spectators, time),
+                    blur_px,
+                )| {
                     let bodies = bodies
                         .into_iter()
                         .map(|(dx, dy, fallen, kind)| match kind {
@@ -1180,7 +1188,7 @@ mod tests {
                         noise_seed: seed,
                         spectators,
                         time,
-                        blur_px: 0.0,
+                        blur_px,
                     };
                     (RobotPose::new(x, y, theta), HeadAngles { yaw, pitch }, bodies, fx)
                 },

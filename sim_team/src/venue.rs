@@ -29,8 +29,9 @@ impl Texture {
     /// The texel at relative coordinates `u, v` in `[0, 1]` (v = 0 at the top).
     #[inline]
     pub fn sample(&self, u: f64, v: f64) -> [u8; 3] {
-        // Through i64 (fewer instructions than a cast to usize, the same texel).
-        let texel = |r: f64, n: usize| ((r * n as f64) as i64).clamp(0, n as i64 - 1) as usize;
+        // Through u32, which saturates (negative and NaN to 0) like a cast to
+        // usize in fewer instructions: the same texel.
+        let texel = |r: f64, n: usize| ((r * n as f64) as u32 as usize).min(n - 1);
         self.texels[texel(v, self.height) * self.width + texel(u, self.width)]
     }
     /// Paints a rectangle given in texels (clipped).
