@@ -82,6 +82,22 @@ pub fn distance_to_lines(segments: &[[f64; 4]], x: f64, y: f64) -> f64 {
     best
 }
 
+/// The distance from `(x, y)` to the nearest of `points`, exactly as the least
+/// `hypot` over all of them, with `hypot` computed only for the points whose
+/// squared distance is within rounding of the least.
+fn nearest(points: &[[f64; 2]], x: f64, y: f64) -> f64 {
+    let square = |f: &[f64; 2]| (f[0] - x) * (f[0] - x) + (f[1] - y) * (f[1] - y);
+    let least = points.iter().map(square).fold(f64::INFINITY, f64::min);
+    // `hypot` and the square root of the rounded square differ by a few units in
+    // the last place; a relative slack of 1e-9 keeps every point that `hypot`
+    // could rank first.
+    points
+        .iter()
+        .filter(|f| square(f) <= least * (1.0 + 1e-9))
+        .map(|f| (f[0] - x).hypot(f[1] - y))
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Distances to the nearest line on a grid, for the particle weights (the exact
 /// distance costs a pass over every segment; this is a lookup). Built once.
 struct LineDistanceMap {
@@ -294,21 +310,17 @@ impl MonteCarloLocalization {
             for q in percepts {
                 let fx = p.x + c * q.position.x - s * q.position.y;
                 let fy = p.y + s * q.position.x + c * q.position.y;
-                let d =
-                    match q.kind {
-                        Feature::LinePoint => self
-                            .line_map
-                            .get(fx, fy)
-                            .unwrap_or_else(|| distance_to_lines(&self.segments, fx, fy)),
-                        kind => self.features.iter().find(|(k, _)| *k == kind).map_or(
-                            f64::INFINITY,
-                            |(_, pts)| {
-                                pts.iter()
-                                    .map(|f| (f[0] - fx).hypot(f[1] - fy))
-                                    .fold(f64::INFINITY, f64::min)
-                            },
-                        ),
-                    };
+                let d = match q.kind {
+                    Feature::LinePoint => self
+                        .line_map
+                        .get(fx, fy)
+                        .unwrap_or_else(|| distance_to_lines(&self.segments, fx, fy)),
+                    kind => self
+                        .features
+                        .iter()
+                        .find(|(k, _)| *k == kind)
+                        .map_or(f64::INFINITY, |(_, pts)| nearest(pts, fx, fy)),
+                };
                 // Robust: a Gaussian plus a floor for false positives.
                 let l = (-d * d * inv).exp();
                 fit += l;
@@ -374,15 +386,21 @@ impl MonteCarloLocalization {
     }
 
     fn compute_estimate(&self) -> RobotPose {
-        let best = self.densest();
+        // Each particle's heading as (sin, cos), once.
+        let trig: Vec<(f64, f64)> = self
+            .particles
+            .iter()
+            .map(|p| (p.theta.sin(), p.theta.cos()))
+            .collect();
+        let best = self.densest(&trig);
         let (mut sx, mut sy, mut ss, mut sc, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for p in &self.particles {
+        for (p, &(ps, pc)) in self.particles.iter().zip(&trig) {
             let (dx, dy) = (p.x - best.x, p.y - best.y);
             if dx * dx + dy * dy < 0.49 && normalize_angle(p.theta - best.theta).abs() < 0.7 {
                 sx += p.x;
                 sy += p.y;
-                ss += p.theta.sin();
-                sc += p.theta.cos();
+                ss += ps;
+                sc += pc;
                 n += 1.0;
             }
         }
@@ -392,7 +410,8 @@ impl MonteCarloLocalization {
         RobotPose::new(sx / n, sy / n, ss.atan2(sc))
     }
 
-    fn densest(&self) -> Particle {
+    /// `trig`: each particle's heading as (sin, cos).
+    fn densest(&self, trig: &[(f64, f64)]) -> Particle {
         // The particle with the most neighbours among a few candidates.
         let mut best = self.particles[0];
         let mut best_n = 0;
@@ -401,10 +420,10 @@ impl MonteCarloLocalization {
             let n = self
                 .particles
                 .iter()
-                .filter(|p| {
+                .zip(trig)
+                .filter(|(p, &(ps, pc))| {
                     let (dx, dy) = (p.x - cand.x, p.y - cand.y);
                     // |θ − θc| < 0.5 as cos(θ − θc) > cos 0.5, without wrapping.
-                    let (ps, pc) = (p.theta.sin(), p.theta.cos());
                     dx * dx + dy * dy < 0.25 && pc * cc + ps * cs > 0.877_582_56
                 })
                 .count();
@@ -489,6 +508,27 @@ impl SelfLocalization for MonteCarloLocalization {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Field features (crossings, posts, marks) and points near them, some
+        /// at the same distance from the point as others (mirrored about it).
+        #[test]
+        fn the_nearest_feature_is_as_far_as_the_least_hypot_over_all(
+            points in proptest::collection::vec((-5.0f64..5.0, -3.5f64..3.5), 0..12),
+            (x, y) in (-5.0f64..5.0, -3.5f64..3.5),
+            mirror in any::<bool>(),
+        ) {
+            let mut pts: Vec<[f64; 2]> = points.iter().map(|&(a, b)| [a, b]).collect();
+            if mirror {
+                // Ties: each point's reflection through (x, y).
+                let more: Vec<[f64; 2]> = pts.iter().map(|f| [2.0 * x - f[0], 2.0 * y - f[1]]).collect();
+                pts.extend(more);
+            }
+            let all = pts.iter().map(|f| (f[0] - x).hypot(f[1] - y)).fold(f64::INFINITY, f64::min);
+            prop_assert_eq!(nearest(&pts, x, y).to_bits(), all.to_bits());
+        }
+    }
 
     #[test]
     fn the_line_distance_map_agrees_with_the_exact_distance_within_half_a_cell() {
