@@ -31,7 +31,10 @@ impl Texture {
     pub fn sample(&self, u: f64, v: f64) -> [u8; 3] {
         // Through u32, which saturates (negative and NaN to 0) like a cast to
         // usize in fewer instructions: the same texel.
-        let texel = |r: f64, n: usize| ((r * n as f64) as u32 as usize).min(n - 1);
+        // (`n` as f64 through u32: one instruction, not the several of a u64;
+        // no texture is 2³² texels wide.)
+        let texel =
+            |r: f64, n: usize| ((r * f64::from(n.min(u32::MAX as usize) as u32)) as u32 as usize).min(n - 1);
         self.texels[texel(v, self.height) * self.width + texel(u, self.width)]
     }
     /// Paints a rectangle given in texels (clipped).
