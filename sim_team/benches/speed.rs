@@ -3,7 +3,9 @@
 //! wall-clock time at the experiments' settings (320x240, 10 Hz) and at the NAO's
 //! full 640x480 at 30 Hz, and the cost of one rendered frame.
 //!
-//! `cargo bench -p sim_team --bench speed` (target: at least 10x at 320x240, 10 Hz)
+//! `cargo bench -p sim_team --bench speed` (target: at least 10x at 320x240, 10 Hz);
+//! `-- --seconds S` sets the simulated seconds of each team run, `-- --team-only`
+//! runs only the one at 320x240.
 
 use std::time::Instant;
 
@@ -103,8 +105,24 @@ fn render_ms(width: u32, height: u32) -> f64 {
 
 fn main() {
     // `cargo test --benches` runs this with `--bench`-less arguments; keep it short then.
-    let quick = !std::env::args().any(|a| a == "--bench");
-    let seconds = if quick { 2.0 } else { 30.0 };
+    let args: Vec<String> = std::env::args().collect();
+    let quick = !args.iter().any(|a| a == "--bench");
+    // `--seconds S`: simulated seconds of each team run; `--team-only`: only the
+    // team run at 320x240 (for instruction counts under valgrind, say).
+    let seconds = args
+        .iter()
+        .position(|a| a == "--seconds")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(if quick { 2.0 } else { 30.0 });
+    if args.iter().any(|a| a == "--team-only") {
+        let (ratios, _) = team_ratio(320, 240, 10.0, seconds);
+        println!(
+            "five robots, 320x240 at 10 Hz: {:.1}x real time (median of {CHUNKS} chunks)",
+            median(&ratios)
+        );
+        return;
+    }
     println!(
         "render only, empty field: {:.2} ms per 320x240 frame, {:.2} ms per 640x480 frame",
         render_ms(320, 240),

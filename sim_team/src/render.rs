@@ -810,7 +810,7 @@ impl Arc {
         };
         Some(Self {
             start,
-            width: (end - start).rem_euclid(std::f64::consts::TAU),
+            width: wrap(end - start),
         })
     }
 
@@ -818,10 +818,20 @@ impl Arc {
     fn overlaps(self, other: Self) -> bool {
         use std::f64::consts::TAU;
         let within = |a: Self, b: Self| {
-            let d = (b.start - a.start).rem_euclid(TAU);
+            let d = wrap(b.start - a.start);
             d <= a.width + Self::MARGIN || d >= TAU - Self::MARGIN
         };
         within(self, other) || within(other, self)
+    }
+}
+
+/// The difference of two azimuths (each in `[−π, π]`, from `atan2`) as an angle
+/// counter-clockwise in `[0, 2π]`: one addition, where `rem_euclid` calls `fmod`.
+fn wrap(d: f64) -> f64 {
+    if d < 0.0 {
+        d + std::f64::consts::TAU
+    } else {
+        d
     }
 }
 
