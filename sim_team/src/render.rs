@@ -408,7 +408,33 @@ impl Renderer {
                 }
                 _ => false,
             };
-            if on_carpet {
+            // A row whose rays all go up, in a hall without panorama or ceiling
+            // image: the ceiling or a wall.
+            let up = !self.exhaustive
+                && venue.panorama.is_none()
+                && venue.ceiling_texture.is_none()
+                && first[2] > 2e-9
+                && last[2] > 2e-9;
+            if up {
+                let above = venue.ceiling_height - origin[2];
+                for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
+                {
+                    let d = ray(a);
+                    let mut best = above / d[2];
+                    let mut hit = None;
+                    for p in &row_planes {
+                        if let Some((t, s, z)) = p.hit(origin, d, best) {
+                            best = t;
+                            hit = Some((p.index, s, z));
+                        }
+                    }
+                    *colour = match hit {
+                        Some((index, s, z)) => wall_colour(venue, &spectators, index, s, z),
+                        None => venue.ceiling,
+                    };
+                    *dist = best;
+                }
+            } else if on_carpet {
                 let (line, carpet) = (self.line, self.carpet);
                 for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
                 {
@@ -540,35 +566,13 @@ impl Renderer {
         // Walls: the nearest hit, its colour looked up once after the loop.
         let mut hit: Option<(usize, f64, f64)> = None;
         for p in planes {
-            let denom = p.nx * d[0] + p.ny * d[1];
-            // t = num / denom must lie in (1e-6, best): decided without dividing,
-            // since most rays (those that meet the floor first) miss every wall.
-            let num = p.num;
-            if denom < 1e-12 || num <= 1e-6 * denom || num >= best * denom {
-                continue;
+            if let Some((t, s, z)) = p.hit(o, d, best) {
+                best = t;
+                hit = Some((p.index, s, z));
             }
-            let t = num / denom;
-            let z = o[2] + t * d[2];
-            let s = p.s_origin + t * (d[0] * p.ex + d[1] * p.ey) * p.inv_len2;
-            if !(0.0..=1.0).contains(&s) || z < p.bottom || z > p.top {
-                continue;
-            }
-            best = t;
-            hit = Some((p.index, s, z));
         }
         if let Some((index, s, z)) = hit {
-            let wall = &venue.walls[index];
-            colour = spectators.at(index, s, z).map_or_else(
-                || wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom)),
-                |f| {
-                    // A head above the clothes.
-                    if z > f.top - 0.25 {
-                        [150, 110, 150]
-                    } else {
-                        f.colour
-                    }
-                },
-            );
+            colour = wall_colour(venue, spectators, index, s, z);
         }
         (colour, best)
     }
@@ -770,6 +774,46 @@ struct WallPlane {
     s_origin: f64,
     bottom: f64,
     top: f64,
+}
+
+impl WallPlane {
+    /// Where a ray meets the wall nearer than `best` (and beyond 1e-6): the
+    /// distance, the position along the wall and the height.
+    #[inline(always)]
+    fn hit(&self, o: [f64; 3], d: [f64; 3], best: f64) -> Option<(f64, f64, f64)> {
+        let denom = self.nx * d[0] + self.ny * d[1];
+        // t = num / denom must lie in (1e-6, best): decided without dividing,
+        // since most rays (those that meet the floor first) miss every wall.
+        let num = self.num;
+        if denom < 1e-12 || num <= 1e-6 * denom || num >= best * denom {
+            return None;
+        }
+        let t = num / denom;
+        let z = o[2] + t * d[2];
+        let s = self.s_origin + t * (d[0] * self.ex + d[1] * self.ey) * self.inv_len2;
+        if !(0.0..=1.0).contains(&s) || z < self.bottom || z > self.top {
+            return None;
+        }
+        Some((t, s, z))
+    }
+}
+
+/// The colour of wall `index` at `s` along it and height `z`: a spectator in
+/// front of it or its texture.
+#[inline(always)]
+fn wall_colour(venue: &Venue, spectators: &Spectators, index: usize, s: f64, z: f64) -> [u8; 3] {
+    let wall = &venue.walls[index];
+    spectators.at(index, s, z).map_or_else(
+        || wall.texture.sample(s, (wall.top - z) / (wall.top - wall.bottom)),
+        |f| {
+            // A head above the clothes.
+            if z > f.top - 0.25 {
+                [150, 110, 150]
+            } else {
+                f.colour
+            }
+        },
+    )
 }
 
 /// An arc of directions in the horizontal plane: from azimuth `start`
