@@ -420,14 +420,7 @@ impl Renderer {
                 for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
                 {
                     let d = ray(a);
-                    let mut best = above / d[2];
-                    let mut hit = None;
-                    for p in &row_planes {
-                        if let Some((t, s, z)) = p.hit(origin, d, best) {
-                            best = t;
-                            hit = Some((p.index, s, z));
-                        }
-                    }
+                    let (best, hit) = nearest_wall(&row_planes, origin, d, above / d[2]);
                     *colour = match hit {
                         Some((index, s, z)) => wall_colour(venue, &spectators, index, s, z),
                         None => venue.ceiling,
@@ -563,14 +556,9 @@ impl Renderer {
                 }
             }
         }
-        // Walls: the nearest hit, its colour looked up once after the loop.
-        let mut hit: Option<(usize, f64, f64)> = None;
-        for p in planes {
-            if let Some((t, s, z)) = p.hit(o, d, best) {
-                best = t;
-                hit = Some((p.index, s, z));
-            }
-        }
+        // Walls: the nearest hit, its colour looked up once.
+        let (nearest, hit) = nearest_wall(planes, o, d, best);
+        best = nearest;
         if let Some((index, s, z)) = hit {
             colour = wall_colour(venue, spectators, index, s, z);
         }
@@ -796,6 +784,25 @@ impl WallPlane {
         }
         Some((t, s, z))
     }
+}
+
+/// The nearest of `planes` that a ray meets before `best`: the distance (`best`
+/// when none) and the wall's index, position along it and height.
+#[inline(always)]
+fn nearest_wall(
+    planes: &[WallPlane],
+    o: [f64; 3],
+    d: [f64; 3],
+    mut best: f64,
+) -> (f64, Option<(usize, f64, f64)>) {
+    let mut hit = None;
+    for p in planes {
+        if let Some((t, s, z)) = p.hit(o, d, best) {
+            best = t;
+            hit = Some((p.index, s, z));
+        }
+    }
+    (best, hit)
 }
 
 /// The colour of wall `index` at `s` along it and height `z`: a spectator in
