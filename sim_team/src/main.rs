@@ -224,6 +224,11 @@ enum Cmd {
         /// Longest time measured after the event, simulated seconds.
         #[arg(long, default_value_t = 60.0)]
         limit_s: f64,
+        /// Pace the simulation to at most this many simulated seconds per wall
+        /// second (1: real time, as the agents run on robots). By default the
+        /// world runs in lock-step as fast as the agents answer.
+        #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
+        pace: Option<f64>,
         #[command(flatten)]
         world: WorldArgs,
         #[command(flatten)]
@@ -595,6 +600,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             team,
             warm_up_s,
             limit_s,
+            pace,
             world,
             network,
         } => {
@@ -618,6 +624,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(1..=254).contains(&team) {
                 anyhow::bail!("--team {team} must lie in 1..=254");
             }
+            if let Some(p) = pace.filter(|p| !(p.is_finite() && *p > 0.0)) {
+                anyhow::bail!("--pace {p} must be a positive factor (1: real time)");
+            }
             let options = TeamOptions {
                 network: if external {
                     Network::External(network)
@@ -633,6 +642,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let settings = ScenarioSettings {
                 warm_up_s,
                 limit_s,
+                pace,
                 world: world.params()?,
                 ..ScenarioSettings::default()
             };

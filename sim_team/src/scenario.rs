@@ -66,6 +66,9 @@ pub struct ScenarioSettings {
     /// A pose within these is correct (cold-start, mirrored-teammate).
     pub correct_m: f64,
     pub correct_rad: f64,
+    /// At most this many simulated seconds per wall second (1: real time, as
+    /// on a robot); `None`: as fast as the agents answer.
+    pub pace: Option<f64>,
     pub world: WorldParams,
 }
 
@@ -78,6 +81,7 @@ impl Default for ScenarioSettings {
             heading_rad: 15f64.to_radians(),
             correct_m: 0.5,
             correct_rad: 30f64.to_radians(),
+            pace: None,
             world: WorldParams::default(),
         }
     }
@@ -198,6 +202,8 @@ struct Trial<'a> {
     wrong_flips: u32,
     /// Since when the subject's heading (fallen) or pose is right.
     streak: Streak,
+    /// The wall clock at simulated time 0 (for `settings.pace`).
+    started: std::time::Instant,
 }
 
 impl Trial<'_> {
@@ -213,6 +219,10 @@ impl Trial<'_> {
 
     /// One tick; the events it gave.
     fn step(&mut self) -> anyhow::Result<Vec<Event>> {
+        if let Some(pace) = self.settings.pace {
+            let due = self.started + std::time::Duration::from_secs_f64(self.world.time() / pace);
+            std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
+        }
         self.link.step(&mut self.world)?;
         let mut events = Vec::new();
         for e in self.world.drain_events() {
@@ -299,6 +309,7 @@ pub fn run(
         subject,
         wrong_flips: 0,
         streak: Streak::default(),
+        started: std::time::Instant::now(),
     };
     trial.streak.update(trial.right(), 0.0);
 

@@ -281,6 +281,11 @@ fn the_team_server_killed_mid_game_comes_back_with_its_model_file_while_the_robo
             "30",
             "--limit-s",
             "15",
+            // Paced, as on robots: the agents must still see frames (and so send
+            // their models) for some wall seconds after the server comes back,
+            // however fast this machine runs the world.
+            "--pace",
+            "2",
             "--json",
         ])
         .stdout(std::fs::File::create(&sim_out).expect("sim output"))

@@ -68,3 +68,13 @@ fn every_command_explains_itself_with_an_example() {
         assert!(String::from_utf8_lossy(&out.stdout).contains("Example:"), "{cmd}");
     }
 }
+
+#[test]
+fn a_pace_that_is_not_a_positive_factor_is_refused_before_anything_runs() {
+    for pace in ["0", "-1", "NaN", "inf"] {
+        let out = sim_team(&["scenario", "fallen", "--trials", "1", "--pace", pace]);
+        assert_eq!(out.status.code(), Some(2), "--pace {pace}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--pace"), "--pace {pace}: {err}");
+    }
+}
