@@ -111,13 +111,14 @@ pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64
 
 /// Plays a game with every robot's room awareness in a robot agent and a team
 /// server per team, over Zenoh in lock-step (`settings.awareness` is taken as
-/// [`Awareness::Remote`]). With `real_time` the ticks are paced to the wall clock
-/// (the demo); otherwise the game runs as fast as the agents answer.
+/// [`Awareness::Remote`]). With `pace` the ticks are paced to at most that many
+/// simulated seconds per wall second (1: the wall clock, as on robots);
+/// otherwise the game runs as fast as the agents answer.
 pub fn play_team(
     settings: &GameSettings,
     venue: Venue,
     options: &TeamOptions,
-    real_time: bool,
+    pace: Option<f64>,
     on_second: &mut dyn FnMut(f64),
 ) -> anyhow::Result<(GameReport, TeamReport)> {
     let settings = GameSettings {
@@ -135,8 +136,8 @@ pub fn play_team(
         &settings,
         &mut world,
         &mut |w| {
-            if real_time {
-                let due = started + Duration::from_secs_f64(ticks as f64 * dt);
+            if let Some(pace) = pace {
+                let due = started + Duration::from_secs_f64(ticks as f64 * dt / pace);
                 std::thread::sleep(due.saturating_duration_since(Instant::now()));
             }
             ticks += 1;

@@ -88,6 +88,16 @@ impl WorldArgs {
     }
 }
 
+/// `--pace`: a positive, finite factor.
+fn check_pace(pace: Option<f64>) -> anyhow::Result<Option<f64>> {
+    match pace {
+        Some(p) if !(p.is_finite() && p > 0.0) => {
+            anyhow::bail!("--pace {p} must be a positive factor (1: real time)")
+        }
+        _ => Ok(pace),
+    }
+}
+
 fn check_size(width: u32, height: u32) -> anyhow::Result<()> {
     if width < 16 || height < 12 || width % 2 != 0 || width > 4096 || height > 4096 {
         anyhow::bail!("image size {width}x{height}: width must be even, 16..=4096 by 12..=4096");
@@ -108,7 +118,8 @@ enum Cmd {
     /// With `--mode team` (the default) every robot's room awareness runs in a
     /// robot agent and each team has a team server, over Zenoh: an embedded router
     /// on a free loopback port, nothing to install. The world runs in lock-step
-    /// with the agents; `--real-time` paces it to the wall clock.
+    /// with the agents; `--real-time` paces it to the wall clock (`--pace`
+    /// to a multiple of it).
     ///
     /// Example: sim_team game --duration-s 180 --mode sl-only
     Game {
@@ -121,9 +132,13 @@ enum Cmd {
         /// What runs on every robot.
         #[arg(long, value_enum, default_value_t = Mode::Team)]
         mode: Mode,
-        /// Pace the simulation to the wall clock (team mode).
-        #[arg(long)]
+        /// Pace the simulation to the wall clock (team mode): `--pace 1`.
+        #[arg(long, conflicts_with = "pace")]
         real_time: bool,
+        /// Pace the simulation to at most this many simulated seconds per wall
+        /// second (team mode; 1: real time, as the agents run on robots).
+        #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
+        pace: Option<f64>,
         /// Team mode: do not act as the GameController. By default the simulator
         /// sends the GameController's control data (game state, penalties) to
         /// every agent over loopback UDP and takes their status packets, as the
@@ -393,6 +408,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             warm_up_s,
             mode,
             real_time,
+            pace,
             no_gamecontroller,
             record,
             mirrored_starts,
@@ -411,6 +427,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     anyhow::bail!("{name} {v} must lie in 0..={max}");
                 }
             }
+            let pace = if real_time { Some(1.0) } else { check_pace(pace)? };
             if mirrored_starts > 4 {
                 anyhow::bail!("--mirrored-starts {mirrored_starts}: a team has 4 field players");
             }
@@ -442,12 +459,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     game_length_s: warm_up_s + duration_s,
                     ..TeamOptions::default()
                 };
-                let (report, team) =
-                    play_team(&settings, world.venue()?, &options, real_time, &mut on_second)?;
+                let (report, team) = play_team(&settings, world.venue()?, &options, pace, &mut on_second)?;
                 (report, Some(team))
             } else {
-                if real_time {
-                    anyhow::bail!("--real-time needs --mode team");
+                if pace.is_some() {
+                    anyhow::bail!("--real-time and --pace need --mode team");
                 }
                 if record.is_some() {
                     anyhow::bail!("--record needs --mode team (the robot agents record)");
@@ -624,9 +640,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(1..=254).contains(&team) {
                 anyhow::bail!("--team {team} must lie in 1..=254");
             }
-            if let Some(p) = pace.filter(|p| !(p.is_finite() && *p > 0.0)) {
-                anyhow::bail!("--pace {p} must be a positive factor (1: real time)");
-            }
+            let pace = check_pace(pace)?;
             let options = TeamOptions {
                 network: if external {
                     Network::External(network)

@@ -71,10 +71,16 @@ fn every_command_explains_itself_with_an_example() {
 
 #[test]
 fn a_pace_that_is_not_a_positive_factor_is_refused_before_anything_runs() {
-    for pace in ["0", "-1", "NaN", "inf"] {
-        let out = sim_team(&["scenario", "fallen", "--trials", "1", "--pace", pace]);
-        assert_eq!(out.status.code(), Some(2), "--pace {pace}");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("--pace"), "--pace {pace}: {err}");
+    for command in ["scenario", "game"] {
+        for pace in ["0", "-1", "NaN", "inf"] {
+            let out = sim_team(&[command, "--pace", pace]);
+            assert_eq!(out.status.code(), Some(2), "{command} --pace {pace}");
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.contains("--pace"), "{command} --pace {pace}: {err}");
+        }
     }
+    // A game paced without agents to pace is refused too.
+    let out = sim_team(&["game", "--mode", "solo", "--pace", "2"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--mode team"));
 }
