@@ -170,6 +170,8 @@ pub struct Renderer {
     /// shows.
     row_colours: Vec<[u8; 3]>,
     row_dists: Vec<f64>,
+    /// The camera noise of each pixel of the row, drawn while the row is cast.
+    row_noise: Vec<i64>,
     /// A floor rectangle around the camera that no wall or panorama overhangs,
     /// for the current frame.
     open_floor: Option<[f64; 4]>,
@@ -205,6 +207,7 @@ impl Renderer {
             row_planes: Vec::new(),
             row_colours: Vec::new(),
             row_dists: Vec::new(),
+            row_noise: Vec::new(),
             open_floor: None,
             exhaustive: false,
             columns,
@@ -322,6 +325,8 @@ impl Renderer {
         colours.resize(w as usize, [0; 3]);
         let mut dists = std::mem::take(&mut self.row_dists);
         dists.resize(w as usize, 0.0);
+        let mut row_noise = std::mem::take(&mut self.row_noise);
+        row_noise.resize(w as usize, 0);
         let mut planes = std::mem::take(&mut self.planes);
         planes.clear();
         for (index, wall) in venue.walls.iter().enumerate() {
@@ -350,6 +355,8 @@ impl Renderer {
         let mut row_planes = std::mem::take(&mut self.row_planes);
         let tone = Tone::new(fx);
         let mut noise = Noise::new(fx.noise_seed);
+        // Without noise every draw is 0 (`q` = 0); the generator is this frame's.
+        let q = tone.noise_q;
         let row_bytes = w as usize * 2;
         for (v, row) in out.data.chunks_exact_mut(row_bytes).enumerate() {
             active.clear();
@@ -417,8 +424,12 @@ impl Renderer {
                 && last[2] > 2e-9;
             if up {
                 let above = venue.ceiling_height - origin[2];
-                for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
+                for (((&a, colour), dist), n) in
+                    pixels(&self.columns, &mut colours, &mut dists, &mut row_noise)
                 {
+                    // The noise is drawn here, in pixel order, where its chain of
+                    // shifts overlaps the casting rather than the writing.
+                    *n = noise.next(q);
                     let d = ray(a);
                     let (best, hit) = nearest_wall(&row_planes, origin, d, above / d[2]);
                     *colour = match hit {
@@ -429,8 +440,10 @@ impl Renderer {
                 }
             } else if on_carpet {
                 let (line, carpet) = (self.line, self.carpet);
-                for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
+                for (((&a, colour), dist), n) in
+                    pixels(&self.columns, &mut colours, &mut dists, &mut row_noise)
                 {
+                    *n = noise.next(q);
                     let d = ray(a);
                     let t = -origin[2] / d[2];
                     let (x, y) = (origin[0] + t * d[0], origin[1] + t * d[1]);
@@ -442,8 +455,10 @@ impl Renderer {
                     *dist = t;
                 }
             } else {
-                for ((&a, colour), dist) in self.columns.iter().zip(colours.iter_mut()).zip(dists.iter_mut())
+                for (((&a, colour), dist), n) in
+                    pixels(&self.columns, &mut colours, &mut dists, &mut row_noise)
                 {
+                    *n = noise.next(q);
                     let d = ray(a);
                     let open = match self.open_floor {
                         Some(rect) => self.open_floor_hit(venue, rect, origin, d),
@@ -462,12 +477,13 @@ impl Renderer {
                     }
                 }
             }
-            tone.write_row(&colours, &mut noise, row);
+            tone.write_row(&colours, &row_noise, row);
         }
         self.objects = objects;
         self.active = active;
         self.row_colours = colours;
         self.row_dists = dists;
+        self.row_noise = row_noise;
         self.planes = planes;
         self.row_planes = row_planes;
         self.spectators = spectators;
@@ -645,20 +661,36 @@ impl Tone {
 
     /// One image row in YUYV from its pixels' colours.
     #[inline(always)]
-    fn write_row(&self, colours: &[[u8; 3]], noise: &mut Noise, row: &mut [u8]) {
-        for (pair, out) in colours.chunks_exact(2).zip(row.chunks_exact_mut(4)) {
+    fn write_row(&self, colours: &[[u8; 3]], noise: &[i64], row: &mut [u8]) {
+        for ((pair, n), out) in colours
+            .chunks_exact(2)
+            .zip(noise.chunks_exact(2))
+            .zip(row.chunks_exact_mut(4))
+        {
             let (a, b) = (pair[0], pair[1]);
-            let (mut ya, mut yb) = (self.y[usize::from(a[0])], self.y[usize::from(b[0])]);
-            if self.noise_q > 0 {
-                ya += noise.next(self.noise_q);
-                yb += noise.next(self.noise_q);
-            }
+            let ya = self.y[usize::from(a[0])] + n[0];
+            let yb = self.y[usize::from(b[0])] + n[1];
             out[0] = (ya >> 8).clamp(0, 255) as u8;
             out[1] = self.cb[usize::from(a[1]) + usize::from(b[1])];
             out[2] = (yb >> 8).clamp(0, 255) as u8;
             out[3] = self.cr[usize::from(a[2]) + usize::from(b[2])];
         }
     }
+}
+
+/// Each pixel of a row with its ray's column parameter, colour, distance and noise.
+#[inline(always)]
+fn pixels<'a>(
+    columns: &'a [f64],
+    colours: &'a mut [[u8; 3]],
+    dists: &'a mut [f64],
+    noise: &'a mut [i64],
+) -> impl Iterator<Item = (((&'a f64, &'a mut [u8; 3]), &'a mut f64), &'a mut i64)> {
+    columns
+        .iter()
+        .zip(colours.iter_mut())
+        .zip(dists.iter_mut())
+        .zip(noise.iter_mut())
 }
 
 /// Per-pixel camera noise: xorshift, cheap, seeded and reproducible.
@@ -1131,6 +1163,70 @@ mod tests {
         }
         assert!(n_carpet > 160 * 120 / 2, "{n_carpet}");
         assert!(n_line > 50, "{n_line}");
+    }
+
+    #[test]
+    fn camera_noise_has_its_standard_deviation_and_no_correlation_between_neighbours() {
+        let params = CameraParams::default();
+        let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
+        let pose = RobotPose::new(-3.0, -2.0, 0.5);
+        let cam = camera_pose(
+            &pose,
+            HeadAngles { yaw: 0.0, pitch: 0.1 },
+            TorsoTilt::default(),
+            &params,
+        );
+        let venue = Venue::procedural(1);
+        let mut image = |noise: f64, noise_seed: u64| {
+            let mut out = YuyvBuffer::filled(2, 2, [0, 0, 0]).expect("an image");
+            let fx = Effects {
+                noise,
+                noise_seed,
+                ..Effects::default()
+            };
+            r.render(&venue, &cam, &[], &fx, &mut out);
+            out
+        };
+        let clean = image(0.0, 7);
+        let noisy = image(3.0, 7);
+        // Differences in Y where the clean image is far from the ends of the range.
+        let (w, h) = (160usize, 120usize);
+        let diff = |x: usize, y: usize| -> Option<f64> {
+            let c = clean.view().pixel(x as u32, y as u32)[0];
+            (12..=243)
+                .contains(&c)
+                .then(|| f64::from(noisy.view().pixel(x as u32, y as u32)[0]) - f64::from(c))
+        };
+        let all: Vec<f64> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter_map(|(x, y)| diff(x, y))
+            .collect();
+        assert!(all.len() > w * h / 2, "{} pixels", all.len());
+        let n = all.len() as f64;
+        let mean = all.iter().sum::<f64>() / n;
+        let var = all.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n;
+        assert!(mean.abs() < 0.6, "mean {mean}");
+        assert!(
+            (var.sqrt() - 3.0).abs() < 0.3,
+            "standard deviation {}",
+            var.sqrt()
+        );
+        // Neighbours along a row (the two pixels of a YUYV pair too) and down a
+        // column are independent.
+        let correlation = |dx: usize, dy: usize| {
+            let pairs: Vec<(f64, f64)> = (0..h - dy)
+                .flat_map(|y| (0..w - dx).map(move |x| (x, y)))
+                .filter_map(|(x, y)| Some((diff(x, y)? - mean, diff(x + dx, y + dy)? - mean)))
+                .collect();
+            pairs.iter().map(|(a, b)| a * b).sum::<f64>() / (pairs.len() as f64 * var)
+        };
+        for (dx, dy) in [(1, 0), (2, 0), (0, 1)] {
+            let c = correlation(dx, dy);
+            assert!(c.abs() < 0.05, "correlation {c} at ({dx}, {dy})");
+        }
+        // Another seed, other noise.
+        let other = image(3.0, 8);
+        assert_ne!(other.data, noisy.data);
     }
 
     #[test]
