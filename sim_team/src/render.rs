@@ -373,17 +373,15 @@ impl Renderer {
                 r[0][1] + b * r[2][1],
                 r[0][2] + b * r[2][2],
             ];
-            let ray = |a: f64| {
-                [
-                    base[0] + a * r[1][0],
-                    base[1] + a * r[1][1],
-                    base[2] + a * r[1][2],
-                ]
+            let rays = RowRays {
+                origin,
+                base,
+                step: r[1],
             };
             // The walls that a ray of this row can meet: those whose directions
             // from the camera overlap the row's (both arcs of azimuth).
             row_planes.clear();
-            let (first, last) = (ray(self.columns[0]), ray(self.columns[w as usize - 1]));
+            let (first, last) = (rays.ray(self.columns[0]), rays.ray(self.columns[w as usize - 1]));
             let row_arc = Arc::of_segment([first[0], first[1]], [last[0], last[1]]);
             row_planes.extend(
                 planes
@@ -422,56 +420,30 @@ impl Renderer {
                 && venue.ceiling_texture.is_none()
                 && first[2] > 2e-9
                 && last[2] > 2e-9;
+            // Each kind of row in a function of its own, so that its few values
+            // stay in registers; each pixel's noise is drawn there, in pixel
+            // order, where its chain of shifts overlaps the casting.
+            let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
             if up {
-                let above = venue.ceiling_height - origin[2];
-                for (((&a, colour), dist), n) in
-                    pixels(&self.columns, &mut colours, &mut dists, &mut row_noise)
-                {
-                    // The noise is drawn here, in pixel order, where its chain of
-                    // shifts overlaps the casting rather than the writing.
-                    *n = noise.next(q);
-                    let d = ray(a);
-                    let (best, hit) = nearest_wall(&row_planes, origin, d, above / d[2]);
-                    *colour = match hit {
-                        Some((index, s, z)) => wall_colour(venue, &spectators, index, s, z),
-                        None => venue.ceiling,
-                    };
-                    *dist = best;
-                }
+                up_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
             } else if on_carpet {
-                let (line, carpet) = (self.line, self.carpet);
-                for (((&a, colour), dist), n) in
-                    pixels(&self.columns, &mut colours, &mut dists, &mut row_noise)
-                {
-                    *n = noise.next(q);
-                    let d = ray(a);
-                    let t = -origin[2] / d[2];
-                    let (x, y) = (origin[0] + t * d[0], origin[1] + t * d[1]);
-                    *colour = if self.floor_map.is_line_inside(x, y) {
-                        line
-                    } else {
-                        carpet
-                    };
-                    *dist = t;
-                }
+                carpet_row(
+                    &rays,
+                    self.floor_map,
+                    [self.line, self.carpet],
+                    pixels,
+                    &mut noise,
+                    q,
+                );
             } else {
-                for (((&a, colour), dist), n) in
-                    pixels(&self.columns, &mut colours, &mut dists, &mut row_noise)
-                {
-                    *n = noise.next(q);
-                    let d = ray(a);
-                    let open = match self.open_floor {
-                        Some(rect) => self.open_floor_hit(venue, rect, origin, d),
-                        None => None,
-                    };
-                    (*colour, *dist) =
-                        open.unwrap_or_else(|| self.background(venue, &spectators, &row_planes, origin, d));
-                }
+                self.general_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
             }
             // Then the objects, each over the columns of its screen rectangle.
             for ob in &active {
                 for u in ob.u0 as usize..ob.u1 as usize {
-                    if let Some((t, c)) = self.object_hit(ob.shape, origin, ray(self.columns[u]), dists[u]) {
+                    if let Some((t, c)) =
+                        self.object_hit(ob.shape, origin, rays.ray(self.columns[u]), dists[u])
+                    {
                         dists[u] = t;
                         colours[u] = c;
                     }
@@ -490,6 +462,33 @@ impl Renderer {
         if fx.blur_px >= 1.0 {
             motion_blur(out, fx.blur_px);
         }
+    }
+
+    /// Any row: the open floor or what [`Self::background`] finds.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn general_row<'a>(
+        &self,
+        venue: &Venue,
+        spectators: &Spectators,
+        planes: &[WallPlane],
+        rays: &RowRays,
+        pixels: impl Iterator<Item = Pixel<'a>>,
+        noise: &mut Noise,
+        q: i64,
+    ) {
+        let mut gen = Noise(noise.0);
+        let origin = rays.origin;
+        for (((&a, colour), dist), n) in pixels {
+            *n = gen.next(q);
+            let d = rays.ray(a);
+            let open = match self.open_floor {
+                Some(rect) => self.open_floor_hit(venue, rect, origin, d),
+                None => None,
+            };
+            (*colour, *dist) = open.unwrap_or_else(|| self.background(venue, spectators, planes, origin, d));
+        }
+        noise.0 = gen.0;
     }
 
     /// The floor's colour and distance along a ray that ends on the open floor.
@@ -678,14 +677,93 @@ impl Tone {
     }
 }
 
-/// Each pixel of a row with its ray's column parameter, colour, distance and noise.
+/// The rays of an image row: `base + a · step` for a column's parameter `a`,
+/// from `origin`.
+struct RowRays {
+    origin: [f64; 3],
+    base: [f64; 3],
+    step: [f64; 3],
+}
+
+impl RowRays {
+    #[inline(always)]
+    fn ray(&self, a: f64) -> [f64; 3] {
+        [
+            self.base[0] + a * self.step[0],
+            self.base[1] + a * self.step[1],
+            self.base[2] + a * self.step[2],
+        ]
+    }
+}
+
+/// A row whose rays all go up, in a hall without panorama or ceiling image: the
+/// ceiling or a wall.
+#[inline(never)]
+fn up_row<'a>(
+    venue: &Venue,
+    spectators: &Spectators,
+    planes: &[WallPlane],
+    rays: &RowRays,
+    pixels: impl Iterator<Item = Pixel<'a>>,
+    noise: &mut Noise,
+    q: i64,
+) {
+    let mut gen = Noise(noise.0);
+    let origin = rays.origin;
+    let above = venue.ceiling_height - origin[2];
+    for (((&a, colour), dist), n) in pixels {
+        *n = gen.next(q);
+        let d = rays.ray(a);
+        let (best, hit) = nearest_wall(planes, origin, d, above / d[2]);
+        *colour = match hit {
+            Some((index, s, z)) => wall_colour(venue, spectators, index, s, z),
+            None => venue.ceiling,
+        };
+        *dist = best;
+    }
+    noise.0 = gen.0;
+}
+
+/// A row whose rays all meet the carpet inside [`FloorMap::INNER`] and the open
+/// floor: line or carpet (`colours`), and the distance. A function of its own,
+/// so that its few values stay in registers.
+#[inline(never)]
+fn carpet_row<'a>(
+    rays: &RowRays,
+    floor_map: &FloorMap,
+    [line, carpet]: [[u8; 3]; 2],
+    pixels: impl Iterator<Item = Pixel<'a>>,
+    noise: &mut Noise,
+    q: i64,
+) {
+    let mut gen = Noise(noise.0);
+    let o = rays.origin;
+    for (((&a, colour), dist), n) in pixels {
+        *n = gen.next(q);
+        let d = rays.ray(a);
+        let t = -o[2] / d[2];
+        let (x, y) = (o[0] + t * d[0], o[1] + t * d[1]);
+        *colour = if floor_map.is_line_inside(x, y) {
+            line
+        } else {
+            carpet
+        };
+        *dist = t;
+    }
+    noise.0 = gen.0;
+}
+
+/// A pixel of a row: its ray's column parameter, colour, distance and noise.
+type Pixel<'a> = (((&'a f64, &'a mut [u8; 3]), &'a mut f64), &'a mut i64);
+
+/// Each pixel of a row.
 #[inline(always)]
 fn pixels<'a>(
     columns: &'a [f64],
     colours: &'a mut [[u8; 3]],
     dists: &'a mut [f64],
     noise: &'a mut [i64],
-) -> impl Iterator<Item = (((&'a f64, &'a mut [u8; 3]), &'a mut f64), &'a mut i64)> {
+) -> impl Iterator<Item = Pixel<'a>> {
     columns
         .iter()
         .zip(colours.iter_mut())
