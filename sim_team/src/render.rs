@@ -422,7 +422,7 @@ impl Renderer {
                 && last[2] > 2e-9;
             // Each kind of row in a function of its own, so that its few values
             // stay in registers; each pixel's noise is drawn there, in pixel
-            // order, where its chain of shifts overlaps the casting.
+            // order, its chain of shifts beside the casting.
             let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
             if up {
                 up_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
