@@ -77,6 +77,9 @@ pub fn floor_at(x: f64, y: f64) -> Floor {
 /// rest of the ray).
 pub struct FloorMap {
     blocks: Vec<u64>,
+    /// How many blocks with a line lie below and left of each block corner
+    /// (`(BLOCK_ROWS + 1) x (BLOCK_COLUMNS + 1)`), for [`Self::is_carpet_only`].
+    line_blocks_below: Vec<u32>,
 }
 
 impl std::fmt::Debug for FloorMap {
@@ -107,8 +110,38 @@ impl FloorMap {
                     }
                 }
             }
-            Self { blocks }
+            let stride = Self::BLOCK_COLUMNS + 1;
+            let mut line_blocks_below = vec![0u32; stride * (Self::BLOCK_ROWS + 1)];
+            for br in 0..Self::BLOCK_ROWS {
+                for bc in 0..Self::BLOCK_COLUMNS {
+                    line_blocks_below[(br + 1) * stride + bc + 1] =
+                        u32::from(blocks[br * Self::BLOCK_COLUMNS + bc] != 0)
+                            + line_blocks_below[br * stride + bc + 1]
+                            + line_blocks_below[(br + 1) * stride + bc]
+                            - line_blocks_below[br * stride + bc];
+                }
+            }
+            Self {
+                blocks,
+                line_blocks_below,
+            }
         })
+    }
+
+    /// Whether no line lies in any cell that [`Self::is_line_inside`] gives for a
+    /// point of the rectangle `[x0, y0, x1, y1]`, which must lie inside
+    /// [`Self::INNER`] (decided by whole blocks of 8 x 8 cells: `false` may be
+    /// said of a rectangle without a line, never `true` of one with a line).
+    #[inline(always)]
+    pub fn is_carpet_only(&self, [x0, y0, x1, y1]: [f64; 4]) -> bool {
+        // The cells of the corners, as `is_line_inside` computes them: it rounds
+        // monotonically, so every point between has its cell between.
+        let cell = |v: f64, half: f64| ((v + half) * Self::PER_METRE) as u32 as usize / 8;
+        let (c0, c1) = (cell(x0, CARPET_HALF_LENGTH), cell(x1, CARPET_HALF_LENGTH) + 1);
+        let (r0, r1) = (cell(y0, CARPET_HALF_WIDTH), cell(y1, CARPET_HALF_WIDTH) + 1);
+        let stride = Self::BLOCK_COLUMNS + 1;
+        let at = |r: usize, c: usize| self.line_blocks_below[r * stride + c];
+        at(r1, c1) + at(r0, c0) == at(r0, c1) + at(r1, c0)
     }
 
     /// Whether a point of the carpet at least [`Self::INNER_MARGIN`] inside its
@@ -217,6 +250,40 @@ pub fn line_segments() -> Vec<[f64; 4]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn a_rectangle_said_to_be_carpet_only_has_no_line_cell(
+            x in FloorMap::INNER[0]..FloorMap::INNER[2],
+            y in FloorMap::INNER[1]..FloorMap::INNER[3],
+            w in 0.0f64..0.6,
+            h in 0.0f64..0.6,
+        ) {
+            let map = FloorMap::shared();
+            let [x1, y1] = [(x + w).min(FloorMap::INNER[2] - 1e-9), (y + h).min(FloorMap::INNER[3] - 1e-9)];
+            if map.is_carpet_only([x, y, x1, y1]) {
+                // Every cell the rectangle touches, by points 4 mm apart and its edges.
+                let steps = |a: f64, b: f64| {
+                    let n = ((b - a) / 0.004).ceil() as usize + 1;
+                    (0..=n).map(move |i| (a + (b - a) * i as f64 / n as f64).min(b))
+                };
+                for px in steps(x, x1) {
+                    for py in steps(y, y1) {
+                        prop_assert!(!map.is_line_inside(px, py), "line at ({px}, {py})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn carpet_only_is_said_of_open_carpet_and_not_across_a_line() {
+        let map = FloorMap::shared();
+        assert!(map.is_carpet_only([1.0, 1.0, 1.3, 1.2]));
+        assert!(!map.is_carpet_only([-0.1, 1.0, 0.1, 1.2]), "the halfway line");
+        assert!(!map.is_carpet_only([0.7, -0.05, 0.8, 0.05]), "the centre circle");
+    }
 
     #[test]
     fn the_markings_are_where_the_rules_put_them() {

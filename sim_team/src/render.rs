@@ -423,19 +423,23 @@ impl Renderer {
             // Each kind of row in a function of its own, so that its few values
             // stay in registers; each pixel's noise is drawn there, in pixel
             // order, its chain of shifts beside the casting.
-            let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
             if up {
+                let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
                 up_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
             } else if on_carpet {
                 carpet_row(
                     &rays,
                     self.floor_map,
                     [self.line, self.carpet],
-                    pixels,
+                    &self.columns,
+                    &mut colours,
+                    &mut dists,
+                    &mut row_noise,
                     &mut noise,
                     q,
                 );
             } else {
+                let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
                 self.general_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
             }
             // Then the objects, each over the columns of its screen rectangle.
@@ -725,33 +729,66 @@ fn up_row<'a>(
 }
 
 /// A row whose rays all meet the carpet inside [`FloorMap::INNER`] and the open
-/// floor: line or carpet (`colours`), and the distance. A function of its own,
-/// so that its few values stay in registers.
+/// floor: line or carpet (`colours`), the distance and each pixel's noise.
+/// Spans of [`CARPET_SPAN`] pixels whose ground has no line take neither the
+/// floor map nor the ground point of each pixel.
 #[inline(never)]
-fn carpet_row<'a>(
+#[allow(clippy::too_many_arguments)]
+fn carpet_row(
     rays: &RowRays,
     floor_map: &FloorMap,
     [line, carpet]: [[u8; 3]; 2],
-    pixels: impl Iterator<Item = Pixel<'a>>,
+    columns: &[f64],
+    colours: &mut [[u8; 3]],
+    dists: &mut [f64],
+    row_noise: &mut [i64],
     noise: &mut Noise,
     q: i64,
 ) {
     let mut gen = Noise(noise.0);
     let o = rays.origin;
-    for (((&a, colour), dist), n) in pixels {
-        *n = gen.next(q);
+    let ground = |a: f64| {
         let d = rays.ray(a);
         let t = -o[2] / d[2];
-        let (x, y) = (o[0] + t * d[0], o[1] + t * d[1]);
-        *colour = if floor_map.is_line_inside(x, y) {
-            line
+        (t, o[0] + t * d[0], o[1] + t * d[1])
+    };
+    let spans = columns
+        .chunks(CARPET_SPAN)
+        .zip(colours.chunks_mut(CARPET_SPAN))
+        .zip(dists.chunks_mut(CARPET_SPAN))
+        .zip(row_noise.chunks_mut(CARPET_SPAN));
+    for (((columns, colours), dists), row_noise) in spans {
+        let pixels = pixels(columns, colours, dists, row_noise);
+        // The ground points of a span lie on the segment between those of its
+        // ends, up to rounding far below the margin.
+        let (_, xa, ya) = ground(columns[0]);
+        let (_, xb, yb) = ground(columns[columns.len() - 1]);
+        let m = 1e-6;
+        if floor_map.is_carpet_only([xa.min(xb) - m, ya.min(yb) - m, xa.max(xb) + m, ya.max(yb) + m]) {
+            for (((&a, colour), dist), n) in pixels {
+                *n = gen.next(q);
+                let d = rays.ray(a);
+                *colour = carpet;
+                *dist = -o[2] / d[2];
+            }
         } else {
-            carpet
-        };
-        *dist = t;
+            for (((&a, colour), dist), n) in pixels {
+                *n = gen.next(q);
+                let (t, x, y) = ground(a);
+                *colour = if floor_map.is_line_inside(x, y) {
+                    line
+                } else {
+                    carpet
+                };
+                *dist = t;
+            }
+        }
     }
     noise.0 = gen.0;
 }
+
+/// Pixels per span of [`carpet_row`].
+const CARPET_SPAN: usize = 32;
 
 /// A pixel of a row: its ray's column parameter, colour, distance and noise.
 type Pixel<'a> = (((&'a f64, &'a mut [u8; 3]), &'a mut f64), &'a mut i64);
