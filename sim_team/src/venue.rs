@@ -13,29 +13,53 @@ pub const TEXEL: f64 = 0.05;
 /// A raster of YCbCr texels; row 0 is the top.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
-    pub width: usize,
-    pub height: usize,
-    pub texels: Vec<[u8; 3]>,
+    width: usize,
+    height: usize,
+    /// `width` and `height` as `f64`, for [`Self::sample`].
+    size: [f64; 2],
+    texels: Vec<[u8; 3]>,
 }
 
 impl Texture {
     pub fn filled(width: usize, height: usize, ycbcr: [u8; 3]) -> Self {
+        let (width, height) = (width.max(1), height.max(1));
         Self {
-            width: width.max(1),
-            height: height.max(1),
-            texels: vec![ycbcr; width.max(1) * height.max(1)],
+            width,
+            height,
+            size: [width as f64, height as f64],
+            texels: vec![ycbcr; width * height],
         }
     }
+
+    /// A texture of `width` x `height` texels, row by row from the top; `None`
+    /// unless there are that many texels, at least one, and fewer than 2³² per
+    /// side.
+    pub fn from_texels(width: usize, height: usize, texels: Vec<[u8; 3]>) -> Option<Self> {
+        let side = 1..=u32::MAX as usize;
+        (side.contains(&width) && side.contains(&height) && width.checked_mul(height) == Some(texels.len()))
+            .then(|| Self {
+                width,
+                height,
+                size: [width as f64, height as f64],
+                texels,
+            })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
     /// The texel at relative coordinates `u, v` in `[0, 1]` (v = 0 at the top).
     #[inline]
     pub fn sample(&self, u: f64, v: f64) -> [u8; 3] {
         // Through u32, which saturates (negative and NaN to 0) like a cast to
         // usize in fewer instructions: the same texel.
-        // (`n` as f64 through u32: one instruction, not the several of a u64;
-        // no texture is 2³² texels wide.)
-        let texel =
-            |r: f64, n: usize| ((r * f64::from(n.min(u32::MAX as usize) as u32)) as u32 as usize).min(n - 1);
-        self.texels[texel(v, self.height) * self.width + texel(u, self.width)]
+        let texel = |r: f64, size: f64, n: usize| ((r * size) as u32 as usize).min(n - 1);
+        self.texels[texel(v, self.size[1], self.height) * self.width + texel(u, self.size[0], self.width)]
     }
     /// Paints a rectangle given in texels (clipped).
     fn rect(&mut self, x0: i64, y0: i64, x1: i64, y1: i64, c: [u8; 3]) {
@@ -321,6 +345,23 @@ fn paint_wall(t: &mut Texture, rng: &mut ChaCha8Rng, index: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_texture_needs_as_many_texels_as_its_size_and_samples_its_corners() {
+        assert!(Texture::from_texels(2, 2, vec![[0; 3]; 3]).is_none());
+        assert!(Texture::from_texels(0, 0, Vec::new()).is_none());
+        let t = Texture::from_texels(2, 2, vec![[1; 3], [2; 3], [3; 3], [4; 3]]).expect("2 x 2");
+        assert_eq!((t.width(), t.height()), (2, 2));
+        assert_eq!(t.sample(0.0, 0.0), [1; 3]);
+        assert_eq!(t.sample(1.0, 0.0), [2; 3], "the right edge is the last column");
+        assert_eq!(t.sample(0.0, 1.0), [3; 3]);
+        assert_eq!(t.sample(0.99, 0.99), [4; 3]);
+        assert_eq!(
+            t.sample(-1.0, f64::NAN),
+            [1; 3],
+            "below the range and NaN: the first texel"
+        );
+    }
 
     #[test]
     fn the_same_seed_gives_the_same_hall_and_another_seed_another() {

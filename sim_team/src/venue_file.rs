@@ -286,10 +286,9 @@ fn texture(path: &Path, crop: Option<[u32; 4]>, what: &str, origin: &str) -> Res
             texels.push(view.pixel(u, v));
         }
     }
-    Ok(Texture {
-        width: (x1 - x0) as usize,
-        height: (y1 - y0) as usize,
-        texels,
+    Texture::from_texels((x1 - x0) as usize, (y1 - y0) as usize, texels).ok_or_else(|| VenueError::Invalid {
+        path: origin.to_string(),
+        message: format!("{what}: the image {} is too large for a texture", path.display()),
     })
 }
 
@@ -340,7 +339,7 @@ count = 3
         .unwrap();
         let v = load(&dir.join("venue.toml")).unwrap();
         assert_eq!(v.walls.len(), 1);
-        assert_eq!((v.walls[0].texture.width, v.walls[0].texture.height), (8, 2));
+        assert_eq!((v.walls[0].texture.width(), v.walls[0].texture.height()), (8, 2));
         assert_eq!(
             v.walls[0].texture.sample(0.5, 0.5),
             rgb_to_ycbcr_u8([200, 30, 30])
