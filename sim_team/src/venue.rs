@@ -37,7 +37,7 @@ impl Texture {
     pub fn from_texels(width: usize, height: usize, texels: Vec<[u8; 3]>) -> Option<Self> {
         let side = 1..=u32::MAX as usize;
         (side.contains(&width) && side.contains(&height) && width.checked_mul(height) == Some(texels.len()))
-            .then(|| Self {
+            .then_some(Self {
                 width,
                 height,
                 size: [width as f64, height as f64],
