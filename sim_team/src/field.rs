@@ -130,8 +130,9 @@ impl FloorMap {
 
     /// Whether no line lies in any cell that [`Self::is_line_inside`] gives for a
     /// point of the rectangle `[x0, y0, x1, y1]`, which must lie inside
-    /// [`Self::INNER`] (decided by whole blocks of 8 x 8 cells: `false` may be
-    /// said of a rectangle without a line, never `true` of one with a line).
+    /// [`Self::INNER`] give or take a centimetre, so that its cells lie on the
+    /// carpet (decided by whole blocks of 8 x 8 cells: `false` may be said of a
+    /// rectangle without a line, never `true` of one with a line).
     #[inline(always)]
     pub fn is_carpet_only(&self, [x0, y0, x1, y1]: [f64; 4]) -> bool {
         // The cells of the corners, as `is_line_inside` computes them: it rounds
