@@ -354,9 +354,7 @@ impl Renderer {
         }
         let mut row_planes = std::mem::take(&mut self.row_planes);
         let tone = Tone::new(fx);
-        let mut noise = Noise::new(fx.noise_seed);
-        // Without noise every draw is 0 (`q` = 0); the generator is this frame's.
-        let q = tone.noise_q;
+        let mut noise = Noise::new(fx.noise_seed, tone.noise_q);
         let row_bytes = w as usize * 2;
         for (v, row) in out.data.chunks_exact_mut(row_bytes).enumerate() {
             active.clear();
@@ -425,7 +423,7 @@ impl Renderer {
             // order, its chain of shifts beside the casting.
             if up {
                 let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
-                up_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
+                up_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise);
             } else if on_carpet {
                 carpet_row(
                     &rays,
@@ -436,11 +434,10 @@ impl Renderer {
                     &mut dists,
                     &mut row_noise,
                     &mut noise,
-                    q,
                 );
             } else {
                 let pixels = pixels(&self.columns, &mut colours, &mut dists, &mut row_noise);
-                self.general_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise, q);
+                self.general_row(venue, &spectators, &row_planes, &rays, pixels, &mut noise);
             }
             // Then the objects, each over the columns of its screen rectangle.
             for ob in &active {
@@ -479,12 +476,11 @@ impl Renderer {
         rays: &RowRays,
         pixels: impl Iterator<Item = Pixel<'a>>,
         noise: &mut Noise,
-        q: i64,
     ) {
-        let mut gen = Noise(noise.0);
+        let mut gen = *noise;
         let origin = rays.origin;
         for (((&a, colour), dist), n) in pixels {
-            *n = gen.next(q);
+            *n = gen.next();
             let d = rays.ray(a);
             let open = match self.open_floor {
                 Some(rect) => self.open_floor_hit(venue, rect, origin, d),
@@ -492,7 +488,7 @@ impl Renderer {
             };
             (*colour, *dist) = open.unwrap_or_else(|| self.background(venue, spectators, planes, origin, d));
         }
-        noise.0 = gen.0;
+        *noise = gen;
     }
 
     /// The floor's colour and distance along a ray that ends on the open floor.
@@ -710,13 +706,12 @@ fn up_row<'a>(
     rays: &RowRays,
     pixels: impl Iterator<Item = Pixel<'a>>,
     noise: &mut Noise,
-    q: i64,
 ) {
-    let mut gen = Noise(noise.0);
+    let mut gen = *noise;
     let origin = rays.origin;
     let above = venue.ceiling_height - origin[2];
     for (((&a, colour), dist), n) in pixels {
-        *n = gen.next(q);
+        *n = gen.next();
         let d = rays.ray(a);
         let (best, hit) = nearest_wall(planes, origin, d, above / d[2]);
         *colour = match hit {
@@ -725,7 +720,7 @@ fn up_row<'a>(
         };
         *dist = best;
     }
-    noise.0 = gen.0;
+    *noise = gen;
 }
 
 /// A row whose rays all meet the carpet inside [`FloorMap::INNER`] and the open
@@ -743,9 +738,8 @@ fn carpet_row(
     dists: &mut [f64],
     row_noise: &mut [i64],
     noise: &mut Noise,
-    q: i64,
 ) {
-    let mut gen = Noise(noise.0);
+    let mut gen = *noise;
     let o = rays.origin;
     let ground = |a: f64| {
         let d = rays.ray(a);
@@ -766,14 +760,14 @@ fn carpet_row(
         let m = 1e-6;
         if floor_map.is_carpet_only([xa.min(xb) - m, ya.min(yb) - m, xa.max(xb) + m, ya.max(yb) + m]) {
             for (((&a, colour), dist), n) in pixels {
-                *n = gen.next(q);
+                *n = gen.next();
                 let d = rays.ray(a);
                 *colour = carpet;
                 *dist = -o[2] / d[2];
             }
         } else {
             for (((&a, colour), dist), n) in pixels {
-                *n = gen.next(q);
+                *n = gen.next();
                 let (t, x, y) = ground(a);
                 *colour = if floor_map.is_line_inside(x, y) {
                     line
@@ -784,7 +778,7 @@ fn carpet_row(
             }
         }
     }
-    noise.0 = gen.0;
+    *noise = gen;
 }
 
 /// Pixels per span of [`carpet_row`].
@@ -808,18 +802,27 @@ fn pixels<'a>(
         .zip(noise.iter_mut())
 }
 
-/// Per-pixel camera noise: xorshift, cheap, seeded and reproducible.
-struct Noise(u64);
+/// Per-pixel camera noise: xorshift, cheap, seeded and reproducible; uniform in
+/// `±half` (1/256 levels), a standard deviation of `half / √3` (0: every draw 0).
+/// Copied into each row loop and back, so that its state stays in a register.
+#[derive(Clone, Copy)]
+struct Noise {
+    state: u64,
+    half: i64,
+}
 
 impl Noise {
-    fn new(seed: u64) -> Self {
-        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    fn new(seed: u64, half: i64) -> Self {
+        Self {
+            state: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1,
+            half,
+        }
     }
 
-    /// Uniform in `±half` (1/256 levels): a standard deviation of `half / √3`.
     #[inline(always)]
-    fn next(&mut self, half: i64) -> i64 {
-        let n = &mut self.0;
+    fn next(&mut self) -> i64 {
+        let half = self.half;
+        let n = &mut self.state;
         *n ^= *n << 13;
         *n ^= *n >> 7;
         *n ^= *n << 17;
