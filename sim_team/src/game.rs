@@ -3,12 +3,10 @@
 //! with some robots put down mirrored (a bad start), and play with falls and
 //! penalties. Reports per robot the time spent mirrored and the commands sent.
 
-use std::time::{Duration, Instant};
-
 use robot_agent::frames::RobotPose;
 use serde::Serialize;
 
-use crate::team::{TeamLink, TeamOptions, TeamReport};
+use crate::team::{Pacer, TeamLink, TeamOptions, TeamReport};
 use crate::venue::Venue;
 use crate::world::{Awareness, EventKind, Plan, RobotSetup, RobotStats, World, WorldParams};
 
@@ -129,18 +127,12 @@ pub fn play_team(
     let mut world = World::new(&settings.world, venue, &setups);
     let robots: Vec<(u8, u8)> = setups.iter().map(|s| (s.team, s.player)).collect();
     let mut link = TeamLink::start(options.clone(), &[0, 1], &robots)?;
-    let dt = 1.0 / settings.world.rate_hz;
-    let started = Instant::now();
-    let mut ticks = 0u64;
+    let pacer = Pacer::start(pace);
     let report = run_game(
         &settings,
         &mut world,
         &mut |w| {
-            if let Some(pace) = pace {
-                let due = started + Duration::from_secs_f64(ticks as f64 * dt / pace);
-                std::thread::sleep(due.saturating_duration_since(Instant::now()));
-            }
-            ticks += 1;
+            pacer.wait_for(w.time());
             link.step(w)
         },
         on_second,

@@ -23,7 +23,7 @@ use tracing::{debug, trace};
 
 use crate::experiment::{percentile, trial_world};
 use crate::game::HOMES;
-use crate::team::{TeamLink, TeamOptions};
+use crate::team::{Pacer, TeamLink, TeamOptions};
 use crate::venue::Venue;
 use crate::world::{Awareness, Event, EventKind, Plan, RobotSetup, World, WorldParams};
 
@@ -202,8 +202,8 @@ struct Trial<'a> {
     wrong_flips: u32,
     /// Since when the subject's heading (fallen) or pose is right.
     streak: Streak,
-    /// The wall clock at simulated time 0 (for `settings.pace`).
-    started: std::time::Instant,
+    /// Holds the world to `settings.pace`.
+    pacer: Pacer,
 }
 
 impl Trial<'_> {
@@ -219,10 +219,7 @@ impl Trial<'_> {
 
     /// One tick; the events it gave.
     fn step(&mut self) -> anyhow::Result<Vec<Event>> {
-        if let Some(pace) = self.settings.pace {
-            let due = self.started + std::time::Duration::from_secs_f64(self.world.time() / pace);
-            std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
-        }
+        self.pacer.wait_for(self.world.time());
         self.link.step(&mut self.world)?;
         let mut events = Vec::new();
         for e in self.world.drain_events() {
@@ -309,7 +306,7 @@ pub fn run(
         subject,
         wrong_flips: 0,
         streak: Streak::default(),
-        started: std::time::Instant::now(),
+        pacer: Pacer::start(settings.pace),
     };
     trial.streak.update(trial.right(), 0.0);
 

@@ -22,7 +22,7 @@
 //!   network options.
 
 use std::collections::BTreeMap;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
 use protocol::keys::{self, RobotTopic};
@@ -136,6 +136,43 @@ pub struct TeamLink {
     gamecontroller: Option<SimGameController>,
     /// Agents started so far, per robot (names the recordings).
     starts: BTreeMap<(u8, u8), u32>,
+}
+
+/// Holds a lock-step team run to at most `pace` simulated seconds per wall
+/// second (1: the wall clock, as on robots). Without a pace, or with one that is
+/// not a positive finite factor, it never waits and the run goes as fast as the
+/// agents answer.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    pace: Option<f64>,
+    /// The wall clock at simulated time 0.
+    started: Instant,
+}
+
+impl Pacer {
+    /// Simulated time 0 is now.
+    pub fn start(pace: Option<f64>) -> Self {
+        Self::started_at(pace, Instant::now())
+    }
+
+    fn started_at(pace: Option<f64>, started: Instant) -> Self {
+        let pace = pace.filter(|p| p.is_finite() && *p > 0.0);
+        Self { pace, started }
+    }
+
+    /// When the wall clock reaches simulated time `time_s` (s; before 0 counts
+    /// as 0); `None` without a pace.
+    pub fn due(&self, time_s: f64) -> Option<Instant> {
+        let wall = Duration::try_from_secs_f64(time_s.max(0.0) / self.pace?).ok()?;
+        self.started.checked_add(wall)
+    }
+
+    /// Sleeps until the wall clock has reached simulated time `time_s`.
+    pub fn wait_for(&self, time_s: f64) {
+        if let Some(due) = self.due(time_s) {
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
+    }
 }
 
 /// How long the world waits for an answer before it sends the frame again.
@@ -502,5 +539,32 @@ async fn wait_alive(sim: &zenoh::Session, team: u8, player: u8, patience: Durati
             bail!("the robot agent of team {team} player {player} did not appear within {patience:?} (is `robot_agent run --team {team} --player {player}` running and connected?)");
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+#[cfg(test)]
+mod pacer_tests {
+    use super::*;
+
+    #[test]
+    fn a_pacer_at_twice_real_time_lets_three_simulated_seconds_pass_in_one_and_a_half_wall_seconds() {
+        let t0 = Instant::now();
+        let pacer = Pacer::started_at(Some(2.0), t0);
+        assert_eq!(pacer.due(3.0), Some(t0 + Duration::from_millis(1500)));
+        assert_eq!(pacer.due(0.0), Some(t0));
+        assert_eq!(pacer.due(-1.0), Some(t0), "a time before 0 is due at once");
+    }
+
+    #[test]
+    fn a_pacer_without_a_positive_finite_pace_never_holds_the_run() {
+        let t0 = Instant::now();
+        for pace in [None, Some(0.0), Some(-1.0), Some(f64::NAN), Some(f64::INFINITY)] {
+            assert_eq!(Pacer::started_at(pace, t0).due(10.0), None, "pace {pace:?}");
+        }
+        assert_eq!(
+            Pacer::started_at(Some(1e-300), t0).due(1e300),
+            None,
+            "beyond any clock"
+        );
     }
 }
