@@ -280,7 +280,7 @@ fn texture(path: &Path, crop: Option<[u32; 4]>, what: &str, origin: &str) -> Res
         });
     }
     let view = img.view();
-    let mut texels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+    let mut texels = Vec::with_capacity((x1 - x0) as usize * (y1 - y0) as usize);
     for v in y0..y1 {
         for u in x0..x1 {
             texels.push(view.pixel(u, v));
