@@ -2,12 +2,15 @@
 //! `team_server` and `sim_team`.
 //!
 //! Every message travels in an [`Envelope`]: magic, format version, team number,
-//! player number, sequence number and time, then one [`Body`]. Encoded with
+//! player number, sequence number, the sender's own time and its wall clock,
+//! then one [`Body`]; [`auth`] signs it with the sender's key and checks that it
+//! is new. Encoded with
 //! bincode 2 (standard configuration); [`decode`] reads under a size limit and
 //! validates everything (finite numbers, indices and sizes in range, the expected
 //! team), so a hostile or broken packet is a typed [`ProtocolError`], never a panic
 //! or an unbounded allocation. Key expressions are in [`keys`].
 
+pub mod auth;
 pub mod gamecontroller;
 pub mod keys;
 #[cfg(feature = "net")]
@@ -21,7 +24,7 @@ use thiserror::Error;
 /// The first bytes of every message.
 pub const MAGIC: [u8; 2] = *b"RA";
 /// The format this build writes and reads.
-pub const FORMAT_VERSION: u8 = 1;
+pub const FORMAT_VERSION: u8 = 2;
 /// Largest encoded message accepted (a 640x480 camera frame and some).
 pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
 /// Largest player number (SPL: five players and substitutes).
@@ -258,21 +261,29 @@ pub struct Envelope {
     pub team: u8,
     /// 1 to [`MAX_PLAYER`]; 0 for the team server.
     pub player: u8,
-    pub sequence: u32,
-    /// Sender's time, milliseconds.
+    /// Grows with every message of a sender, across its restarts
+    /// ([`auth::Sealer`]); a receiver accepts each number once.
+    pub sequence: u64,
+    /// The sender's own clock, milliseconds (a robot's: the frames' clock).
     pub time_ms: u64,
+    /// The sender's wall clock, milliseconds since 1970: a receiver refuses a
+    /// message too far from its own ([`auth::Opener`]).
+    pub wall_ms: u64,
     pub body: Body,
 }
 
 impl Envelope {
-    pub fn new(team: u8, player: u8, sequence: u32, time_ms: u64, body: Body) -> Self {
+    /// A message with sequence number and wall clock 0 ([`auth::Sealer::seal`]
+    /// sets both).
+    pub fn new(team: u8, player: u8, time_ms: u64, body: Body) -> Self {
         Self {
             magic: MAGIC,
             version: FORMAT_VERSION,
             team,
             player,
-            sequence,
+            sequence: 0,
             time_ms,
+            wall_ms: 0,
             body,
         }
     }
@@ -656,7 +667,7 @@ mod tests {
     fn every_message_kind_round_trips() {
         let bodies = every_body();
         for body in bodies {
-            let e = Envelope::new(7, 3, 42, 123_456, body);
+            let e = Envelope::new(7, 3, 123_456, body);
             let bytes = encode(&e).unwrap();
             assert_eq!(decode(&bytes, 7), Ok(e));
         }
@@ -664,28 +675,31 @@ mod tests {
 
     #[test]
     fn the_compact_status_and_ball_message_fits_the_spl_limit() {
-        let e = Envelope::new(
+        let mut e = Envelope::new(
             255,
             MAX_PLAYER,
-            u32::MAX,
             u64::MAX,
             Body::Compact(CompactStatus::new(&status(), Some(&ball()))),
         );
+        e.sequence = u64::MAX;
+        e.wall_ms = u64::MAX;
         let n = encode(&e).unwrap().len();
         assert!(n <= SPL_MESSAGE_LIMIT, "{n} bytes");
-        // And well within: the header and body as measured.
-        assert!(n <= 48, "{n} bytes");
+        // And well within: the header (largest numbers) and body as measured.
+        assert!(n <= 64, "{n} bytes");
     }
 
     #[test]
     fn a_full_status_message_is_small_too() {
-        let e = Envelope::new(1, 1, 1, 1, Body::Status(status()));
-        assert!(encode(&e).unwrap().len() <= 48, "{}", encode(&e).unwrap().len());
+        let mut e = Envelope::new(1, 1, 1, Body::Status(status()));
+        e.sequence = 1_765_000_000_000_000;
+        e.wall_ms = 1_765_000_000_000;
+        assert!(encode(&e).unwrap().len() <= 64, "{}", encode(&e).unwrap().len());
     }
 
     #[test]
     fn foreign_teams_versions_and_players_are_typed_errors() {
-        let bytes = encode(&Envelope::new(7, 3, 1, 1, Body::Status(status()))).unwrap();
+        let bytes = encode(&Envelope::new(7, 3, 1, Body::Status(status()))).unwrap();
         assert_eq!(
             decode(&bytes, 8),
             Err(ProtocolError::WrongTeam {
@@ -693,16 +707,18 @@ mod tests {
                 expected: 8
             })
         );
-        let mut v2 = bytes.clone();
-        v2[2] = 2;
+        let mut other = bytes.clone();
+        other[2] = FORMAT_VERSION + 1;
         assert_eq!(
-            decode(&v2, 7),
-            Err(ProtocolError::UnsupportedVersion { found: 2 })
+            decode(&other, 7),
+            Err(ProtocolError::UnsupportedVersion {
+                found: FORMAT_VERSION + 1
+            })
         );
         let mut magic = bytes.clone();
         magic[0] = b'X';
         assert!(matches!(decode(&magic, 7), Err(ProtocolError::BadMagic(_))));
-        let bad_player = encode(&Envelope::new(7, 99, 1, 1, Body::Status(status()))).unwrap();
+        let bad_player = encode(&Envelope::new(7, 99, 1, Body::Status(status()))).unwrap();
         assert_eq!(decode(&bad_player, 7), Err(ProtocolError::BadPlayer(99)));
         let mut trailing = bytes;
         trailing.push(0);
@@ -713,7 +729,7 @@ mod tests {
     fn out_of_range_numbers_are_refused() {
         let mut s = status();
         s.pose.x = f32::NAN;
-        let e = encode(&Envelope::new(1, 1, 1, 1, Body::Status(s))).unwrap();
+        let e = encode(&Envelope::new(1, 1, 1, Body::Status(s))).unwrap();
         assert!(matches!(decode(&e, 1), Err(ProtocolError::Invalid(_))));
         let g = Geometry {
             radius: 7.0,
@@ -734,24 +750,24 @@ mod tests {
             carpet: None,
             tiles: vec![tile],
         };
-        let e = encode(&Envelope::new(1, 1, 1, 1, Body::ModelDelta(delta))).unwrap();
+        let e = encode(&Envelope::new(1, 1, 1, Body::ModelDelta(delta))).unwrap();
         assert_eq!(decode(&e, 1), Err(ProtocolError::Invalid("tile index".into())));
     }
 
     #[test]
     fn a_huge_claimed_length_does_not_allocate_or_panic() {
-        // Magic, version, then varint fields and a body tag claiming a frame with
+        // Magic, version, then the header's varint fields and a body tag claiming a frame with
         // a vector of 2^60 bytes.
-        let mut bytes = vec![b'R', b'A', FORMAT_VERSION, 1, 1, 1, 1, 7];
+        let mut bytes = vec![b'R', b'A', FORMAT_VERSION, 1, 1, 1, 1, 1, 7];
         bytes.extend_from_slice(&[0, 4, 2]);
-        bytes.extend_from_slice(&[255, 0, 0, 0, 0, 0, 0, 0, 16]);
+        bytes.extend_from_slice(&[253, 0, 0, 0, 0, 0, 0, 0, 16]);
         assert!(decode(&bytes, 1).is_err());
     }
 
     #[test]
     fn the_message_decoder_returns_a_valid_message_or_a_typed_error_for_any_bytes() {
         for (k, body) in every_body().into_iter().enumerate() {
-            let valid = encode(&Envelope::new(7, 3, 42, 123_456, body)).unwrap();
+            let valid = encode(&Envelope::new(7, 3, 123_456, body)).unwrap();
             crate::testkit::fuzz(
                 &format!("message kind {k}"),
                 crate::testkit::mutations(valid, 1024),
@@ -775,7 +791,7 @@ mod tests {
 
         #[test]
         fn corrupting_a_valid_message_never_panics(pos in 0usize..40, value in proptest::num::u8::ANY) {
-            let mut bytes = encode(&Envelope::new(1, 2, 3, 4, Body::Status(status()))).unwrap();
+            let mut bytes = encode(&Envelope::new(1, 2, 4, Body::Status(status()))).unwrap();
             let i = pos % bytes.len();
             bytes[i] = value;
             let _ = decode(&bytes, 1);

@@ -51,6 +51,13 @@ pub struct AgentConfig {
     pub gamecontroller_return_port: u16,
     /// Record the run to this MCAP file ([`crate::record`]).
     pub record: Option<std::path::PathBuf>,
+    /// This robot's identity and the team's roster: what it sends is signed,
+    /// what it takes must be signed by the server (or, for camera frames, by
+    /// this robot's own software). `None`: nothing is signed or checked
+    /// (loopback or `--insecure` only).
+    pub credentials: Option<protocol::auth::Credentials>,
+    /// How far a sender's wall clock may be from this robot's, ms.
+    pub max_skew_ms: u64,
 }
 
 impl AgentConfig {
@@ -65,6 +72,8 @@ impl AgentConfig {
             gamecontroller: None,
             gamecontroller_return_port: protocol::gamecontroller::RETURN_PORT,
             record: None,
+            credentials: None,
+            max_skew_ms: protocol::auth::DEFAULT_MAX_SKEW_MS,
         }
     }
 }
@@ -88,6 +97,9 @@ pub struct AgentCounters {
     pub gamecontroller_ignored: u64,
     /// Status packets sent to the GameController.
     pub gamecontroller_returns: u64,
+    /// What the node's checks of received messages counted (opened, and
+    /// refused by reason: forged, stale, replayed, ...).
+    pub opened: protocol::auth::OpenerCounters,
 }
 
 pub(crate) fn kind(c: Command) -> CommandKind {
@@ -115,7 +127,6 @@ pub struct Agent {
     /// Frame time of the last frame, and when the last verdict came (frame time).
     last_time_s: f64,
     verdict_at_s: f64,
-    sequence: u32,
     counters: AgentCounters,
     was_fallen: bool,
     was_penalised: bool,
@@ -203,7 +214,6 @@ impl Agent {
             jumped_at_ms: 0,
             last_time_s: 0.0,
             verdict_at_s: f64::NEG_INFINITY,
-            sequence: 0,
             counters: AgentCounters::default(),
             was_fallen: false,
             was_penalised: false,
@@ -437,19 +447,16 @@ impl Agent {
         }
     }
 
-    /// The envelope of a message this agent sends (its sequence number, the
-    /// frames' clock).
-    pub fn envelope(&mut self, body: Body) -> Envelope {
-        self.sequence = self.sequence.wrapping_add(1);
-        // The frames' clock (the robot's), so that the server's verdicts can
-        // name the ball they judged.
-        Envelope::new(
-            self.config.team,
-            self.config.player,
-            self.sequence,
-            (self.last_time_s.max(0.0) * 1000.0).round() as u64,
-            body,
-        )
+    /// The time of the latest frame, ms of the frames' clock: what this
+    /// agent's messages carry as their `time_ms`, so that the server's
+    /// verdicts can name the ball they judged.
+    pub fn time_ms(&self) -> u64 {
+        (self.last_time_s.max(0.0) * 1000.0).round() as u64
+    }
+
+    /// Adds what the node's checks of received messages counted.
+    pub fn set_opened(&mut self, opened: protocol::auth::OpenerCounters) {
+        self.counters.opened = opened;
     }
 
     /// One frame, captured at `time_s` on the robot's clock, through the room

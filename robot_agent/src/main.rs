@@ -54,7 +54,11 @@ enum Cmd {
     /// deltas go out, and the team server's merged model and verdicts come back.
     /// Keeps working alone when the server is unreachable. Stops on Ctrl-C.
     ///
-    /// Example: robot_agent run --team 5 --player 2 --connect tcp/127.0.0.1:7447
+    /// With --identity (the robot's folder from `team_server init-team`)
+    /// everything it sends is signed and it takes only what the team's server
+    /// signed; without, it talks on loopback only (see --insecure).
+    ///
+    /// Example: robot_agent run --team 5 --player 2 --identity ~/identity --connect tls/192.168.5.10:7447
     Run {
         /// SPL team number.
         #[arg(long, default_value_t = 1)]
@@ -80,6 +84,10 @@ enum Cmd {
         /// it; `robot_agent replay` runs it again).
         #[arg(long, value_name = "FILE")]
         record: Option<PathBuf>,
+        /// How far the server's (and the frames' sender's) wall clock may be
+        /// from this robot's, seconds: messages beyond are dropped as stale.
+        #[arg(long, default_value_t = 10.0)]
+        max_clock_skew_s: f64,
         #[command(flatten)]
         network: protocol::net::NetworkArgs,
     },
@@ -140,13 +148,25 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             model_s,
             gamecontroller,
             record,
+            max_clock_skew_s,
             network,
         } => {
+            if !(max_clock_skew_s.is_finite() && (0.1..=86_400.0).contains(&max_clock_skew_s)) {
+                anyhow::bail!("--max-clock-skew-s {max_clock_skew_s} must lie in 0.1..=86400");
+            }
+            let credentials = network.credentials()?;
+            if credentials.is_none() {
+                tracing::warn!(
+                    "no --identity: messages are neither signed nor checked (loopback or --insecure only)"
+                );
+            }
             let config = robot_agent::node::AgentConfig {
                 status_interval: seconds("--status-s", status_s)?,
                 model_interval: seconds("--model-s", model_s)?,
                 gamecontroller,
                 record,
+                credentials,
+                max_skew_ms: (max_clock_skew_s * 1000.0) as u64,
                 ..robot_agent::node::AgentConfig::new(team, player, params)
             };
             let zenoh_config = network.config(protocol::net::Mode::Peer)?;

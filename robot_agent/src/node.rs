@@ -32,21 +32,35 @@
 //! * a liveliness token `alive/{player}` while running. With the server
 //!   unreachable it keeps working alone; when the server's token appears again it
 //!   sends its whole model once more.
+//!
+//! With credentials, everything it sends is sealed with the robot's identity,
+//! and it takes only what passes its [`Opener`]: merged models, replies and
+//! verdicts signed by the team's server, camera frames signed with the robot's
+//! own key (its own software), each fresh and new. A forged reply to the model
+//! query (another process may answer on the same key) is dropped and the next
+//! reply is taken.
 
 use std::time::Duration;
 
+use protocol::auth::{wall_ms, Opener, Sealer, SERVER};
 use protocol::keys::{self, RobotTopic};
-use protocol::{encode, Body, CommandRecord, Envelope};
+use protocol::{Body, CommandRecord, Envelope};
 use tracing::{debug, info, warn};
 
 use crate::agent::{return_data, Agent, Processed};
 pub use crate::agent::{AgentConfig, AgentCounters};
 use crate::record::Recorder;
 
-async fn publish(session: &zenoh::Session, agent: &mut Agent, topic: RobotTopic, body: Body) {
+/// What the node keeps besides the agent: its session and its seal.
+struct Link {
+    session: zenoh::Session,
+    sealer: Sealer,
+    opener: Opener,
+}
+
+async fn publish(link: &mut Link, agent: &Agent, topic: RobotTopic, body: Body) {
     let config = agent.config();
     let key = keys::robot(config.team, config.player, topic);
-    let envelope = agent.envelope(body);
     // A frame's result must arrive (a lock-step simulator waits for it); status
     // and the rest may be dropped under congestion, the next one follows.
     let congestion = if topic == RobotTopic::Output {
@@ -54,9 +68,9 @@ async fn publish(session: &zenoh::Session, agent: &mut Agent, topic: RobotTopic,
     } else {
         zenoh::qos::CongestionControl::Drop
     };
-    match encode(&envelope) {
+    match link.sealer.seal(&key, agent.time_ms(), wall_ms(), body) {
         Ok(bytes) => {
-            if let Err(e) = session.put(&key, bytes).congestion_control(congestion).await {
+            if let Err(e) = link.session.put(&key, bytes).congestion_control(congestion).await {
                 debug!(key, error = %e, "cannot publish");
             }
         }
@@ -64,20 +78,37 @@ async fn publish(session: &zenoh::Session, agent: &mut Agent, topic: RobotTopic,
     }
 }
 
-/// Asks the team server for the merged model and hands the replies to the
-/// agent until one is used (each recorded, if recording).
-async fn fetch_model(session: &zenoh::Session, agent: &mut Agent, recorder: &mut Option<Recorder>) {
+/// Asks the team server for the merged model and hands the replies that are
+/// the server's to the agent until one is used (each recorded, if recording).
+/// Every queryable on the key is asked and every reply kept apart (no
+/// consolidation), so a forged one cannot displace the server's.
+async fn fetch_model(link: &mut Link, agent: &mut Agent, recorder: &mut Option<Recorder>) {
     let team = agent.config().team;
     let timeout = agent.config().query_timeout;
-    if let Ok(replies) = session.get(keys::server_model(team)).timeout(timeout).await {
+    let key = keys::server_model(team);
+    let asked = link
+        .session
+        .get(&key)
+        .target(zenoh::query::QueryTarget::All)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .timeout(timeout)
+        .await;
+    if let Ok(replies) = asked {
         let deadline = timeout + Duration::from_millis(200);
         while let Ok(Ok(reply)) = tokio::time::timeout(deadline, replies.recv_async()).await {
             let Ok(sample) = reply.result() else { continue };
             let payload = sample.payload().to_bytes();
+            let inner = match link.opener.open(&key, SERVER, &payload, wall_ms()) {
+                Ok(opened) => opened.inner,
+                Err(e) => {
+                    warn!(error = %e, "a reply to the model query refused");
+                    continue;
+                }
+            };
             record(recorder, |r| {
-                r.team_message(crate::record::TeamEvent::ModelReply, &payload)
+                r.team_message(crate::record::TeamEvent::ModelReply, inner)
             });
-            if agent.model_reply(&payload) {
+            if agent.model_reply(inner) {
                 return;
             }
         }
@@ -106,6 +137,20 @@ pub async fn run(
     shutdown: impl std::future::Future<Output = ()>,
 ) -> anyhow::Result<AgentCounters> {
     let (team, player) = (config.team, config.player);
+    if let Some(c) = &config.credentials {
+        if c.identity.team() != team || c.identity.speaker() != player {
+            anyhow::bail!(
+                "the credentials are of {} of team {}, this agent is player {player} of team {team}",
+                protocol::auth::speaker_name(c.identity.speaker()),
+                c.identity.team()
+            );
+        }
+    }
+    let mut link = Link {
+        session: session.clone(),
+        sealer: Sealer::new(team, player, config.credentials.as_ref()),
+        opener: Opener::new(team, config.credentials.as_ref(), config.max_skew_ms),
+    };
     let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
     let mut recorder = match &config.record {
         Some(path) => Some(Recorder::create(path, &config)?),
@@ -150,7 +195,7 @@ pub async fn run(
         if agent.take_model_request() {
             // Without a model, after a fall or a penalty, or with a model the team
             // found mirrored: the team's model, if any.
-            fetch_model(&session, &mut agent, &mut recorder).await;
+            fetch_model(&mut link, &mut agent, &mut recorder).await;
         }
         tokio::select! {
             _ = &mut shutdown => break,
@@ -172,20 +217,19 @@ pub async fn run(
             }
             sample = inputs.recv_async() => {
                 let Ok(sample) = sample else { break };
-                let Ok(Envelope { body: Body::FrameInput(msg), player: p, time_ms, .. }) =
-                    protocol::decode(&sample.payload().to_bytes(), team)
-                else {
+                let payload = sample.payload().to_bytes();
+                let opened = link.opener.open(sample.key_expr().as_str(), player, &payload, wall_ms());
+                let Ok(protocol::auth::Opened { envelope: Envelope { body: Body::FrameInput(msg), time_ms, .. }, .. }) = opened else {
+                    if let Err(e) = opened {
+                        debug!(error = %e, "camera frame refused");
+                    }
                     agent.count_invalid();
                     continue;
                 };
-                if p != player {
-                    agent.count_invalid();
-                    continue;
-                }
                 record(&mut recorder, |r| r.input(&msg, time_ms));
                 let result = match agent.input(msg, time_ms) {
                     Processed::Repeated(last) => {
-                        publish(&session, &mut agent, RobotTopic::Output, Body::FrameResult(last)).await;
+                        publish(&mut link, &agent, RobotTopic::Output, Body::FrameResult(last)).await;
                         continue;
                     }
                     Processed::Invalid => continue,
@@ -198,14 +242,14 @@ pub async fn run(
                         confidence_current: result.confidence_current,
                         confidence_mirrored: result.confidence_mirrored,
                     };
-                    publish(&session, &mut agent, RobotTopic::Command, Body::Command(record)).await;
+                    publish(&mut link, &agent, RobotTopic::Command, Body::Command(record)).await;
                 }
-                publish(&session, &mut agent, RobotTopic::Output, Body::FrameResult(result)).await;
+                publish(&mut link, &agent, RobotTopic::Output, Body::FrameResult(result)).await;
                 if agent.status_due() {
                     if let Some(s) = agent.status() {
-                        publish(&session, &mut agent, RobotTopic::Status, Body::Status(s)).await;
+                        publish(&mut link, &agent, RobotTopic::Status, Body::Status(s)).await;
                         if let Some(ball) = agent.last_input().and_then(|m| m.ball) {
-                            publish(&session, &mut agent, RobotTopic::Ball, Body::Ball(ball)).await;
+                            publish(&mut link, &agent, RobotTopic::Ball, Body::Ball(ball)).await;
                         }
                         if let (Some(socket), Some(host), Some(msg)) = (&gc_socket, agent.gamecontroller_host(), agent.last_input()) {
                             let ret = return_data(agent.config(), msg);
@@ -218,14 +262,19 @@ pub async fn run(
                     }
                 }
                 if let Some(delta) = agent.model_delta_due() {
-                    publish(&session, &mut agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
+                    publish(&mut link, &agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
                 }
             }
             sample = merged.recv_async() => {
                 let Ok(sample) = sample else { break };
                 let payload = sample.payload().to_bytes();
-                record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::MergedDelta, &payload));
-                agent.merged_delta(&payload);
+                match link.opener.open(sample.key_expr().as_str(), SERVER, &payload, wall_ms()) {
+                    Ok(opened) => {
+                        record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::MergedDelta, opened.inner));
+                        agent.merged_delta(opened.inner);
+                    }
+                    Err(e) => debug!(error = %e, "merged delta refused"),
+                }
             }
             token = server_alive.recv_async() => {
                 let Ok(token) = token else { break };
@@ -237,8 +286,13 @@ pub async fn run(
             sample = verdicts.recv_async() => {
                 let Ok(sample) = sample else { break };
                 let payload = sample.payload().to_bytes();
-                record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::Verdict, &payload));
-                agent.verdict(&payload);
+                match link.opener.open(sample.key_expr().as_str(), SERVER, &payload, wall_ms()) {
+                    Ok(opened) => {
+                        record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::Verdict, opened.inner));
+                        agent.verdict(opened.inner);
+                    }
+                    Err(e) => warn!(error = %e, "verdict refused"),
+                }
             }
         }
     }
@@ -248,6 +302,7 @@ pub async fn run(
             Err(e) => warn!(error = %e, "the recording could not be finished"),
         }
     }
+    agent.set_opened(link.opener.counters().clone());
     let counters = agent.counters().clone();
     info!(counters = ?counters, "robot agent stopped");
     Ok(counters)

@@ -733,7 +733,6 @@ mod tests {
                     config.team,
                     0,
                     1,
-                    0,
                     Body::Verdict(Verdict {
                         player: config.player,
                         ball: protocol::BallCheck::Unknown,

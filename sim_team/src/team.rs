@@ -16,7 +16,12 @@
 //! Two set-ups:
 //! * [`Network::Embedded`]: one process: a Zenoh router on a free loopback port,
 //!   a team server per team and an agent per robot, each agent with its own
-//!   session (the demo, the experiments, the tests);
+//!   session (the demo, the experiments, the tests). Secure unless
+//!   [`TeamOptions::insecure`]: the run issues throwaway credentials for each
+//!   team with `team_server init-team`'s code, the router admits only their
+//!   users with the per-robot access rules, the server and every agent sign and
+//!   check every message, and the world signs each robot's frames with that
+//!   robot's key as the robot's own software would;
 //! * [`Network::External`]: the world only; the router, servers and agents are
 //!   other processes (`team_server`, `robot_agent run`) reached with the given
 //!   network options.
@@ -25,9 +30,10 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
+use protocol::auth::{wall_ms, Credentials, Opener, Roster, Sealer, DEFAULT_MAX_SKEW_MS};
 use protocol::keys::{self, RobotTopic};
-use protocol::net::{free_loopback_port, Mode, NetworkArgs};
-use protocol::{decode, encode, BallObservation, Body, CommandKind, Envelope, FrameInputMsg, Pose, Rect};
+use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs, RouterAccess};
+use protocol::{BallObservation, Body, CommandKind, Envelope, FrameInputMsg, Pose, Rect};
 use robot_agent::node::{run as run_agent, AgentConfig, AgentCounters};
 use robot_agent::{Command, RoomAwarenessParams};
 use team_server::node::{run as run_server, Counters, ServerConfig};
@@ -76,6 +82,9 @@ pub struct TeamOptions {
     /// Embedded: every agent records its run to an MCAP file in this folder
     /// (`team{t}_player{p}.mcap`; `_2`, `_3`, ... for a restarted agent).
     pub record: Option<std::path::PathBuf>,
+    /// Embedded: no credentials; nothing signed or checked, every Zenoh user
+    /// admitted (the set-up of a lab on loopback, to compare with).
+    pub insecure: bool,
 }
 
 impl Default for TeamOptions {
@@ -91,8 +100,85 @@ impl Default for TeamOptions {
             gamecontroller: true,
             game_length_s: 600.0,
             record: None,
+            insecure: false,
         }
     }
+}
+
+/// The throwaway credentials of an embedded run, in a folder removed at the end.
+struct RunKeys {
+    dir: std::path::PathBuf,
+    world: Login,
+    rosters: BTreeMap<u8, Roster>,
+}
+
+impl Drop for RunKeys {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// The Zenoh user of the simulated world (every robot's own software).
+const WORLD_USER: &str = "sim-world";
+
+impl RunKeys {
+    /// Credentials for players 1 to 20 of each team, and the world's login.
+    fn issue(teams: &[u8]) -> anyhow::Result<Self> {
+        static RUNS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("sim_team_keys_{}_{run}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let world = Login {
+            user: WORLD_USER.to_string(),
+            password: hex_password()?,
+            tls_dir: None,
+        };
+        let mut keys = Self {
+            dir,
+            world,
+            rosters: BTreeMap::new(),
+        };
+        let mut users = format!("{}:{}\n", keys.world.user, keys.world.password);
+        for &team in teams {
+            let options = team_server::init::InitTeam {
+                team,
+                players: (1..=protocol::MAX_PLAYER).collect(),
+                server_names: vec!["localhost".into(), "127.0.0.1".into()],
+            };
+            team_server::init::init_team(&options, &keys.team_dir(team))?;
+            users += &std::fs::read_to_string(keys.server_dir(team).join(protocol::net::USERS_FILE))?;
+            let server = Credentials::load(&keys.server_dir(team))?;
+            keys.rosters.insert(team, server.roster);
+        }
+        let users_file = keys.dir.join("router_users.txt");
+        std::fs::write(&users_file, users).context("writing the router's users")?;
+        Ok(keys)
+    }
+
+    fn team_dir(&self, team: u8) -> std::path::PathBuf {
+        self.dir.join(format!("team{team}"))
+    }
+
+    fn server_dir(&self, team: u8) -> std::path::PathBuf {
+        self.team_dir(team).join("server")
+    }
+
+    fn robot_dir(&self, team: u8, player: u8) -> std::path::PathBuf {
+        self.team_dir(team).join(format!("robot{player}"))
+    }
+
+    fn access(&self) -> RouterAccess {
+        RouterAccess {
+            users_file: self.dir.join("router_users.txt"),
+            rosters: self.rosters.values().cloned().collect(),
+            world_user: Some(self.world.user.clone()),
+        }
+    }
+}
+
+fn hex_password() -> anyhow::Result<String> {
+    let bytes = protocol::auth::random_bytes()?;
+    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
 }
 
 type Stop = oneshot::Sender<()>;
@@ -136,6 +222,12 @@ pub struct TeamLink {
     gamecontroller: Option<SimGameController>,
     /// Agents started so far, per robot (names the recordings).
     starts: BTreeMap<(u8, u8), u32>,
+    /// Embedded and secure: the run's credentials.
+    keys: Option<RunKeys>,
+    /// Per robot: the seal of its own software (its frames).
+    sealers: BTreeMap<(u8, u8), Sealer>,
+    /// Per team number: the check of its agents' results.
+    openers: BTreeMap<u8, Opener>,
 }
 
 /// Holds a lock-step team run to at most `pace` simulated seconds per wall
@@ -237,23 +329,31 @@ impl TeamLink {
             .build()
             .context("cannot start the runtime")?;
         let patience = options.patience;
+        let embedded = matches!(options.network, Network::Embedded);
+        let keys = if embedded && !options.insecure {
+            let mut numbers = options.team_numbers.to_vec();
+            numbers.dedup();
+            Some(RunKeys::issue(&numbers).context("issuing the run's credentials")?)
+        } else {
+            None
+        };
         let (router, endpoint, sim, outputs) = runtime.block_on(async {
-            let (router, endpoint, sim_args) = match &options.network {
-                Network::Embedded => {
-                    let port = free_loopback_port().context("no free loopback port")?;
-                    let endpoint = format!("tcp/127.0.0.1:{port}");
-                    let router = open(
-                        NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None),
-                        Mode::Router,
-                        patience,
-                    )
-                    .await?;
-                    let sim = NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()));
-                    (Some(router), Some(endpoint), sim)
-                }
-                Network::External(args) => (None, None, args.clone()),
-            };
-            let sim = open(sim_args, Mode::Client, patience).await?;
+            let (router, endpoint, sim_config) =
+                match &options.network {
+                    Network::Embedded => {
+                        let port = free_loopback_port().context("no free loopback port")?;
+                        let endpoint = format!("tcp/127.0.0.1:{port}");
+                        let access = keys.as_ref().map(RunKeys::access);
+                        let router_config = NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None)
+                            .config_with(Mode::Router, None, access.as_ref())?;
+                        let router = open_config(router_config, patience).await?;
+                        let sim = NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()))
+                            .config_with(Mode::Client, keys.as_ref().map(|k| &k.world), None)?;
+                        (Some(router), Some(endpoint), sim)
+                    }
+                    Network::External(args) => (None, None, args.config(Mode::Client)?),
+                };
+            let sim = open_config(sim_config, patience).await?;
             let outputs = timeout(
                 patience,
                 sim.declare_subscriber(keys::every_team(RobotTopic::Output)),
@@ -275,6 +375,9 @@ impl TeamLink {
             running: Default::default(),
             gamecontroller: None,
             starts: BTreeMap::new(),
+            keys,
+            sealers: BTreeMap::new(),
+            openers: BTreeMap::new(),
         };
         if link.router.is_some() && options.gamecontroller {
             link.gamecontroller = Some(SimGameController::new(
@@ -286,9 +389,14 @@ impl TeamLink {
             for &t in teams {
                 let team = link.number(t);
                 let (stop, rx) = oneshot::channel::<()>();
+                let credentials = match &link.keys {
+                    Some(k) => Some(Credentials::load(&k.server_dir(team))?),
+                    None => None,
+                };
                 let config = ServerConfig {
                     team,
                     publish_interval: options.publish_interval,
+                    credentials,
                     ..ServerConfig::default()
                 };
                 let task = link.runtime.spawn(run_server(router.clone(), config, async {
@@ -333,13 +441,22 @@ impl TeamLink {
                 config.gamecontroller = Some(gc.add_robot(team, player)?);
                 config.gamecontroller_return_port = gc.return_port()?;
             }
+            let mut args = NetworkArgs::loopback(Mode::Client, None, Some(endpoint));
+            if let Some(k) = &self.keys {
+                let dir = k.robot_dir(team, player);
+                let credentials = Credentials::load(&dir)?;
+                // The robot's own software signs its frames (one seal per
+                // robot for the whole run, so a restarted agent sees new
+                // sequence numbers).
+                if !self.sealers.contains_key(&(team, player)) {
+                    self.sealers
+                        .insert((team, player), Sealer::signed(credentials.identity.clone()));
+                }
+                config.credentials = Some(credentials);
+                args = args.with_identity(&dir);
+            }
             let agent = self.runtime.block_on(async {
-                let session = open(
-                    NetworkArgs::loopback(Mode::Client, None, Some(endpoint)),
-                    Mode::Client,
-                    patience,
-                )
-                .await?;
+                let session = open(args, Mode::Client, patience).await?;
                 let (stop, rx) = oneshot::channel::<()>();
                 let task = tokio::spawn(run_agent(session.clone(), config, async {
                     let _ = rx.await;
@@ -386,27 +503,39 @@ impl TeamLink {
     pub fn exchange(&mut self, frames: &[SensorFrame]) -> anyhow::Result<Vec<RemoteAnswer>> {
         let mut waiting: BTreeMap<(u8, u8), (usize, u64)> = BTreeMap::new();
         let patience = self.options.patience;
-        let sent: Vec<(String, Vec<u8>)> = frames
-            .iter()
-            .filter_map(|f| {
-                let team = self.number(f.team);
-                if !self.running.contains(&(team, f.player)) {
-                    return None;
-                }
-                waiting.insert((team, f.player), (f.robot, f.tick));
-                let envelope = Envelope::new(
-                    team,
-                    f.player,
-                    f.tick as u32,
+        let mut sent: Vec<(String, Vec<u8>)> = Vec::with_capacity(frames.len());
+        let now = wall_ms();
+        for f in frames {
+            let team = self.number(f.team);
+            if !self.running.contains(&(team, f.player)) {
+                continue;
+            }
+            waiting.insert((team, f.player), (f.robot, f.tick));
+            let key = keys::robot(team, f.player, RobotTopic::Input);
+            let sealer = self
+                .sealers
+                .entry((team, f.player))
+                .or_insert_with(|| Sealer::insecure(team, f.player));
+            let bytes = sealer
+                .seal(
+                    &key,
                     (f.time * 1000.0).round() as u64,
+                    now,
                     Body::FrameInput(frame_message(f)),
-                );
-                Some(encode(&envelope).map(|bytes| (keys::robot(team, f.player, RobotTopic::Input), bytes)))
-            })
-            .collect::<Result<_, _>>()
-            .context("encoding a frame")?;
+                )
+                .context("encoding a frame")?;
+            sent.push((key, bytes));
+        }
+        for &t in &self.options.team_numbers {
+            let roster = self.keys.as_ref().and_then(|k| k.rosters.get(&t));
+            self.openers.entry(t).or_insert_with(|| match roster {
+                Some(r) => Opener::signed(r.clone(), DEFAULT_MAX_SKEW_MS),
+                None => Opener::insecure(t, DEFAULT_MAX_SKEW_MS),
+            });
+        }
         let sim = &self.sim;
         let outputs = &self.outputs;
+        let openers = &mut self.openers;
         self.runtime.block_on(async {
             let publish = |key: String, bytes: Vec<u8>| async move {
                 let put = sim
@@ -451,7 +580,14 @@ impl TeamLink {
                 let Some(&(robot, tick)) = waiting.get(&(team, player)) else {
                     continue;
                 };
-                match decode(&sample.payload().to_bytes(), team) {
+                let Some(opener) = openers.get_mut(&team) else {
+                    continue;
+                };
+                let payload = sample.payload().to_bytes();
+                match opener
+                    .open(sample.key_expr().as_str(), player, &payload, wall_ms())
+                    .map(|o| o.envelope)
+                {
                     Ok(Envelope {
                         body: Body::FrameResult(r),
                         ..
@@ -508,7 +644,10 @@ impl TeamLink {
 }
 
 async fn open(args: NetworkArgs, mode: Mode, patience: Duration) -> anyhow::Result<zenoh::Session> {
-    let config = args.config(mode)?;
+    open_config(args.config(mode)?, patience).await
+}
+
+async fn open_config(config: zenoh::Config, patience: Duration) -> anyhow::Result<zenoh::Session> {
     timeout(patience, protocol::net::open(config))
         .await
         .context("opening a Zenoh session timed out")?

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Mode, NetworkArgs};
-use protocol::{encode, Body, Envelope, Pose, RobotStatus};
+use protocol::{Body, Envelope, Pose, RobotStatus};
 use team_server::node::{run, ServerConfig};
 
 const TEAMS: u8 = 20;
@@ -123,12 +123,12 @@ async fn bench(seconds: f64) -> anyhow::Result<()> {
         tokio::spawn(async move {
             let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / RATE_HZ));
             let mut sent = 0u64;
-            let mut seq = 0u32;
+            let mut sealers: std::collections::BTreeMap<(u8, u8), protocol::auth::Sealer> =
+                Default::default();
             while Instant::now() < deadline {
                 tick.tick().await;
                 for team in 1..=TEAMS {
                     for player in 1..=ROBOTS {
-                        seq = seq.wrapping_add(1);
                         let status = RobotStatus {
                             pose: Pose {
                                 x: -2.0,
@@ -140,13 +140,14 @@ async fn bench(seconds: f64) -> anyhow::Result<()> {
                             confidence_mirrored: 0.05,
                             ..RobotStatus::default()
                         };
-                        if let Ok(bytes) = encode(&Envelope::new(team, player, seq, 0, Body::Status(status)))
+                        let key = keys::robot(team, player, RobotTopic::Status);
+                        let sealer = sealers
+                            .entry((team, player))
+                            .or_insert_with(|| protocol::auth::Sealer::insecure(team, player));
+                        if let Ok(bytes) =
+                            sealer.seal(&key, 0, protocol::auth::wall_ms(), Body::Status(status))
                         {
-                            if robots
-                                .put(keys::robot(team, player, RobotTopic::Status), bytes)
-                                .await
-                                .is_ok()
-                            {
+                            if robots.put(key, bytes).await.is_ok() {
                                 sent += 1;
                             }
                         }

@@ -100,6 +100,8 @@ pub struct Merger {
     version: u32,
     flagged: BTreeSet<u8>,
     rejected: u64,
+    /// The players the stored model was learned from (its provenance).
+    stored_contributors: BTreeSet<u8>,
 }
 
 /// How two contributors' statistics compare.
@@ -136,18 +138,48 @@ impl Merger {
             version: 0,
             flagged: BTreeSet::new(),
             rejected: 0,
+            stored_contributors: BTreeSet::new(),
         }
     }
 
-    /// Starts from a stored model (the venue's model from an earlier session).
-    pub fn with_stored(mut self, stored: BackgroundModel) -> Self {
+    /// Starts from a stored model (the venue's model from an earlier session),
+    /// learned from `contributors`.
+    pub fn with_stored(mut self, stored: BackgroundModel, contributors: BTreeSet<u8>) -> Self {
         if stored.check_geometry(&self.geometry).is_ok() {
             self.merged.set_carpet(stored.carpet());
             self.contributions.insert(STORED, stored.tiles().to_vec());
             self.accepted.insert(STORED);
+            self.stored_contributors = contributors;
             self.remerge_all();
         }
         self
+    }
+
+    /// Whether the stored model takes part in the merge.
+    pub fn has_stored(&self) -> bool {
+        self.accepted.contains(&STORED)
+    }
+
+    /// The players the merged model is learned from: the accepted robots, and
+    /// the stored model's contributors while it takes part.
+    pub fn contributors(&self) -> BTreeSet<u8> {
+        let mut c: BTreeSet<u8> = self.accepted.iter().copied().filter(|p| *p != STORED).collect();
+        if self.has_stored() {
+            c.extend(&self.stored_contributors);
+        }
+        c
+    }
+
+    /// A robot the stored model was learned from is flagged as mirrored now:
+    /// the stored model leaves the merge (it may hold that robot's turned room).
+    fn distrust_stored_if_flagged(&mut self) -> bool {
+        if self.has_stored() && self.flagged.iter().any(|p| self.stored_contributors.contains(p)) {
+            self.contributions.remove(&STORED);
+            self.accepted.remove(&STORED);
+            self.remerge_all();
+            return true;
+        }
+        false
     }
 
     pub fn merged(&self) -> &BackgroundModel {
@@ -229,6 +261,12 @@ impl Merger {
             self.remerge_all();
         } else if self.accepted.contains(&player) {
             self.remerge(&changed);
+        }
+        if self.distrust_stored_if_flagged() {
+            tracing::warn!(
+                flagged = ?self.flagged,
+                "a robot the stored model was learned from is flagged as mirrored: the stored model leaves the merge"
+            );
         }
         match standings.get(&player) {
             Some(Standing::Accepted) => Outcome::Accepted(changed),
@@ -635,12 +673,40 @@ mod tests {
         }
         let stored = first.merged().clone();
         assert_eq!(stored.known_tiles(), 36);
-        let mut m = Merger::new(&MergeParams::default(), &g).with_stored(stored.clone());
+        let mut m =
+            Merger::new(&MergeParams::default(), &g).with_stored(stored.clone(), BTreeSet::from([1, 2]));
         assert_eq!(m.merged().tiles(), stored.tiles());
+        assert_eq!(m.contributors(), BTreeSet::from([1, 2]));
         // A mirrored newcomer is caught against the stored model alone.
         assert_eq!(
             m.contribute(4, &delta(&g, 0..10, true, 20), Some(&confident())),
             Outcome::Mirrored
         );
+        assert!(m.has_stored(), "robot 4 did not contribute to the stored model");
+    }
+
+    #[test]
+    fn a_stored_model_leaves_the_merge_when_a_robot_it_was_learned_from_is_found_mirrored() {
+        let g = TileParams::default();
+        let mut first = Merger::new(&MergeParams::default(), &g);
+        for p in [1, 2] {
+            first.contribute(p, &delta(&g, 0..36, false, 50), Some(&confident()));
+        }
+        // Learned from players 2 and 4 (as its provenance says).
+        let mut m = Merger::new(&MergeParams::default(), &g)
+            .with_stored(first.merged().clone(), BTreeSet::from([2, 4]));
+        for p in [1, 2] {
+            m.contribute(p, &delta(&g, 0..36, false, 50), Some(&confident()));
+        }
+        assert_eq!(
+            m.contribute(4, &delta(&g, 0..36, true, 20), Some(&confident())),
+            Outcome::Mirrored
+        );
+        assert!(
+            !m.has_stored(),
+            "the stored model learned from a mirrored robot stayed"
+        );
+        assert_eq!(m.contributors(), BTreeSet::from([1, 2]));
+        assert_eq!(m.merged().tile(5).mean, room_tile(5));
     }
 }

@@ -1,15 +1,22 @@
 //! The team server's Zenoh node: wires messages into the [`Merger`] and the
 //! [`CrossCheck`] and publishes what they say. One `select!` loop, as Zenoh's
-//! `z_storage` example: a subscriber for every robot key, a queryable answering the
-//! full merged model, a liveliness subscriber for presence, and timers for
+//! `z_storage` example: a subscriber for each robot key it uses (status, ball,
+//! model, command; never the camera frames), a queryable answering the full
+//! merged model, a liveliness subscriber for presence, and timers for
 //! publishing and for writing the model file.
+//!
+//! Every message it takes passes its [`Opener`] (with credentials: signed by
+//! that player's key on the roster; always: fresh and not seen before), and
+//! comes from a robot that is present (its liveliness token is up): one
+//! identity, one vote. Everything it sends is sealed with its own identity.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use protocol::auth::{wall_ms, Credentials, Opener, Refused, Sealer, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
-use protocol::{decode, encode, Body, Envelope, ProtocolError};
+use protocol::{Body, ProtocolError};
 use robot_agent::team::{snapshot, DeltaTracker};
 use robot_agent::tiles::TileParams;
 use tracing::{debug, info, warn};
@@ -17,7 +24,7 @@ use zenoh::sample::SampleKind;
 
 use crate::crosscheck::{CrossCheck, CrossCheckParams};
 use crate::merge::{MergeParams, Merger, Outcome};
-use crate::store::{Loaded, ModelStore};
+use crate::store::{Loaded, ModelStore, Provenance};
 
 /// Settings of the server.
 #[derive(Clone, Debug)]
@@ -34,6 +41,11 @@ pub struct ServerConfig {
     pub tiles: TileParams,
     pub merge: MergeParams,
     pub crosscheck: CrossCheckParams,
+    /// The server's identity and the team's roster; `None`: messages are
+    /// neither signed nor checked (loopback or `--insecure` only).
+    pub credentials: Option<Credentials>,
+    /// How far a sender's wall clock may be from the server's, ms.
+    pub max_skew_ms: u64,
 }
 
 impl Default for ServerConfig {
@@ -47,6 +59,8 @@ impl Default for ServerConfig {
             tiles: TileParams::default(),
             merge: MergeParams::default(),
             crosscheck: CrossCheckParams::default(),
+            credentials: None,
+            max_skew_ms: DEFAULT_MAX_SKEW_MS,
         }
     }
 }
@@ -61,6 +75,18 @@ pub struct Counters {
     pub dropped_version: u64,
     /// Dropped because of another team, or a key that is not a robot's.
     pub dropped_foreign: u64,
+    /// Dropped because no valid signature of a player on the roster was on
+    /// them, or the key's player is not the envelope's.
+    pub dropped_unauthenticated: u64,
+    /// Dropped because the sender's clock was too far from the server's.
+    pub dropped_stale: u64,
+    /// Dropped because their sequence number was seen before (replays).
+    pub dropped_replayed: u64,
+    /// Dropped because their robot is not present (no liveliness token).
+    pub dropped_absent: u64,
+    /// Dropped unread because the queue of received messages was full (a
+    /// flood): [`QUEUE`] messages wait at most.
+    pub dropped_queue_full: u64,
     pub contributions_accepted: u64,
     pub contributions_rejected_mirrored: u64,
     pub queries_answered: u64,
@@ -71,6 +97,9 @@ pub struct Counters {
     pub robots_absent: u64,
 }
 
+/// How many received messages wait for the loop at most.
+pub const QUEUE: usize = 4096;
+
 /// The server's state between messages.
 struct State {
     config: ServerConfig,
@@ -78,7 +107,8 @@ struct State {
     crosscheck: CrossCheck,
     deltas: DeltaTracker,
     present: BTreeSet<u8>,
-    sequence: u32,
+    opener: Opener,
+    sealer: Sealer,
     started: Instant,
     counters: Counters,
     store: Option<ModelStore>,
@@ -90,12 +120,13 @@ impl State {
         self.started.elapsed().as_millis() as u64
     }
 
-    fn envelope(&mut self, body: Body) -> Envelope {
-        self.sequence = self.sequence.wrapping_add(1);
-        Envelope::new(self.config.team, 0, self.sequence, self.now_ms(), body)
+    /// The wire bytes of a message on `key`.
+    fn seal(&mut self, key: &str, body: Body) -> Result<Vec<u8>, ProtocolError> {
+        let now = self.now_ms();
+        self.sealer.seal(key, now, wall_ms(), body)
     }
 
-    fn handle(&mut self, key: &str, bytes: &[u8]) {
+    fn handle(&mut self, key: &str, bytes: &[u8], now_wall_ms: u64) {
         self.counters.received += 1;
         let Some((team, player, topic)) = keys::parse_robot(key) else {
             self.counters.dropped_foreign += 1;
@@ -105,26 +136,45 @@ impl State {
             self.counters.dropped_foreign += 1;
             return;
         }
-        let envelope = match decode(bytes, self.config.team) {
-            Ok(e) => e,
-            Err(ProtocolError::UnsupportedVersion { found }) => {
+        let envelope = match self.opener.open(key, player, bytes, now_wall_ms) {
+            Ok(o) => o.envelope,
+            Err(Refused::Invalid(ProtocolError::UnsupportedVersion { found })) => {
                 self.counters.dropped_version += 1;
                 debug!(key, found, "message of another format version dropped");
                 return;
             }
-            Err(ProtocolError::WrongTeam { .. }) => {
+            Err(Refused::Invalid(ProtocolError::WrongTeam { .. })) => {
                 self.counters.dropped_foreign += 1;
                 return;
             }
-            Err(e) => {
+            Err(Refused::Invalid(e)) => {
                 self.counters.dropped_invalid += 1;
                 debug!(key, error = %e, "invalid message dropped");
                 return;
             }
+            Err(e @ (Refused::NotOnRoster(_) | Refused::BadSignature(_) | Refused::WrongSpeaker { .. })) => {
+                self.counters.dropped_unauthenticated += 1;
+                debug!(key, error = %e, "unauthenticated message dropped");
+                return;
+            }
+            Err(e @ Refused::Stale { .. }) => {
+                self.counters.dropped_stale += 1;
+                debug!(key, error = %e, "stale message dropped");
+                return;
+            }
+            Err(e @ Refused::Replayed(_)) => {
+                self.counters.dropped_replayed += 1;
+                debug!(key, error = %e, "replayed message dropped");
+                return;
+            }
         };
-        if envelope.player != player {
-            // The key says one player, the envelope another: not trusted.
-            self.counters.dropped_invalid += 1;
+        if !self.present.contains(&player) {
+            // One identity, one vote: only robots that are here.
+            self.counters.dropped_absent += 1;
+            debug!(
+                key,
+                player, "message of a robot without a liveliness token dropped"
+            );
             return;
         }
         let now = self.now_ms();
@@ -166,7 +216,13 @@ impl State {
         if self.merger.version() == self.saved_version {
             return;
         }
-        match store.save(self.merger.merged()) {
+        let provenance = Provenance::of(
+            self.config.team,
+            &self.merger.contributors(),
+            self.merger.flagged(),
+            self.opener.roster(),
+        );
+        match store.save(self.merger.merged(), &provenance) {
             Ok(()) => {
                 self.saved_version = self.merger.version();
                 self.counters.snapshots_written += 1;
@@ -189,16 +245,45 @@ pub async fn run(
     let team = config.team;
     let store = config.model_path.as_deref().map(ModelStore::new);
     let mut merger = Merger::new(&config.merge, &config.tiles);
+    let roster = config.credentials.as_ref().map(|c| c.roster.clone());
+    if let Some(c) = &config.credentials {
+        if c.identity.speaker() != SERVER || c.roster.team() != team {
+            anyhow::bail!(
+                "the credentials are of {} of team {}, not of team {team}'s server",
+                protocol::auth::speaker_name(c.identity.speaker()),
+                c.roster.team()
+            );
+        }
+    }
     if let Some(store) = &store {
+        let trusted = |provenance: &Option<Provenance>| match provenance {
+            Some(p) => p.trust(team, roster.as_ref()).map(|()| p.players()),
+            None => Err("no provenance file beside it".to_string()),
+        };
         match store.load(&config.tiles) {
-            Ok(Loaded::Model(m)) => {
-                info!(path = %store.path().display(), tiles = m.known_tiles(), "merged model loaded");
-                merger = merger.with_stored(m);
-            }
-            Ok(Loaded::FromBackup { model, error }) => {
-                warn!(%error, tiles = model.known_tiles(), "merged model refused (moved aside as .corrupt); using the previous good file (.bak)");
-                merger = merger.with_stored(model);
-            }
+            Ok(Loaded::Model(m, provenance)) => match trusted(&provenance) {
+                Ok(contributors) => {
+                    info!(path = %store.path().display(), tiles = m.known_tiles(), ?contributors, "merged model loaded");
+                    merger = merger.with_stored(m, contributors);
+                }
+                Err(why) => {
+                    warn!(path = %store.path().display(), why, "stored model not trusted (moved aside as .untrusted); starting empty");
+                    store.set_aside();
+                }
+            },
+            Ok(Loaded::FromBackup {
+                model,
+                provenance,
+                error,
+            }) => match trusted(&provenance) {
+                Ok(contributors) => {
+                    warn!(%error, tiles = model.known_tiles(), "merged model refused (moved aside as .corrupt); using the previous good file (.bak)");
+                    merger = merger.with_stored(model, contributors);
+                }
+                Err(why) => {
+                    warn!(%error, why, "merged model refused (moved aside as .corrupt), and the previous file is not trusted; starting empty");
+                }
+            },
             Ok(Loaded::Missing) => {
                 info!(path = %store.path().display(), "no merged model yet; starting empty")
             }
@@ -213,7 +298,8 @@ pub async fn run(
         merger,
         deltas: DeltaTracker::new(),
         present: BTreeSet::new(),
-        sequence: 0,
+        opener: Opener::new(team, config.credentials.as_ref(), config.max_skew_ms),
+        sealer: Sealer::new(team, SERVER, config.credentials.as_ref()),
         started: Instant::now(),
         counters: Counters::default(),
         store,
@@ -221,10 +307,35 @@ pub async fn run(
         config: config.clone(),
     };
     let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
-    let robots = session
-        .declare_subscriber(format!("spl/team/{team}/robot/**"))
-        .await
-        .map_err(z)?;
+    // What it uses, never the camera frames (`input`) or their results.
+    let (tx, mut robots) = tokio::sync::mpsc::channel::<(String, Vec<u8>)>(QUEUE);
+    let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let mut subscribers = Vec::new();
+    for topic in [
+        RobotTopic::Status,
+        RobotTopic::Ball,
+        RobotTopic::Model,
+        RobotTopic::Command,
+    ] {
+        let tx = tx.clone();
+        let overflow = overflow.clone();
+        let subscriber = session
+            .declare_subscriber(keys::all_robots(team, topic))
+            .callback(move |sample| {
+                let message = (
+                    sample.key_expr().as_str().to_string(),
+                    sample.payload().to_bytes().into_owned(),
+                );
+                // A full queue (a flood) drops the newest, counted.
+                if tx.try_send(message).is_err() {
+                    overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            })
+            .await
+            .map_err(z)?;
+        subscribers.push(subscriber);
+    }
+    drop(tx);
     let queryable = session
         .declare_queryable(keys::server_model(team))
         .await
@@ -249,16 +360,14 @@ pub async fn run(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            sample = robots.recv_async() => {
-                let Ok(sample) = sample else { break };
-                let bytes = sample.payload().to_bytes();
-                state.handle(sample.key_expr().as_str(), &bytes);
+            message = robots.recv() => {
+                let Some((key, bytes)) = message else { break };
+                state.handle(&key, &bytes, wall_ms());
             }
             query = queryable.recv_async() => {
                 let Ok(query) = query else { break };
                 let snap = snapshot(state.merger.merged(), state.merger.version());
-                let envelope = state.envelope(Body::ModelSnapshot(snap));
-                match encode(&envelope) {
+                match state.seal(&keys::server_model(team), Body::ModelSnapshot(snap)) {
                     Ok(bytes) => {
                         if let Err(e) = query.reply(keys::server_model(team), bytes).await {
                             warn!(error = %e, "cannot answer a model query");
@@ -298,6 +407,7 @@ pub async fn run(
             }
             _ = snapshot_timer.tick() => state.save(),
             _ = status_timer.tick() => {
+                state.counters.dropped_queue_full = overflow.load(std::sync::atomic::Ordering::Relaxed);
                 let c = &state.counters;
                 info!(
                     present = ?state.present,
@@ -307,6 +417,11 @@ pub async fn run(
                     dropped_invalid = c.dropped_invalid,
                     dropped_version = c.dropped_version,
                     dropped_foreign = c.dropped_foreign,
+                    dropped_unauthenticated = c.dropped_unauthenticated,
+                    dropped_stale = c.dropped_stale,
+                    dropped_replayed = c.dropped_replayed,
+                    dropped_absent = c.dropped_absent,
+                    dropped_queue_full = c.dropped_queue_full,
                     accepted = c.contributions_accepted,
                     rejected_mirrored = c.contributions_rejected_mirrored,
                     snapshot_failures = c.snapshot_failures,
@@ -316,6 +431,7 @@ pub async fn run(
         }
     }
     state.save();
+    state.counters.dropped_queue_full = overflow.load(std::sync::atomic::Ordering::Relaxed);
     info!(counters = ?state.counters, "team server stopped");
     Ok(state.counters)
 }
@@ -338,8 +454,7 @@ async fn publish_all(session: &zenoh::Session, state: &mut State) {
         out.push((keys::crosscheck(team, player), Body::Verdict(v)));
     }
     for (key, body) in out {
-        let envelope = state.envelope(body);
-        match encode(&envelope) {
+        match state.seal(&key, body) {
             Ok(bytes) => {
                 if let Err(e) = session.put(&key, bytes).await {
                     warn!(key, error = %e, "cannot publish");

@@ -3,11 +3,111 @@
 //! full disk leaves a broken model where the good one was. A file that does not
 //! load (truncated, corrupted, another geometry) is refused with an error naming
 //! it, moved aside as `.corrupt` for inspection, and the `.bak` is used instead.
+//!
+//! Beside each model file, `<file>.contributors.toml` keeps its provenance: the
+//! team, who it was learned from (player and key fingerprint) and who was
+//! flagged as mirrored. [`Provenance::trust`] decides whether a loaded model may
+//! take part in the merge: not without provenance, not learned from a key the
+//! roster does not have, not learned from a robot later flagged.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use protocol::auth::{fingerprint, Roster};
 use robot_agent::model::{BackgroundModel, ModelError};
 use robot_agent::tiles::TileParams;
+use serde::{Deserialize, Serialize};
+
+/// Who a stored model was learned from.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    pub team: u8,
+    #[serde(default)]
+    pub contributor: Vec<Contributor>,
+    /// Players flagged as mirrored when the file was written.
+    #[serde(default)]
+    pub flagged: Vec<u8>,
+}
+
+/// One robot a model was learned from.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Contributor {
+    pub player: u8,
+    /// The fingerprint of its public key ([`protocol::auth::fingerprint`]);
+    /// empty for a server without credentials.
+    pub key: String,
+}
+
+impl Provenance {
+    /// The provenance of a merge of `contributors`, with their keys from the
+    /// roster (none without one).
+    pub fn of(
+        team: u8,
+        contributors: &BTreeSet<u8>,
+        flagged: &BTreeSet<u8>,
+        roster: Option<&Roster>,
+    ) -> Self {
+        Self {
+            team,
+            contributor: contributors
+                .iter()
+                .map(|&player| Contributor {
+                    player,
+                    key: roster
+                        .and_then(|r| r.key(player))
+                        .map(fingerprint)
+                        .unwrap_or_default(),
+                })
+                .collect(),
+            flagged: flagged.iter().copied().collect(),
+        }
+    }
+
+    /// The contributors' players.
+    pub fn players(&self) -> BTreeSet<u8> {
+        self.contributor.iter().map(|c| c.player).collect()
+    }
+
+    /// Whether a model of this provenance may take part in team `team`'s merge
+    /// (with its roster, if messages are signed); why not, if not.
+    pub fn trust(&self, team: u8, roster: Option<&Roster>) -> Result<(), String> {
+        if self.team != team {
+            return Err(format!("learned by team {}, this is team {team}", self.team));
+        }
+        if let Some(p) = self.contributor.iter().find(|c| self.flagged.contains(&c.player)) {
+            return Err(format!(
+                "learned from player {}, who was then found mirrored",
+                p.player
+            ));
+        }
+        if let Some(roster) = roster {
+            for c in &self.contributor {
+                let now = roster.key(c.player).map(fingerprint);
+                if now.as_deref() != Some(c.key.as_str()) {
+                    return Err(format!(
+                        "learned from player {} with key {:?}, which the roster does not have",
+                        c.player, c.key
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The provenance file beside a model file.
+pub fn provenance_path(model: &Path) -> PathBuf {
+    let mut name = model.as_os_str().to_os_string();
+    name.push(".contributors.toml");
+    PathBuf::from(name)
+}
+
+fn load_provenance(model: &Path) -> Option<Provenance> {
+    let text = std::fs::read_to_string(provenance_path(model)).ok()?;
+    toml::from_str(&text).ok()
+}
 
 /// Where the venue's model lives.
 #[derive(Clone, Debug)]
@@ -18,11 +118,14 @@ pub struct ModelStore {
 /// What loading found.
 #[derive(Debug)]
 pub enum Loaded {
-    Model(BackgroundModel),
+    /// The model and its provenance (`None`: no provenance file, or one that
+    /// does not parse).
+    Model(BackgroundModel, Option<Provenance>),
     /// The file was refused (why: `error`, it is now `<name>.corrupt`); this is
     /// the previous good one, `<name>.bak`.
     FromBackup {
         model: BackgroundModel,
+        provenance: Option<Provenance>,
         error: ModelError,
     },
     /// No file yet: start empty.
@@ -61,24 +164,51 @@ impl ModelStore {
             return Ok(Loaded::Missing);
         }
         let error = match Self::load_file(&self.path, geometry) {
-            Ok(model) => return Ok(Loaded::Model(model)),
+            Ok(model) => return Ok(Loaded::Model(model, load_provenance(&self.path))),
             Err(e) => e,
         };
         // Out of the way, so the next save does not back it up over the good one.
         let _ = std::fs::rename(&self.path, self.path.with_extension("corrupt"));
         match Self::load_file(&self.backup(), geometry) {
-            Ok(model) => Ok(Loaded::FromBackup { model, error }),
+            Ok(model) => Ok(Loaded::FromBackup {
+                model,
+                provenance: load_provenance(&self.backup()),
+                error,
+            }),
             Err(_) => Err(error),
         }
     }
 
-    /// Saves the model, keeping the previous file as `<name>.bak`.
-    pub fn save(&self, model: &BackgroundModel) -> Result<(), ModelError> {
+    /// Moves a model that is not trusted (and its provenance) aside as
+    /// `<name>.untrusted`, so the next save does not keep it as the backup.
+    pub fn set_aside(&self) {
+        let aside = self.path.with_extension("untrusted");
+        let _ = std::fs::rename(&self.path, &aside);
+        let _ = std::fs::rename(provenance_path(&self.path), provenance_path(&aside));
+    }
+
+    /// Saves the model and its provenance, keeping the previous ones as
+    /// `<name>.bak`.
+    pub fn save(&self, model: &BackgroundModel, provenance: &Provenance) -> Result<(), ModelError> {
         if self.path.exists() {
             // Best effort: a failed backup must not stop the save.
             let _ = std::fs::copy(&self.path, self.backup());
+            let _ = std::fs::copy(provenance_path(&self.path), provenance_path(&self.backup()));
         }
-        model.save(&self.path)
+        model.save(&self.path)?;
+        let text = format!(
+            "# Who {} was learned from (written by team_server with it).\n{}",
+            self.path.display(),
+            toml::to_string(provenance).unwrap_or_default()
+        );
+        let path = provenance_path(&self.path);
+        let tmp = provenance_path(&self.path.with_extension("tmp"));
+        std::fs::write(&tmp, text)
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|source| ModelError::Io {
+                path: path.display().to_string(),
+                source,
+            })
     }
 }
 
@@ -95,15 +225,16 @@ mod tests {
         assert!(matches!(store.load(&g).unwrap(), Loaded::Missing));
         let mut m = BackgroundModel::new(&g);
         m.set_carpet(Some([1.0, 2.0, 3.0]));
-        store.save(&m).unwrap();
-        assert!(matches!(store.load(&g).unwrap(), Loaded::Model(l) if l == m));
-        store.save(&m).unwrap();
+        let p = Provenance::of(5, &BTreeSet::from([1, 2]), &BTreeSet::new(), None);
+        store.save(&m, &p).unwrap();
+        assert!(matches!(store.load(&g).unwrap(), Loaded::Model(l, Some(q)) if l == m && q == p));
+        store.save(&m, &p).unwrap();
         assert!(dir.join("venue.bak").exists());
         // Truncated: refused naming the file, the previous good one used.
         let good = std::fs::read(store.path()).unwrap();
         std::fs::write(store.path(), &good[..good.len() / 2]).unwrap();
         match store.load(&g).unwrap() {
-            Loaded::FromBackup { model, error } => {
+            Loaded::FromBackup { model, error, .. } => {
                 assert_eq!(model, m);
                 assert!(error.to_string().contains("venue.rawm"), "{error}");
             }
@@ -116,5 +247,27 @@ mod tests {
         let err = store.load(&g).unwrap_err().to_string();
         assert!(err.contains("venue.rawm"), "{err}");
         std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
+    fn a_model_is_trusted_only_with_provenance_of_this_team_rosters_keys_and_no_flagged_contributor() {
+        let keys = protocol::auth::TeamKeys::generate(5, 1..=3).unwrap();
+        let roster = Some(&keys.roster);
+        let good = Provenance::of(5, &BTreeSet::from([1, 2]), &BTreeSet::new(), roster);
+        assert_eq!(good.trust(5, roster), Ok(()));
+        assert!(good.trust(6, roster).unwrap_err().contains("team 5"));
+        let flagged = Provenance::of(5, &BTreeSet::from([1, 2]), &BTreeSet::from([2]), roster);
+        assert!(flagged.trust(5, roster).unwrap_err().contains("player 2"));
+        // Learned with the keys of another init-team run (or forged offline).
+        let other = protocol::auth::TeamKeys::generate(5, 1..=3).unwrap();
+        let foreign = Provenance::of(5, &BTreeSet::from([1]), &BTreeSet::new(), Some(&other.roster));
+        assert!(foreign
+            .trust(5, roster)
+            .unwrap_err()
+            .contains("roster does not have"));
+        // Without credentials on either side, keys are not compared.
+        let plain = Provenance::of(5, &BTreeSet::from([1]), &BTreeSet::new(), None);
+        assert_eq!(plain.trust(5, None), Ok(()));
+        assert!(plain.trust(5, roster).is_err());
     }
 }

@@ -4,9 +4,10 @@
 
 use std::time::Duration;
 
+use protocol::auth::{wall_ms, Sealer};
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Mode, NetworkArgs};
-use protocol::{decode, encode, Body, Envelope, FrameInputMsg, Pose};
+use protocol::{decode, Body, Envelope, FrameInputMsg, Pose};
 use robot_agent::camera::{camera_pose, CameraParams, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
 use robot_agent::image::YuyvBuffer;
@@ -124,6 +125,25 @@ impl Server {
     }
 }
 
+/// The bytes of a frame from `player`'s own software (no credentials: these
+/// tests run on loopback), numbered by one seal per player for the process.
+fn frame_bytes(player: u8, time_ms: u64, msg: FrameInputMsg) -> Vec<u8> {
+    static SEALERS: std::sync::Mutex<std::collections::BTreeMap<u8, Sealer>> =
+        std::sync::Mutex::new(std::collections::BTreeMap::new());
+    let mut sealers = SEALERS.lock().expect("not poisoned");
+    let sealer = sealers
+        .entry(player)
+        .or_insert_with(|| Sealer::insecure(TEAM, player));
+    sealer
+        .seal(
+            &keys::robot(TEAM, player, RobotTopic::Input),
+            time_ms,
+            wall_ms(),
+            Body::FrameInput(msg),
+        )
+        .expect("encodes")
+}
+
 /// Publishes one tick's frame of `player` and waits for that agent's result.
 async fn lock_step(
     sim: &zenoh::Session,
@@ -133,14 +153,7 @@ async fn lock_step(
     let tick = frames.first().map_or(0, |(_, f)| f.tick);
     let n = frames.len();
     for (player, msg) in frames {
-        let bytes = encode(&Envelope::new(
-            TEAM,
-            player,
-            tick as u32,
-            tick * 100,
-            Body::FrameInput(msg),
-        ))
-        .expect("encodes");
+        let bytes = frame_bytes(player, tick * 100, msg);
         let put = sim
             .put(keys::robot(TEAM, player, RobotTopic::Input), bytes)
             .congestion_control(zenoh::qos::CongestionControl::Block);
@@ -733,8 +746,7 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
         let mut trained = 0;
         for f in learned_in(10, &mut renderer) {
             let t = f.tick;
-            let bytes =
-                encode(&Envelope::new(TEAM, 2, t as u32, t * 100, Body::FrameInput(f))).expect("encodes");
+            let bytes = frame_bytes(2, t * 100, f);
             let put = sim
                 .put(keys::robot(TEAM, 2, RobotTopic::Input), bytes)
                 .congestion_control(zenoh::qos::CongestionControl::Block);

@@ -5,6 +5,8 @@ use std::time::Duration;
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Mode, NetworkArgs};
 use protocol::{decode, encode, Body, Envelope, ModelDelta, Pose, RobotStatus, TileUpdate, BINS};
+
+mod trust;
 use robot_agent::team::geometry_msg;
 use robot_agent::tiles::TileParams;
 use team_server::node::{run, Counters, ServerConfig};
@@ -47,9 +49,20 @@ fn delta(columns: std::ops::Range<u16>, mirrored: bool) -> ModelDelta {
     }
 }
 
+/// Publishes as `player` without credentials (these tests run on loopback),
+/// numbered by one seal per player for the process.
 async fn put(session: &zenoh::Session, player: u8, topic: RobotTopic, body: Body) {
-    let bytes = encode(&Envelope::new(TEAM, player, 1, 0, body)).expect("encodes");
-    timeout(T, session.put(keys::robot(TEAM, player, topic), bytes))
+    static SEALERS: std::sync::Mutex<std::collections::BTreeMap<u8, protocol::auth::Sealer>> =
+        std::sync::Mutex::new(std::collections::BTreeMap::new());
+    let key = keys::robot(TEAM, player, topic);
+    let bytes = SEALERS
+        .lock()
+        .expect("not poisoned")
+        .entry(player)
+        .or_insert_with(|| protocol::auth::Sealer::insecure(TEAM, player))
+        .seal(&key, 0, protocol::auth::wall_ms(), body)
+        .expect("encodes");
+    timeout(T, session.put(key, bytes))
         .await
         .expect("put in time")
         .expect("put");
@@ -105,6 +118,23 @@ async fn client(port: u16) -> zenoh::Session {
         .expect("client session")
 }
 
+/// Liveliness tokens of these players (present robots), on one session.
+async fn tokens(
+    session: &zenoh::Session,
+    players: impl IntoIterator<Item = u8>,
+) -> Vec<zenoh::liveliness::LivelinessToken> {
+    let mut v = Vec::new();
+    for p in players {
+        v.push(
+            timeout(T, session.liveliness().declare_token(keys::alive(TEAM, p)))
+                .await
+                .expect("in time")
+                .expect("token"),
+        );
+    }
+    v
+}
+
 async fn query_model(session: &zenoh::Session) -> protocol::ModelSnapshot {
     for _ in 0..50 {
         let replies = timeout(
@@ -153,18 +183,7 @@ async fn robots_models_are_merged_a_mirrored_one_is_rejected_and_the_model_survi
         .await
         .unwrap()
         .unwrap();
-    let _tokens = {
-        let mut v = Vec::new();
-        for p in 1..=3 {
-            v.push(
-                timeout(T, robot.liveliness().declare_token(keys::alive(TEAM, p)))
-                    .await
-                    .unwrap()
-                    .unwrap(),
-            );
-        }
-        v
-    };
+    let _tokens = tokens(&robot, 1..=3).await;
     // Give the subscriptions a moment to propagate, then talk.
     tokio::time::sleep(Duration::from_millis(300)).await;
     for p in 1..=3 {
@@ -206,7 +225,7 @@ async fn robots_models_are_merged_a_mirrored_one_is_rejected_and_the_model_survi
         "the mirrored contribution changed the merged model"
     );
     // A message of another team and one of another format version are dropped.
-    let foreign = encode(&Envelope::new(6, 1, 1, 0, Body::Status(sure()))).unwrap();
+    let foreign = encode(&Envelope::new(6, 1, 0, Body::Status(sure()))).unwrap();
     robot
         .put(keys::robot(TEAM, 1, RobotTopic::Status), foreign.clone())
         .await
@@ -244,6 +263,7 @@ async fn a_server_that_cannot_write_its_model_file_keeps_serving_from_memory_and
     std::fs::write(&blocker, b"x").expect("file");
     let server = start_server(port, Some(blocker.join("venue.rawm"))).await;
     let robot = client(port).await;
+    let _tokens = tokens(&robot, [1, 2]).await;
     tokio::time::sleep(Duration::from_millis(300)).await;
     for p in [1, 2] {
         put(&robot, p, RobotTopic::Status, Body::Status(sure())).await;
@@ -264,147 +284,5 @@ async fn a_server_that_cannot_write_its_model_file_keeps_serving_from_memory_and
     assert!(counters.snapshot_failures >= 1, "{counters:?}");
     assert_eq!(counters.snapshots_written, 0, "{counters:?}");
     let _ = timeout(T, robot.close()).await;
-    std::fs::remove_dir_all(dir).ok();
-}
-
-#[tokio::test(flavor = "multi_thread")]
-async fn with_credentials_a_wrong_password_is_refused_and_another_team_can_neither_write_nor_read_a_teams_keys(
-) {
-    let dir = std::env::temp_dir().join(format!("team_server_auth_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let credentials = dir.join("credentials");
-    std::fs::write(&credentials, "team5:five-secret\nteam7:seven-secret\n").expect("file");
-    let password = |name: &str, pw: &str| {
-        let p = dir.join(name);
-        std::fs::write(&p, format!("{pw}\n")).expect("file");
-        p
-    };
-    let (right5, wrong5, right7) = (
-        password("p5", "five-secret"),
-        password("p5-wrong", "guess"),
-        password("p7", "seven-secret"),
-    );
-    let port = free_loopback_port().expect("a free port");
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router = NetworkArgs {
-        credentials: Some(credentials.clone()),
-        isolate_teams: true,
-        ..NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None)
-    };
-    let session = timeout(T, zenoh::open(router.config(Mode::Router).expect("config")))
-        .await
-        .expect("open in time")
-        .expect("router");
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let task = tokio::spawn(run(
-        session.clone(),
-        ServerConfig {
-            team: TEAM,
-            publish_interval: Duration::from_millis(50),
-            ..ServerConfig::default()
-        },
-        async {
-            let _ = rx.await;
-        },
-    ));
-    let client = |user: &str, pw: &std::path::Path| NetworkArgs {
-        user: Some(user.to_string()),
-        password_file: Some(pw.to_path_buf()),
-        ..NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()))
-    };
-
-    // A wrong password: the router refuses the connection, the client cannot start.
-    let refused = timeout(
-        T,
-        zenoh::open(client("team5", &wrong5).config(Mode::Client).expect("config")),
-    )
-    .await
-    .expect("refused in time");
-    assert!(refused.is_err(), "a wrong password was accepted");
-
-    // Team 7's process, properly authenticated, writes into team 5's keys and
-    // asks for team 5's model: nothing arrives, nothing answers.
-    let intruder = timeout(
-        T,
-        zenoh::open(client("team7", &right7).config(Mode::Client).expect("config")),
-    )
-    .await
-    .expect("open in time")
-    .expect("team 7 connects");
-    let overheard = timeout(T, intruder.declare_subscriber(keys::server_model(TEAM)))
-        .await
-        .expect("in time")
-        .expect("subscriber");
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    for p in [1, 2] {
-        put(&intruder, p, RobotTopic::Status, Body::Status(sure())).await;
-        put(
-            &intruder,
-            p,
-            RobotTopic::Model,
-            Body::ModelDelta(delta(0..10, false)),
-        )
-        .await;
-    }
-    let replies = timeout(
-        T,
-        intruder
-            .get(keys::server_model(TEAM))
-            .timeout(Duration::from_secs(1)),
-    )
-    .await
-    .expect("in time")
-    .expect("get");
-    let mut answered = 0;
-    while let Ok(Ok(reply)) = timeout(Duration::from_secs(2), replies.recv_async()).await {
-        if reply.result().is_ok() {
-            answered += 1;
-        }
-    }
-    assert_eq!(answered, 0, "team 7 read team 5's model");
-
-    // Team 5's robots, with their password, are heard and answered.
-    let robot = timeout(
-        T,
-        zenoh::open(client("team5", &right5).config(Mode::Client).expect("config")),
-    )
-    .await
-    .expect("open in time")
-    .expect("team 5 connects");
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    for p in [1, 2] {
-        put(&robot, p, RobotTopic::Status, Body::Status(sure())).await;
-    }
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    for p in [1, 2] {
-        put(
-            &robot,
-            p,
-            RobotTopic::Model,
-            Body::ModelDelta(delta(0..10, false)),
-        )
-        .await;
-    }
-    let merged = wait_for_tiles(&robot, 10).await;
-    assert_eq!(merged.tiles.len(), 10);
-    assert!(
-        timeout(Duration::from_millis(500), overheard.recv_async())
-            .await
-            .is_err(),
-        "team 7 overheard team 5's merged model"
-    );
-    let _ = stop.send(());
-    let counters = timeout(T, task)
-        .await
-        .expect("stops in time")
-        .expect("joins")
-        .expect("runs");
-    assert_eq!(
-        counters.received, 4,
-        "only team 5's four messages arrive: {counters:?}"
-    );
-    let _ = timeout(T, intruder.close()).await;
-    let _ = timeout(T, robot.close()).await;
-    let _ = timeout(T, session.close()).await;
     std::fs::remove_dir_all(dir).ok();
 }
