@@ -448,10 +448,9 @@ impl TeamLink {
                 // The robot's own software signs its frames (one seal per
                 // robot for the whole run, so a restarted agent sees new
                 // sequence numbers).
-                if !self.sealers.contains_key(&(team, player)) {
-                    self.sealers
-                        .insert((team, player), Sealer::signed(credentials.identity.clone()));
-                }
+                self.sealers
+                    .entry((team, player))
+                    .or_insert_with(|| Sealer::signed(credentials.identity.clone()));
                 config.credentials = Some(credentials);
                 args = args.with_identity(&dir);
             }

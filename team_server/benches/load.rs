@@ -1,25 +1,35 @@
-//! Server throughput and latency on loopback: 20 teams of 5 robots, each robot
-//! sending its status at 30 Hz (3000 messages/s) to its team's server, while a
-//! querier asks one team's server for the merged model every 20 ms. Prints the
-//! messages handled per second, the query latency p50/p99, and the raw Zenoh
-//! put-to-receive latency measured in the same run as the baseline.
+//! Server throughput and latency on loopback: 20 teams of 5 robots (each
+//! present with its liveliness token), each robot sending its status at a rate
+//! to its team's server, while a querier asks team 1's server for the merged
+//! model (every tile known) every 20 ms. Each rate runs twice, side by side in
+//! one process: *insecure* (no signatures, TCP) and *secure* (every status
+//! signed and checked, every reply signed and checked by the querier, TLS with
+//! the team authority's certificates both ways). The offered rate doubles from
+//! 30 Hz per robot (3000 messages/s) until the server no longer holds it.
 //!
-//! `cargo bench -p team_server --bench load` (targets: ≥ 3000 messages/s, query
-//! p99 ≤ 10 ms). `-- --seconds N` sets the measured time (default 10; the
-//! reliability run: `cargo bench -p team_server --bench load -- --seconds 60`).
-//! Also prints the process's peak resident memory. The probe is a put through the
-//! same router to a subscriber, as a robot's status travels to its server.
+//! Per run: messages offered, handled per second, lost (offered but not
+//! handled), query p50/p99, and whether the rate was held (nothing lost, query
+//! p99 ≤ 10 ms). Then the highest rate held per mode and their ratio, and the
+//! process's peak resident memory.
+//!
+//! `cargo bench -p team_server --bench load` (targets: with everything on, at
+//! least 3000 messages/s with none lost and query p99 ≤ 10 ms; the secure
+//! server's highest rate at least half the insecure one's). `-- --seconds N`
+//! sets each run's time (default 5), `-- --max-hz H` the highest rate tried
+//! (default 480).
 
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+use protocol::auth::{wall_ms, Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
-use protocol::net::{free_loopback_port, Mode, NetworkArgs};
-use protocol::{Body, Envelope, Pose, RobotStatus};
+use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs};
+use protocol::{Body, Pose, RobotStatus};
 use team_server::node::{run, ServerConfig};
+use team_server::store::{ModelStore, Provenance};
 
 const TEAMS: u8 = 20;
 const ROBOTS: u8 = 5;
-const RATE_HZ: f64 = 30.0;
 
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
@@ -36,38 +46,136 @@ fn peak_rss_kib() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-async fn open(net: NetworkArgs, mode: Mode) -> anyhow::Result<zenoh::Session> {
-    protocol::net::open(net.config(mode)?).await
+fn arg(args: &[String], name: &str) -> Option<f64> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
 }
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let seconds: f64 = args
-        .iter()
-        .position(|a| a == "--seconds")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(if args.iter().any(|a| a == "--bench") {
-            10.0
-        } else {
-            1.0
-        });
+    let bench = args.iter().any(|a| a == "--bench");
+    let seconds = arg(&args, "--seconds").unwrap_or(if bench { 5.0 } else { 1.0 });
+    let max_hz = arg(&args, "--max-hz").unwrap_or(if bench { 480.0 } else { 30.0 });
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
-    runtime.block_on(bench(seconds))
+    runtime.block_on(async {
+        let dir = std::env::temp_dir().join(format!("team_server_load_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // TLS certificates of a team authority, for the secure runs.
+        team_server::init::init_team(
+            &team_server::init::InitTeam {
+                team: 1,
+                players: vec![1],
+                server_names: vec!["localhost".into()],
+            },
+            &dir.join("tls"),
+        )?;
+        println!(
+            "{:<9} {:>7} {:>9} {:>10} {:>6} {:>9} {:>9}  held",
+            "mode", "Hz", "offered", "handled/s", "lost", "query p50", "query p99"
+        );
+        let mut highest: BTreeMap<&str, f64> = BTreeMap::new();
+        let mut hz = 30.0;
+        while hz <= max_hz {
+            let mut any = false;
+            for secure in [false, true] {
+                let mode = if secure { "secure" } else { "insecure" };
+                let r = load(&dir, secure, hz, seconds).await?;
+                println!(
+                    "{mode:<9} {hz:>7.0} {:>9} {:>10.0} {:>6} {:>7.2}ms {:>7.2}ms  {}",
+                    r.offered,
+                    r.handled as f64 / r.seconds,
+                    r.offered.saturating_sub(r.handled),
+                    r.p50,
+                    r.p99,
+                    if r.held() { "yes" } else { "no" }
+                );
+                if r.held() {
+                    highest.insert(mode, r.offered as f64 / r.seconds);
+                    any = true;
+                }
+            }
+            if !any {
+                break;
+            }
+            hz *= 2.0;
+        }
+        let rate = |m: &str| highest.get(m).copied().unwrap_or(0.0);
+        println!(
+            "highest rate held: insecure {:.0} messages/s, secure {:.0} messages/s (secure/insecure {:.2})",
+            rate("insecure"),
+            rate("secure"),
+            rate("secure") / rate("insecure").max(1.0)
+        );
+        match peak_rss_kib() {
+            Some(kib) => println!(
+                "peak resident memory of the whole process: {:.1} MiB",
+                kib as f64 / 1024.0
+            ),
+            None => println!("peak resident memory: not available on this system"),
+        }
+        std::fs::remove_dir_all(&dir).ok();
+        anyhow::Ok(())
+    })
 }
 
-async fn bench(seconds: f64) -> anyhow::Result<()> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port()?);
-    let router = open(
-        NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None),
-        Mode::Router,
-    )
-    .await?;
-    // Team 1's server starts from a full merged model, so its queries answer with
-    // every tile (as at a competition after the set-up day).
-    let dir = std::env::temp_dir().join(format!("team_server_load_{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let model_file = dir.join("team1.rawm");
+struct Run {
+    offered: u64,
+    handled: u64,
+    seconds: f64,
+    p50: f64,
+    p99: f64,
+}
+
+impl Run {
+    fn held(&self) -> bool {
+        self.handled >= self.offered && self.p99 <= 10.0
+    }
+}
+
+async fn open(config: zenoh::Config) -> anyhow::Result<zenoh::Session> {
+    protocol::net::open(config).await
+}
+
+/// One run: router, 20 servers, the robots' and the querier's sessions.
+async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> anyhow::Result<Run> {
+    let port = free_loopback_port()?;
+    let tls = dir.join("tls");
+    let login = |folder: &str, user: &str| Login {
+        user: user.to_string(),
+        password: "bench".to_string(),
+        tls_dir: Some(tls.join(folder)),
+    };
+    let (router_config, client_config) = if secure {
+        let endpoint = format!("tls/localhost:{port}");
+        (
+            NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None).config_with(
+                Mode::Router,
+                Some(&login("server", "t1-server")),
+                None,
+            )?,
+            NetworkArgs::loopback(Mode::Client, None, Some(endpoint)).config_with(
+                Mode::Client,
+                Some(&login("robot1", "t1-robot1")),
+                None,
+            )?,
+        )
+    } else {
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        (
+            NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None).config(Mode::Router)?,
+            NetworkArgs::loopback(Mode::Client, None, Some(endpoint)).config(Mode::Client)?,
+        )
+    };
+    let router = open(router_config).await?;
+    let mut teams = BTreeMap::new();
+    for team in 1..=TEAMS {
+        teams.insert(team, TeamKeys::generate(team, 1..=ROBOTS)?);
+    }
+    // Team 1's server starts from a full merged model, so its queries answer
+    // with every tile (as at a competition after the set-up day).
+    let model_file = dir.join(format!("team1_{}.rawm", u8::from(secure)));
     let tiles = robot_agent::tiles::TileParams::default();
     let mut full = robot_agent::model::BackgroundModel::new(&tiles);
     for id in 0..tiles.count() as u16 {
@@ -80,164 +188,137 @@ async fn bench(seconds: f64) -> anyhow::Result<()> {
             },
         );
     }
-    full.save(&model_file)?;
+    let roster1 = secure.then(|| teams[&1].roster.clone());
+    ModelStore::new(&model_file).save(
+        &full,
+        &Provenance::of(1, &Default::default(), &Default::default(), roster1.as_ref()),
+    )?;
     // One server per team, all on the router's session (as on one sideline machine).
     let mut stops = Vec::new();
     let mut tasks = Vec::new();
     for team in 1..=TEAMS {
         let (stop, rx) = tokio::sync::oneshot::channel::<()>();
         stops.push(stop);
-        let session = router.clone();
-        let model_file = model_file.clone();
-        tasks.push(tokio::spawn(async move {
-            run(
-                session,
-                ServerConfig {
-                    team,
-                    model_path: (team == 1).then(|| model_file.clone()),
-                    ..ServerConfig::default()
-                },
-                async {
-                    let _ = rx.await;
-                },
-            )
-            .await
-        }));
+        let config = ServerConfig {
+            team,
+            model_path: (team == 1).then(|| model_file.clone()),
+            credentials: secure.then(|| teams[&team].credentials(SERVER)).flatten(),
+            ..ServerConfig::default()
+        };
+        tasks.push(tokio::spawn(run(router.clone(), config, async {
+            let _ = rx.await;
+        })));
     }
-    let client = || NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()));
-    let robots = open(client(), Mode::Client).await?;
-    let querier = open(client(), Mode::Client).await?;
-    // Raw baseline: timestamps through the same router.
-    let probe_key = "bench/probe";
-    let probe_sub = querier
-        .declare_subscriber(probe_key)
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let robots = open(client_config.clone()).await?;
+    let querier = open(client_config).await?;
+    let mut tokens = Vec::new();
+    for team in 1..=TEAMS {
+        for player in 1..=ROBOTS {
+            tokens.push(
+                robots
+                    .liveliness()
+                    .declare_token(keys::alive(team, player))
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))?,
+            );
+        }
+    }
     tokio::time::sleep(Duration::from_millis(500)).await;
 
     let started = Instant::now();
     let deadline = started + Duration::from_secs_f64(seconds);
     // Robots: every tick, every robot of every team sends its status.
+    let mut sealers: BTreeMap<(u8, u8), Sealer> = BTreeMap::new();
+    for (team, keys) in &teams {
+        for (player, identity) in &keys.players {
+            let sealer = if secure {
+                Sealer::signed(identity.clone())
+            } else {
+                Sealer::insecure(*team, *player)
+            };
+            sealers.insert((*team, *player), sealer);
+        }
+    }
     let sender = {
         let robots = robots.clone();
         tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / RATE_HZ));
-            let mut sent = 0u64;
-            let mut sealers: std::collections::BTreeMap<(u8, u8), protocol::auth::Sealer> =
-                Default::default();
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
+            let mut offered = 0u64;
             while Instant::now() < deadline {
                 tick.tick().await;
-                for team in 1..=TEAMS {
-                    for player in 1..=ROBOTS {
-                        let status = RobotStatus {
-                            pose: Pose {
-                                x: -2.0,
-                                y: 1.0,
-                                theta: 0.5,
-                            },
-                            spread: 0.1,
-                            confidence_current: 0.9,
-                            confidence_mirrored: 0.05,
-                            ..RobotStatus::default()
-                        };
-                        let key = keys::robot(team, player, RobotTopic::Status);
-                        let sealer = sealers
-                            .entry((team, player))
-                            .or_insert_with(|| protocol::auth::Sealer::insecure(team, player));
-                        if let Ok(bytes) =
-                            sealer.seal(&key, 0, protocol::auth::wall_ms(), Body::Status(status))
-                        {
-                            if robots.put(key, bytes).await.is_ok() {
-                                sent += 1;
-                            }
+                for ((team, player), sealer) in &mut sealers {
+                    let status = RobotStatus {
+                        pose: Pose {
+                            x: -2.0,
+                            y: 1.0,
+                            theta: 0.5,
+                        },
+                        spread: 0.1,
+                        confidence_current: 0.9,
+                        confidence_mirrored: 0.05,
+                        ..RobotStatus::default()
+                    };
+                    let key = keys::robot(*team, *player, RobotTopic::Status);
+                    if let Ok(bytes) = sealer.seal(&key, 0, wall_ms(), Body::Status(status)) {
+                        if robots.put(key, bytes).await.is_ok() {
+                            offered += 1;
                         }
                     }
                 }
             }
-            sent
+            offered
         })
     };
-    // The querier: the merged model of team 1 every 20 ms, and a probe put.
+    // The querier: the merged model of team 1 every 20 ms, checked as an agent does.
+    let mut opener = match &roster1 {
+        Some(r) => Opener::signed(r.clone(), DEFAULT_MAX_SKEW_MS),
+        None => Opener::insecure(1, DEFAULT_MAX_SKEW_MS),
+    };
     let mut query_ms = Vec::new();
-    let mut answered_tiles = 0;
-    let mut probe_ms = Vec::new();
+    let key = keys::server_model(1);
     while Instant::now() < deadline {
         let t0 = Instant::now();
         let replies = querier
-            .get(keys::server_model(1))
+            .get(&key)
             .timeout(Duration::from_secs(1))
             .await
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut got = false;
         while let Ok(reply) = replies.recv_async().await {
             if let Ok(sample) = reply.result() {
-                if let Ok(Envelope {
-                    body: Body::ModelSnapshot(snap),
-                    ..
-                }) = protocol::decode(&sample.payload().to_bytes(), 1)
-                {
-                    answered_tiles = snap.tiles.len();
-                    got = true;
+                let bytes = sample.payload().to_bytes();
+                if let Ok(o) = opener.open(&key, SERVER, &bytes, wall_ms()) {
+                    got = matches!(o.envelope.body, Body::ModelSnapshot(_));
                 }
             }
         }
         if got {
             query_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        let t1 = Instant::now();
-        // From the robots' session to the querier's: through the router.
-        robots
-            .put(probe_key, vec![0u8; 32])
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        if let Ok(Ok(_)) = tokio::time::timeout(Duration::from_secs(1), probe_sub.recv_async()).await {
-            probe_ms.push(t1.elapsed().as_secs_f64() * 1e3);
-        }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    let sent = sender.await?;
+    let offered = sender.await?;
     let elapsed = started.elapsed().as_secs_f64();
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    tokio::time::sleep(Duration::from_millis(500)).await;
     for stop in stops {
         let _ = stop.send(());
     }
-    let mut received = 0u64;
-    let mut dropped = 0u64;
+    let mut handled = 0u64;
     for t in tasks {
         let c = t.await??;
-        received += c.received;
-        dropped += c.dropped_invalid + c.dropped_foreign + c.dropped_version;
+        handled +=
+            c.received - c.dropped_invalid - c.dropped_unauthenticated - c.dropped_stale - c.dropped_replayed;
     }
-    println!(
-        "{TEAMS} teams x {ROBOTS} robots at {RATE_HZ} Hz for {elapsed:.1} s: sent {sent}, handled {received} \
-         ({:.0} messages/s, {dropped} dropped as invalid)",
-        received as f64 / elapsed
-    );
-    println!(
-        "merged-model query ({answered_tiles} tiles in the answer) under that load: p50 {:.2} ms, p99 {:.2} ms \
-         over {} queries",
-        percentile(&mut query_ms.clone(), 0.5),
-        percentile(&mut query_ms, 0.99),
-        query_ms.len()
-    );
-    println!(
-        "raw Zenoh put-to-receive through the same router: p50 {:.2} ms, p99 {:.2} ms over {} probes",
-        percentile(&mut probe_ms.clone(), 0.5),
-        percentile(&mut probe_ms, 0.99),
-        probe_ms.len()
-    );
-    // Everything (router, 20 servers, 100 robots' sessions, the querier) is this
-    // process: its peak resident memory bounds the server's.
-    match peak_rss_kib() {
-        Some(kib) => println!(
-            "peak resident memory of the whole process: {:.1} MiB",
-            kib as f64 / 1024.0
-        ),
-        None => println!("peak resident memory: not available on this system"),
-    }
+    drop(tokens);
     let _ = robots.close().await;
     let _ = querier.close().await;
     let _ = router.close().await;
-    std::fs::remove_dir_all(dir).ok();
-    Ok(())
+    Ok(Run {
+        offered,
+        handled,
+        seconds: elapsed,
+        p50: percentile(&mut query_ms.clone(), 0.5),
+        p99: percentile(&mut query_ms, 0.99),
+    })
 }
