@@ -145,6 +145,12 @@ enum Cmd {
         /// real GameController does at a competition.
         #[arg(long)]
         no_gamecontroller: bool,
+        /// Team mode: no credentials. By default the run issues throwaway team
+        /// credentials (as `team_server init-team`), the router admits only their
+        /// users, and every message is signed and checked; this leaves all of
+        /// that out, to compare.
+        #[arg(long)]
+        insecure: bool,
         /// Team mode: every robot agent records its run to an MCAP file in this
         /// folder (`team{t}_player{p}.mcap`; Foxglove opens them, `robot_agent
         /// replay` runs them again). About 1.1 MB per robot and simulated second
@@ -410,6 +416,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             real_time,
             pace,
             no_gamecontroller,
+            insecure,
             record,
             mirrored_starts,
             falls_per_minute,
@@ -456,6 +463,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 let options = TeamOptions {
                     record: record.clone(),
                     gamecontroller: !no_gamecontroller,
+                    insecure,
                     game_length_s: warm_up_s + duration_s,
                     ..TeamOptions::default()
                 };

@@ -1,0 +1,83 @@
+//! What authenticating a message costs: sealing (encode, Ed25519ph signature)
+//! and opening (signature check, decode, freshness) a status and a 320x240
+//! camera frame, each beside the same message without a signature.
+//!
+//! `cargo bench -p protocol --bench seal`
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use protocol::auth::{Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS};
+use protocol::{Body, FrameInputMsg, Pose, RobotStatus};
+
+fn status() -> Body {
+    Body::Status(RobotStatus {
+        pose: Pose {
+            x: 1.0,
+            y: -2.0,
+            theta: 0.3,
+        },
+        spread: 0.1,
+        confidence_current: 0.9,
+        confidence_mirrored: 0.05,
+        ..RobotStatus::default()
+    })
+}
+
+fn frame() -> Body {
+    Body::FrameInput(FrameInputMsg {
+        tick: 1,
+        width: 320,
+        height: 240,
+        yuyv: vec![128; 320 * 240 * 2],
+        pose: Pose::default(),
+        spread: 0.1,
+        reflection_share: 0.0,
+        heading_spread: 0.1,
+        head_yaw: 0.0,
+        head_pitch: 0.3,
+        odometry_rotation: 0.0,
+        fallen: false,
+        penalised: false,
+        occluders: Vec::new(),
+        ball: None,
+    })
+}
+
+fn bench(c: &mut Criterion) {
+    let keys = TeamKeys::generate(5, 1..=2).unwrap_or_else(|e| panic!("{e}"));
+    let now = protocol::auth::wall_ms();
+    for (name, body) in [("status", status()), ("frame 320x240", frame())] {
+        let key = "spl/team/5/robot/1/status";
+        for signed in [false, true] {
+            let label = format!("{name}, {}", if signed { "signed" } else { "unsigned" });
+            let mut sealer = if signed {
+                Sealer::signed(keys.players[&1].clone())
+            } else {
+                Sealer::insecure(5, 1)
+            };
+            c.bench_function(&format!("seal {label}"), |b| {
+                b.iter(|| sealer.seal(key, 0, now, body.clone()))
+            });
+            let mut opener = if signed {
+                Opener::signed(keys.roster.clone(), DEFAULT_MAX_SKEW_MS)
+            } else {
+                Opener::insecure(5, DEFAULT_MAX_SKEW_MS)
+            };
+            // Fresh messages, so the replay window accepts each once.
+            let messages: Vec<Vec<u8>> = (0..4096)
+                .map(|_| sealer.seal(key, 0, now, body.clone()).unwrap_or_default())
+                .collect();
+            let mut i = 0;
+            c.bench_function(&format!("open {label}"), |b| {
+                b.iter(|| {
+                    i = (i + 1) % messages.len();
+                    // After the first pass they are replays: refused after
+                    // every check, which costs the same.
+                    let _ = opener.open(key, 1, &messages[i], now);
+                })
+            });
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
