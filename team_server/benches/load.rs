@@ -21,7 +21,7 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use protocol::auth::{wall_ms, Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
+use protocol::auth::{wall_ms, Credentials, Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs};
 use protocol::{Body, Pose, RobotStatus};
@@ -142,24 +142,25 @@ async fn open(config: zenoh::Config) -> anyhow::Result<zenoh::Session> {
 async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> anyhow::Result<Run> {
     let port = free_loopback_port()?;
     let tls = dir.join("tls");
-    let login = |folder: &str, user: &str| Login {
-        user: user.to_string(),
-        password: "bench".to_string(),
-        tls_dir: Some(tls.join(folder)),
+    let login = |folder: &str| -> anyhow::Result<Option<Login>> {
+        Ok(Login::of(&Credentials::load(&tls.join(folder))?))
     };
     let (router_config, client_config) = if secure {
-        let endpoint = format!("tls/localhost:{port}");
+        // TLS and passwords as `team_server --identity` has them, without the
+        // per-robot access rules: one session here speaks for all 100 robots.
+        let mut router = NetworkArgs::loopback(Mode::Router, Some(format!("tls/127.0.0.1:{port}")), None)
+            .config_with(Mode::Router, login("server")?.as_ref(), None)?;
+        let users = tls.join("server").join(protocol::net::USERS_FILE);
+        router
+            .insert_json5(
+                "transport/auth/usrpwd/dictionary_file",
+                &format!("{:?}", users.display().to_string()),
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         (
-            NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None).config_with(
-                Mode::Router,
-                Some(&login("server", "t1-server")),
-                None,
-            )?,
-            NetworkArgs::loopback(Mode::Client, None, Some(endpoint)).config_with(
-                Mode::Client,
-                Some(&login("robot1", "t1-robot1")),
-                None,
-            )?,
+            router,
+            NetworkArgs::loopback(Mode::Client, None, Some(format!("tls/localhost:{port}")))
+                .config_with(Mode::Client, login("robot1")?.as_ref(), None)?,
         )
     } else {
         let endpoint = format!("tcp/127.0.0.1:{port}");
