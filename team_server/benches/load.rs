@@ -145,30 +145,31 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
     let login = |folder: &str| -> anyhow::Result<Option<Login>> {
         Ok(Login::of(&Credentials::load(&tls.join(folder))?))
     };
-    let (router_config, client_config) = if secure {
-        // TLS and passwords as `team_server --identity` has them, without the
-        // per-robot access rules: one session here speaks for all 100 robots.
-        let mut router = NetworkArgs::loopback(Mode::Router, Some(format!("tls/127.0.0.1:{port}")), None)
-            .config_with(Mode::Router, login("server")?.as_ref(), None)?;
-        let users = tls.join("server").join(protocol::net::USERS_FILE);
-        router
-            .insert_json5(
-                "transport/auth/usrpwd/dictionary_file",
-                &format!("{:?}", users.display().to_string()),
+    let (router_config, client_config) =
+        if secure {
+            // TLS and passwords as `team_server --identity` has them, without the
+            // per-robot access rules: one session here speaks for all 100 robots.
+            let mut router = NetworkArgs::loopback(Mode::Router, Some(format!("tls/127.0.0.1:{port}")), None)
+                .config_with(Mode::Router, login("server")?.as_ref(), None)?;
+            let users = tls.join("server").join(protocol::net::USERS_FILE);
+            router
+                .insert_json5(
+                    "transport/auth/usrpwd/dictionary_file",
+                    &format!("{:?}", users.display().to_string()),
+                )
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            (
+                router,
+                NetworkArgs::loopback(Mode::Client, None, Some(format!("tls/localhost:{port}")))
+                    .config_with(Mode::Client, login("robot1")?.as_ref(), None)?,
             )
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        (
-            router,
-            NetworkArgs::loopback(Mode::Client, None, Some(format!("tls/localhost:{port}")))
-                .config_with(Mode::Client, login("robot1")?.as_ref(), None)?,
-        )
-    } else {
-        let endpoint = format!("tcp/127.0.0.1:{port}");
-        (
-            NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None).config(Mode::Router)?,
-            NetworkArgs::loopback(Mode::Client, None, Some(endpoint)).config(Mode::Client)?,
-        )
-    };
+        } else {
+            let endpoint = format!("tcp/127.0.0.1:{port}");
+            (
+                NetworkArgs::loopback(Mode::Router, Some(endpoint.clone()), None).config(Mode::Router)?,
+                NetworkArgs::loopback(Mode::Client, None, Some(endpoint)).config(Mode::Client)?,
+            )
+        };
     let router = open(router_config).await?;
     let mut teams = BTreeMap::new();
     for team in 1..=TEAMS {
