@@ -13,10 +13,10 @@ use protocol::{BallCheck, Body, ModelSnapshot, Verdict};
 use robot_agent::node::AgentConfig;
 use robot_agent::RoomAwarenessParams;
 use team_server::init::{init_team, InitTeam};
-use team_server::node::{run, Counters, ServerConfig};
+use team_server::node::{run, ServerConfig};
 use tokio::time::{sleep, timeout};
 
-use super::{delta, sure, T, TEAM};
+use super::{delta, sure, Server, T, TEAM};
 
 /// A team's credentials in a fresh folder, removed at the end.
 struct Creds(PathBuf);
@@ -60,12 +60,6 @@ impl Drop for Creds {
     }
 }
 
-struct Server {
-    stop: tokio::sync::oneshot::Sender<()>,
-    task: tokio::task::JoinHandle<anyhow::Result<Counters>>,
-    session: zenoh::Session,
-}
-
 /// The team server with its credentials on `endpoint`; with `access`, its
 /// router admits only the team's users, each under its own keys (as
 /// `team_server --identity` runs it); without, the router admits anyone (a
@@ -98,19 +92,6 @@ async fn server(creds: &Creds, endpoint: &str, access: bool, model: Option<PathB
         .await
     });
     Server { stop, task, session }
-}
-
-impl Server {
-    async fn stop(self) -> Counters {
-        let _ = self.stop.send(());
-        let counters = timeout(T, self.task)
-            .await
-            .expect("stops in time")
-            .expect("joins")
-            .expect("runs");
-        let _ = timeout(T, self.session.close()).await;
-        counters
-    }
 }
 
 /// A session logged in as robot `p` (with `Some`), or as nobody.
