@@ -366,6 +366,21 @@ impl Credentials {
         Ok(c)
     }
 
+    /// Whether these are the credentials of `speaker` of team `team` (a node
+    /// refuses to start with another machine's folder).
+    pub fn check_speaker(&self, team: u8, speaker: u8) -> Result<(), String> {
+        let (t, s) = (self.identity.team, self.identity.speaker);
+        if (t, s) == (team, speaker) {
+            Ok(())
+        } else {
+            Err(format!(
+                "the credentials are of {} of team {t}, this is {} of team {team}",
+                speaker_name(s),
+                speaker_name(speaker)
+            ))
+        }
+    }
+
     /// Whether the identity is on the roster with its own key.
     pub fn check(&self) -> Result<(), String> {
         let (team, speaker) = (self.identity.team, self.identity.speaker);
@@ -895,6 +910,9 @@ mod tests {
         std::fs::write(dir.join(ROSTER_FILE), other.roster.to_toml()).unwrap();
         let err = Credentials::load(&dir).unwrap_err().to_string();
         assert!(err.contains("different `init-team` runs"), "{err}");
+        assert!(c.check_speaker(5, 2).is_ok());
+        let err = c.check_speaker(5, 3).unwrap_err();
+        assert!(err.contains("player 2") && err.contains("player 3"), "{err}");
         std::fs::write(dir.join(ROSTER_FILE), "team = 5\nserver = \"00\"\n").unwrap();
         let err = Credentials::load(&dir).unwrap_err().to_string();
         assert!(err.contains("team.toml") && err.contains("server"), "{err}");

@@ -138,13 +138,7 @@ pub async fn run(
 ) -> anyhow::Result<AgentCounters> {
     let (team, player) = (config.team, config.player);
     if let Some(c) = &config.credentials {
-        if c.identity.team() != team || c.identity.speaker() != player {
-            anyhow::bail!(
-                "the credentials are of {} of team {}, this agent is player {player} of team {team}",
-                protocol::auth::speaker_name(c.identity.speaker()),
-                c.identity.team()
-            );
-        }
+        c.check_speaker(team, player).map_err(anyhow::Error::msg)?;
     }
     let mut link = Link {
         session: session.clone(),

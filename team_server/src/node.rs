@@ -247,13 +247,7 @@ pub async fn run(
     let mut merger = Merger::new(&config.merge, &config.tiles);
     let roster = config.credentials.as_ref().map(|c| c.roster.clone());
     if let Some(c) = &config.credentials {
-        if c.identity.speaker() != SERVER || c.roster.team() != team {
-            anyhow::bail!(
-                "the credentials are of {} of team {}, not of team {team}'s server",
-                protocol::auth::speaker_name(c.identity.speaker()),
-                c.roster.team()
-            );
-        }
+        c.check_speaker(team, SERVER).map_err(anyhow::Error::msg)?;
     }
     if let Some(store) = &store {
         let trusted = |provenance: &Option<Provenance>| match provenance {

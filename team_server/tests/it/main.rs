@@ -80,13 +80,18 @@ async fn start_server(port: u16, model: Option<std::path::PathBuf>) -> Server {
         .await
         .expect("open in time")
         .expect("server session");
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
     let config = ServerConfig {
         team: TEAM,
         model_path: model,
         publish_interval: Duration::from_millis(50),
         ..ServerConfig::default()
     };
+    spawn_server(session, config)
+}
+
+/// Runs the server on `session` until [`Server::stop`].
+fn spawn_server(session: zenoh::Session, config: ServerConfig) -> Server {
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
     let s = session.clone();
     let task = tokio::spawn(async move {
         run(s, config, async {

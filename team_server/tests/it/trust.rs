@@ -13,10 +13,10 @@ use protocol::{BallCheck, Body, ModelSnapshot, Verdict};
 use robot_agent::node::AgentConfig;
 use robot_agent::RoomAwarenessParams;
 use team_server::init::{init_team, InitTeam};
-use team_server::node::{run, ServerConfig};
+use team_server::node::ServerConfig;
 use tokio::time::{sleep, timeout};
 
-use super::{delta, sure, Server, T, TEAM};
+use super::{delta, spawn_server, sure, Server, T, TEAM};
 
 /// A team's credentials in a fresh folder, removed at the end.
 struct Creds(PathBuf);
@@ -76,7 +76,6 @@ async fn server(creds: &Creds, endpoint: &str, access: bool, model: Option<PathB
         .await
         .expect("open in time")
         .expect("router");
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
     let config = ServerConfig {
         team: TEAM,
         model_path: model,
@@ -84,14 +83,7 @@ async fn server(creds: &Creds, endpoint: &str, access: bool, model: Option<PathB
         credentials: Some(creds.credentials(&creds.server())),
         ..ServerConfig::default()
     };
-    let s = session.clone();
-    let task = tokio::spawn(async move {
-        run(s, config, async {
-            let _ = rx.await;
-        })
-        .await
-    });
-    Server { stop, task, session }
+    spawn_server(session, config)
 }
 
 /// A session logged in as robot `p` (with `Some`), or as nobody.
