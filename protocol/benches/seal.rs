@@ -1,11 +1,12 @@
-//! What authenticating a message costs: sealing (encode, Ed25519ph signature)
-//! and opening (signature check, decode, freshness) a status and a 320x240
-//! camera frame, each beside the same message without a signature.
+//! What authenticating a message costs: sealing (encode, then a robot's keyed
+//! BLAKE3 MAC or the server's Ed25519ph signature) and opening (check, decode,
+//! freshness) a status and a 320x240 camera frame, each beside the same message
+//! unauthenticated.
 //!
 //! `cargo bench -p protocol --bench seal`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use protocol::auth::{Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS};
+use protocol::auth::{Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::{Body, FrameInputMsg, Pose, RobotStatus};
 
 fn status() -> Body {
@@ -46,21 +47,25 @@ fn bench(c: &mut Criterion) {
     let keys = TeamKeys::generate(5, 1..=2).unwrap_or_else(|e| panic!("{e}"));
     let now = protocol::auth::wall_ms();
     for (name, body) in [("status", status()), ("frame 320x240", frame())] {
-        let key = "spl/team/5/robot/1/status";
-        for signed in [false, true] {
-            let label = format!("{name}, {}", if signed { "signed" } else { "unsigned" });
-            let mut sealer = if signed {
-                Sealer::signed(keys.players[&1].clone())
-            } else {
-                Sealer::insecure(5, 1)
+        // A robot's message (MAC), the server's (signature), none.
+        for (how, speaker, key) in [
+            ("robot MAC", 1, "spl/team/5/robot/1/status"),
+            ("server signature", SERVER, "spl/team/5/server/ball"),
+            ("unauthenticated", 1, "spl/team/5/robot/1/status"),
+        ] {
+            let label = format!("{name}, {how}");
+            let mut sealer = match how {
+                "robot MAC" => Sealer::signed(keys.players[&1].clone()),
+                "server signature" => Sealer::signed(keys.server.clone()),
+                _ => Sealer::insecure(5, 1),
             };
             c.bench_function(&format!("seal {label}"), |b| {
                 b.iter(|| sealer.seal(key, 0, now, body.clone()))
             });
-            let mut opener = if signed {
-                Opener::signed(keys.roster.clone(), DEFAULT_MAX_SKEW_MS)
-            } else {
+            let mut opener = if how == "unauthenticated" {
                 Opener::insecure(5, DEFAULT_MAX_SKEW_MS)
+            } else {
+                Opener::signed(keys.roster.clone(), keys.mac_keys(), DEFAULT_MAX_SKEW_MS)
             };
             // Fresh messages, so the replay window accepts each once.
             let messages: Vec<Vec<u8>> = (0..4096)
@@ -72,7 +77,7 @@ fn bench(c: &mut Criterion) {
                     i = (i + 1) % messages.len();
                     // After the first pass they are replays: refused after
                     // every check, which costs the same.
-                    let _ = opener.open(key, 1, &messages[i], now);
+                    let _ = opener.open(key, speaker, &messages[i], now);
                 })
             });
         }

@@ -2,15 +2,25 @@
 //! unaltered and new.
 //!
 //! Every robot and the team server has an identity of its own: an Ed25519 key
-//! pair ([`Identity`]). The team's [`Roster`] lists the public key of the server
-//! and of every robot; `team_server init-team` writes both. A sender's [`Sealer`]
-//! signs each encoded [`Envelope`] with its secret key (Ed25519ph, RFC 8032, the
-//! key expression the message is published on as the context, so a message
-//! cannot be moved to another key); the wire form is the envelope's bytes
-//! followed by the 64-byte signature. A receiver's [`Opener`] checks, in this
-//! order: the signature against the roster's key of the speaker the key
-//! expression names (a robot's `robot/{p}/…` keys: player `p`; the server's
-//! keys: the server), the envelope (see [`crate::decode`]), that the envelope
+//! pair ([`Identity`]), and every robot a MAC key that only it and the server
+//! hold ([`MacKeys`]). The team's [`Roster`] lists the public key of the server
+//! and of every robot; `team_server init-team` writes all of them.
+//!
+//! A sender's [`Sealer`] authenticates each encoded [`Envelope`], binding it to
+//! the key expression it is published on (so a message cannot be moved to
+//! another key):
+//! * the server, whose messages every robot must check and none may forge,
+//!   signs them (Ed25519ph, RFC 8032, the key expression as the context; 64
+//!   bytes after the envelope);
+//! * a robot, whose messages only the server (and its own agent, for the frames
+//!   of its own software) check, appends a keyed BLAKE3 MAC with its own MAC
+//!   key over the key expression and the envelope (32 bytes): a hundred times
+//!   cheaper than a signature, and robot 3 cannot forge robot 4's messages
+//!   because it does not have robot 4's key.
+//!
+//! A receiver's [`Opener`] checks, in this order: the signature or MAC of the
+//! speaker the key expression names (a robot's `robot/{p}/…` keys: player `p`;
+//! the server's keys: the server), the envelope (see [`crate::decode`]), that the envelope
 //! names the same speaker, that the sender's wall clock is within
 //! `max_skew_ms` of the receiver's, and that the sequence number is new in a
 //! window of the last [`WINDOW`] per speaker and key. Anything else is a typed
@@ -33,8 +43,12 @@ use thiserror::Error;
 
 use crate::{decode, encode, Body, Envelope, ProtocolError, MAX_MESSAGE_BYTES, MAX_PLAYER};
 
-/// Bytes of the signature after a signed envelope.
+/// Bytes of the signature after an envelope the server signed.
 pub const SIGNATURE_BYTES: usize = 64;
+/// Bytes of the MAC after an envelope a robot sent.
+pub const MAC_BYTES: usize = 32;
+/// The file name of the robots' MAC keys in the server's credentials folder.
+pub const MAC_KEYS_FILE: &str = "robot_mac_keys.toml";
 /// The speaker number of the team server (robots are 1 to [`MAX_PLAYER`]).
 pub const SERVER: u8 = 0;
 /// How many sequence numbers below the highest one seen are still accepted
@@ -88,6 +102,113 @@ pub fn speaker_name(speaker: u8) -> String {
     }
 }
 
+/// 32 secret bytes from 64 hexadecimal digits.
+fn secret_from_hex(text: &str) -> Option<[u8; 32]> {
+    hex::decode(text.trim()).ok()?.try_into().ok()
+}
+
+/// The robots' MAC keys: the server's secret, one per player.
+#[derive(Clone, Default, PartialEq, Eq)]
+pub struct MacKeys {
+    keys: BTreeMap<u8, [u8; 32]>,
+}
+
+impl std::fmt::Debug for MacKeys {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Never the keys.
+        f.debug_struct("MacKeys")
+            .field("players", &self.keys.keys().collect::<Vec<_>>())
+            .finish()
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MacKeysFile {
+    team: u8,
+    #[serde(default)]
+    robot: Vec<MacKeyEntry>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MacKeyEntry {
+    player: u8,
+    key: String,
+}
+
+impl MacKeys {
+    /// The MAC keys of these robots' identities.
+    pub fn of<'a>(identities: impl IntoIterator<Item = &'a Identity>) -> Self {
+        Self {
+            keys: identities
+                .into_iter()
+                .filter_map(|i| Some((i.speaker, *i.mac_key.as_ref()?)))
+                .collect(),
+        }
+    }
+
+    pub fn key(&self, player: u8) -> Option<&[u8; 32]> {
+        self.keys.get(&player)
+    }
+
+    /// As TOML, for the server's folder (write it readable by its owner only).
+    pub fn to_toml(&self, team: u8) -> String {
+        let file = MacKeysFile {
+            team,
+            robot: self
+                .keys
+                .iter()
+                .map(|(p, k)| MacKeyEntry {
+                    player: *p,
+                    key: hex::encode(k),
+                })
+                .collect(),
+        };
+        format!(
+            "# The MAC keys of team {team}'s robots: the server's secret, keep it on that machine only.\n{}",
+            toml::to_string(&file).unwrap_or_default()
+        )
+    }
+
+    pub fn load(path: &Path, team: u8) -> Result<Self, AuthError> {
+        let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+        let file: MacKeysFile = toml::from_str(&text).map_err(|e| format_error(path, e))?;
+        if file.team != team {
+            return Err(format_error(
+                path,
+                format!("keys of team {}, not {team}", file.team),
+            ));
+        }
+        let mut keys = BTreeMap::new();
+        for r in file.robot {
+            let key = secret_from_hex(&r.key).ok_or_else(|| {
+                format_error(
+                    path,
+                    format!("player {}: 64 hexadecimal digits expected", r.player),
+                )
+            })?;
+            if !(1..=MAX_PLAYER).contains(&r.player) || keys.insert(r.player, key).is_some() {
+                return Err(format_error(
+                    path,
+                    format!("player {} out of range or twice", r.player),
+                ));
+            }
+        }
+        Ok(Self { keys })
+    }
+}
+
+/// The MAC of a robot's message on `key`: keyed BLAKE3 over the key
+/// expression's length and bytes, then the envelope.
+fn mac(mac_key: &[u8; 32], key: &str, envelope: &[u8]) -> blake3::Hash {
+    let mut h = blake3::Hasher::new_keyed(mac_key);
+    h.update(&(key.len() as u64).to_le_bytes());
+    h.update(key.as_bytes());
+    h.update(envelope);
+    h.finalize()
+}
+
 /// A public key as written in a roster: 64 hexadecimal digits.
 fn key_hex(key: &VerifyingKey) -> String {
     hex::encode(key.to_bytes())
@@ -114,6 +235,8 @@ pub struct Identity {
     team: u8,
     speaker: u8,
     key: SigningKey,
+    /// A robot's MAC key (shared with the server only); `None` for the server.
+    mac_key: Option<[u8; 32]>,
     /// The Zenoh user and password of this identity, if the team uses them.
     zenoh_user: Option<(String, String)>,
 }
@@ -136,6 +259,8 @@ struct IdentityFile {
     /// 0: the team server; 1 to 20: that player.
     player: u8,
     secret: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    mac_key: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     zenoh_user: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -161,6 +286,11 @@ impl Identity {
             team,
             speaker,
             key: SigningKey::from_bytes(&random_bytes()?),
+            mac_key: if speaker == SERVER {
+                None
+            } else {
+                Some(random_bytes()?)
+            },
             zenoh_user: None,
         })
     }
@@ -184,6 +314,11 @@ impl Identity {
         self.key.verifying_key()
     }
 
+    /// A robot's MAC key.
+    pub fn mac_key(&self) -> Option<&[u8; 32]> {
+        self.mac_key.as_ref()
+    }
+
     /// The Zenoh user name and password, if any.
     pub fn zenoh_user(&self) -> Option<(&str, &str)> {
         self.zenoh_user.as_ref().map(|(u, p)| (u.as_str(), p.as_str()))
@@ -195,6 +330,7 @@ impl Identity {
             team: self.team,
             player: self.speaker,
             secret: hex::encode(self.key.to_bytes()),
+            mac_key: self.mac_key.map(hex::encode),
             zenoh_user: self.zenoh_user.as_ref().map(|(u, _)| u.clone()),
             zenoh_password: self.zenoh_user.as_ref().map(|(_, p)| p.clone()),
         };
@@ -216,10 +352,18 @@ impl Identity {
                 format!("player {} out of range 0..={MAX_PLAYER}", file.player),
             ));
         }
-        let secret: [u8; 32] = hex::decode(file.secret.trim())
-            .ok()
-            .and_then(|b| b.try_into().ok())
+        let secret = secret_from_hex(&file.secret)
             .ok_or_else(|| format_error(path, "secret: 64 hexadecimal digits expected"))?;
+        let mac_key = match &file.mac_key {
+            Some(k) => Some(
+                secret_from_hex(k)
+                    .ok_or_else(|| format_error(path, "mac_key: 64 hexadecimal digits expected"))?,
+            ),
+            None => None,
+        };
+        if file.player != SERVER && mac_key.is_none() {
+            return Err(format_error(path, "a robot's identity needs its mac_key"));
+        }
         let zenoh_user = match (file.zenoh_user, file.zenoh_password) {
             (Some(u), Some(p)) => Some((u, p)),
             (None, None) => None,
@@ -229,6 +373,7 @@ impl Identity {
             team: file.team,
             speaker: file.player,
             key: SigningKey::from_bytes(&secret),
+            mac_key,
             zenoh_user,
         })
     }
@@ -346,6 +491,9 @@ impl Roster {
 pub struct Credentials {
     pub identity: Identity,
     pub roster: Roster,
+    /// The robots' MAC keys the holder checks: all of them on the server, the
+    /// robot's own on a robot (for its own software's frames).
+    pub mac_keys: MacKeys,
     /// The folder they were read from (TLS files live there too), if any.
     pub dir: Option<PathBuf>,
 }
@@ -356,9 +504,15 @@ impl Credentials {
     pub fn load(dir: &Path) -> Result<Self, AuthError> {
         let identity = Identity::load(&dir.join(IDENTITY_FILE))?;
         let roster = Roster::load(&dir.join(ROSTER_FILE))?;
+        let mac_keys = if identity.speaker == SERVER {
+            MacKeys::load(&dir.join(MAC_KEYS_FILE), identity.team)?
+        } else {
+            MacKeys::of([&identity])
+        };
         let c = Self {
             identity,
             roster,
+            mac_keys,
             dir: Some(dir.to_path_buf()),
         };
         c.check()
@@ -433,16 +587,24 @@ impl TeamKeys {
         })
     }
 
+    /// Every robot's MAC key (what the server checks with).
+    pub fn mac_keys(&self) -> MacKeys {
+        MacKeys::of(self.players.values())
+    }
+
     /// The credentials of a speaker ([`SERVER`] or a player).
     pub fn credentials(&self, speaker: u8) -> Option<Credentials> {
-        let identity = if speaker == SERVER {
-            self.server.clone()
+        let (identity, mac_keys) = if speaker == SERVER {
+            (self.server.clone(), MacKeys::of(self.players.values()))
         } else {
-            self.players.get(&speaker)?.clone()
+            let id = self.players.get(&speaker)?.clone();
+            let own = MacKeys::of([&id]);
+            (id, own)
         };
         Some(Credentials {
             identity,
             roster: self.roster.clone(),
+            mac_keys,
             dir: None,
         })
     }
@@ -473,7 +635,8 @@ pub struct Sealer {
 }
 
 impl Sealer {
-    /// Signs with `identity`.
+    /// Authenticates with `identity`: a robot's messages with its MAC key, the
+    /// server's with its signature.
     pub fn signed(identity: Identity) -> Self {
         Self {
             team: identity.team,
@@ -520,18 +683,25 @@ impl Sealer {
         envelope.sequence = sequence;
         envelope.wall_ms = wall_ms;
         let mut bytes = encode(&envelope)?;
-        if let Some(identity) = &self.identity {
-            let context = key.as_bytes();
-            if context.len() > 255 {
-                return Err(ProtocolError::Encode(format!(
-                    "key expression {key} longer than 255 bytes"
-                )));
+        match self.identity.as_ref().map(|i| (i, i.mac_key.as_ref())) {
+            Some((_, Some(mac_key))) => {
+                let tag = mac(mac_key, key, &bytes);
+                bytes.extend_from_slice(tag.as_bytes());
             }
-            let signature = identity
-                .key
-                .sign_prehashed(prehash(&bytes), Some(context))
-                .map_err(|e| ProtocolError::Encode(e.to_string()))?;
-            bytes.extend_from_slice(&signature.to_bytes());
+            Some((identity, None)) => {
+                let context = key.as_bytes();
+                if context.len() > 255 {
+                    return Err(ProtocolError::Encode(format!(
+                        "key expression {key} longer than 255 bytes"
+                    )));
+                }
+                let signature = identity
+                    .key
+                    .sign_prehashed(prehash(&bytes), Some(context))
+                    .map_err(|e| ProtocolError::Encode(e.to_string()))?;
+                bytes.extend_from_slice(&signature.to_bytes());
+            }
+            None => {}
         }
         Ok(bytes)
     }
@@ -542,9 +712,9 @@ impl Sealer {
 pub enum Refused {
     #[error("{0}")]
     Invalid(#[from] ProtocolError),
-    #[error("{} is not on the team's roster", speaker_name(*.0))]
+    #[error("{} is not on the team's roster (or this receiver has no key to check it)", speaker_name(*.0))]
     NotOnRoster(u8),
-    #[error("no valid signature of {} (a forgery, a rewritten message, or a sender without credentials)", speaker_name(*.0))]
+    #[error("no valid signature or MAC of {} (a forgery, a rewritten message, or a sender without credentials)", speaker_name(*.0))]
     BadSignature(u8),
     #[error("published on a key of {}, signed as {}", speaker_name(*key), speaker_name(*envelope))]
     WrongSpeaker { key: u8, envelope: u8 },
@@ -602,6 +772,7 @@ pub struct OpenerCounters {
 pub struct Opener {
     team: u8,
     roster: Option<Roster>,
+    mac_keys: MacKeys,
     max_skew_ms: u64,
     windows: HashMap<(u8, String), Window>,
     counters: OpenerCounters,
@@ -616,11 +787,13 @@ pub struct Opened<'a> {
 }
 
 impl Opener {
-    /// Accepts only messages signed by the roster's identities.
-    pub fn signed(roster: Roster, max_skew_ms: u64) -> Self {
+    /// Accepts only messages the server signed (its key on the roster) and
+    /// messages of the robots whose MAC keys it has.
+    pub fn signed(roster: Roster, mac_keys: MacKeys, max_skew_ms: u64) -> Self {
         Self {
             team: roster.team,
             roster: Some(roster),
+            mac_keys,
             max_skew_ms,
             windows: HashMap::new(),
             counters: OpenerCounters::default(),
@@ -632,6 +805,7 @@ impl Opener {
         Self {
             team,
             roster: None,
+            mac_keys: MacKeys::default(),
             max_skew_ms,
             windows: HashMap::new(),
             counters: OpenerCounters::default(),
@@ -641,7 +815,7 @@ impl Opener {
     /// With credentials if any, else insecure.
     pub fn new(team: u8, credentials: Option<&Credentials>, max_skew_ms: u64) -> Self {
         match credentials {
-            Some(c) => Self::signed(c.roster.clone(), max_skew_ms),
+            Some(c) => Self::signed(c.roster.clone(), c.mac_keys.clone(), max_skew_ms),
             None => Self::insecure(team, max_skew_ms),
         }
     }
@@ -689,8 +863,7 @@ impl Opener {
             return Err(ProtocolError::TooLarge(bytes.len()).into());
         }
         let inner = match &self.roster {
-            Some(roster) => {
-                let public = roster.key(speaker).ok_or(Refused::NotOnRoster(speaker))?;
+            Some(roster) if speaker == SERVER => {
                 let split = bytes
                     .len()
                     .checked_sub(SIGNATURE_BYTES)
@@ -701,10 +874,28 @@ impl Opener {
                 let signature = Signature::from_bytes(&signature);
                 let context = key.as_bytes();
                 if context.len() > 255
-                    || public
+                    || roster
+                        .server
                         .verify_prehashed_strict(prehash(inner), Some(context), &signature)
                         .is_err()
                 {
+                    return Err(Refused::BadSignature(speaker));
+                }
+                inner
+            }
+            Some(roster) => {
+                let mac_key = match self.mac_keys.key(speaker) {
+                    Some(k) if roster.has_player(speaker) => k,
+                    _ => return Err(Refused::NotOnRoster(speaker)),
+                };
+                let split = bytes
+                    .len()
+                    .checked_sub(MAC_BYTES)
+                    .ok_or(Refused::BadSignature(speaker))?;
+                let (inner, tag) = bytes.split_at(split);
+                let tag: [u8; MAC_BYTES] = tag.try_into().map_err(|_| Refused::BadSignature(speaker))?;
+                // blake3::Hash compares in constant time.
+                if mac(mac_key, key, inner) != blake3::Hash::from_bytes(tag) {
                     return Err(Refused::BadSignature(speaker));
                 }
                 inner
@@ -762,12 +953,12 @@ mod tests {
     fn a_signed_message_opens_once_and_its_replay_is_refused() {
         let k = keys();
         let mut sealer = Sealer::signed(k.players[&2].clone());
-        let mut opener = Opener::signed(k.roster.clone(), DEFAULT_MAX_SKEW_MS);
+        let mut opener = Opener::signed(k.roster.clone(), k.mac_keys(), DEFAULT_MAX_SKEW_MS);
         let key = "spl/team/5/robot/2/status";
         let bytes = sealer.seal(key, 10, NOW, status()).unwrap();
         let opened = opener.open(key, 2, &bytes, NOW + 5).unwrap();
         assert_eq!(opened.envelope.body, status());
-        assert_eq!(opened.inner.len(), bytes.len() - SIGNATURE_BYTES);
+        assert_eq!(opened.inner.len(), bytes.len() - MAC_BYTES);
         assert!(matches!(
             opener.open(key, 2, &bytes, NOW + 6),
             Err(Refused::Replayed(_))
@@ -780,7 +971,7 @@ mod tests {
     fn a_message_signed_by_another_robot_or_moved_to_another_key_is_refused() {
         let k = keys();
         let mut one = Sealer::signed(k.players[&1].clone());
-        let mut opener = Opener::signed(k.roster.clone(), DEFAULT_MAX_SKEW_MS);
+        let mut opener = Opener::signed(k.roster.clone(), k.mac_keys(), DEFAULT_MAX_SKEW_MS);
         // Player 1 posing as player 2: its key does not verify as 2's.
         let bytes = one.seal("spl/team/5/robot/2/status", 0, NOW, status()).unwrap();
         assert!(matches!(
@@ -801,20 +992,55 @@ mod tests {
     }
 
     #[test]
-    fn a_rewritten_byte_anywhere_breaks_the_signature() {
+    fn a_rewritten_byte_anywhere_breaks_the_servers_signature_and_a_robots_mac() {
         let k = keys();
-        let mut sealer = Sealer::signed(k.server.clone());
-        let key = "spl/team/5/server/ball";
-        let bytes = sealer.seal(key, 0, NOW, status()).unwrap();
-        for i in 0..bytes.len() {
-            let mut b = bytes.clone();
-            b[i] ^= 0x40;
-            let mut opener = Opener::signed(k.roster.clone(), DEFAULT_MAX_SKEW_MS);
-            assert!(
-                matches!(opener.open(key, SERVER, &b, NOW), Err(Refused::BadSignature(0))),
-                "byte {i}"
-            );
+        for (speaker, identity, key) in [
+            (SERVER, k.server.clone(), "spl/team/5/server/ball"),
+            (2, k.players[&2].clone(), "spl/team/5/robot/2/status"),
+        ] {
+            let mut sealer = Sealer::signed(identity);
+            let bytes = sealer.seal(key, 0, NOW, status()).unwrap();
+            let plain = Sealer::insecure(5, speaker).seal(key, 0, NOW, status()).unwrap();
+            let expected = if speaker == SERVER {
+                SIGNATURE_BYTES
+            } else {
+                MAC_BYTES
+            };
+            assert_eq!(bytes.len() - plain.len(), expected, "speaker {speaker}");
+            for i in 0..bytes.len() {
+                let mut b = bytes.clone();
+                b[i] ^= 0x40;
+                let mut opener = Opener::signed(k.roster.clone(), k.mac_keys(), DEFAULT_MAX_SKEW_MS);
+                assert!(
+                    matches!(opener.open(key, speaker, &b, NOW), Err(Refused::BadSignature(_))),
+                    "speaker {speaker}, byte {i}"
+                );
+            }
         }
+    }
+
+    #[test]
+    fn a_robot_holds_only_its_own_mac_key_and_the_server_all_of_them() {
+        let k = keys();
+        let robot = k.credentials(2).unwrap();
+        assert!(robot.mac_keys.key(2).is_some());
+        assert!(robot.mac_keys.key(3).is_none());
+        let server = k.credentials(SERVER).unwrap();
+        assert!((1..=3).all(|p| server.mac_keys.key(p).is_some()));
+        // Robot 2's agent cannot check (and so refuses) robot 3's messages.
+        let key = "spl/team/5/robot/3/status";
+        let bytes = Sealer::signed(k.players[&3].clone())
+            .seal(key, 0, NOW, status())
+            .unwrap();
+        let mut on_robot_2 = Opener::new(5, Some(&robot), DEFAULT_MAX_SKEW_MS);
+        assert!(matches!(
+            on_robot_2.open(key, 3, &bytes, NOW),
+            Err(Refused::NotOnRoster(3))
+        ));
+        let mut on_server = Opener::new(5, Some(&server), DEFAULT_MAX_SKEW_MS);
+        assert!(on_server.open(key, 3, &bytes, NOW).is_ok());
+        let secret = hex::encode(server.mac_keys.key(1).unwrap());
+        assert!(!format!("{:?}", server.mac_keys).contains(&secret));
     }
 
     #[test]
@@ -822,7 +1048,7 @@ mod tests {
         let k = keys();
         let key = "spl/team/5/robot/3/status";
         let plain = Sealer::insecure(5, 3).seal(key, 0, NOW, status()).unwrap();
-        let mut signed = Opener::signed(k.roster.clone(), DEFAULT_MAX_SKEW_MS);
+        let mut signed = Opener::signed(k.roster.clone(), k.mac_keys(), DEFAULT_MAX_SKEW_MS);
         assert!(matches!(
             signed.open(key, 3, &plain, NOW),
             Err(Refused::BadSignature(3))
@@ -834,7 +1060,7 @@ mod tests {
             .unwrap();
         assert!(matches!(
             insecure.open(key, 3, &sealed, NOW),
-            Err(Refused::Invalid(ProtocolError::Trailing(SIGNATURE_BYTES)))
+            Err(Refused::Invalid(ProtocolError::Trailing(MAC_BYTES)))
         ));
     }
 
@@ -843,7 +1069,7 @@ mod tests {
         let k = keys();
         let key = "spl/team/5/robot/1/status";
         let mut sealer = Sealer::signed(k.players[&1].clone());
-        let mut opener = Opener::signed(k.roster.clone(), 2_000);
+        let mut opener = Opener::signed(k.roster.clone(), k.mac_keys(), 2_000);
         let old = sealer.seal(key, 0, NOW - 2_001, status()).unwrap();
         assert!(matches!(
             opener.open(key, 1, &old, NOW),
@@ -879,7 +1105,7 @@ mod tests {
     fn a_restarted_sender_continues_above_its_earlier_sequence_numbers() {
         let k = keys();
         let key = "spl/team/5/robot/1/status";
-        let mut opener = Opener::signed(k.roster.clone(), DEFAULT_MAX_SKEW_MS);
+        let mut opener = Opener::signed(k.roster.clone(), k.mac_keys(), DEFAULT_MAX_SKEW_MS);
         let mut first = Sealer::signed(k.players[&1].clone());
         for i in 0..500 {
             let b = first.seal(key, 0, NOW + i / 100, status()).unwrap();

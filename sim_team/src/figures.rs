@@ -1,4 +1,4 @@
-//! The pictures of the README, like the paper's figures, from simulated trials
+//! The pictures of docs/how-it-works.md, like the paper's figures, from simulated trials
 //! of the paper's protocol (`sim_team figures`): one robot beside the field
 //! learns the hall at its correct pose, then its self-localization is set to the
 //! mirrored pose.
@@ -274,7 +274,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_figures_command_writes_every_picture_of_the_readme() {
+    fn the_figures_command_writes_every_picture_of_how_it_works() {
         let settings = FigureSettings {
             learn_s: 4.0,
             after_s: 2.0,

@@ -48,7 +48,7 @@ struct WorldArgs {
     /// Seed of everything random (the hall too, unless --venue is given).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// A venue file (TOML, see the README) instead of the procedural hall.
+    /// A venue file (TOML, see docs/how-it-works.md) instead of the procedural hall.
     #[arg(long)]
     venue: Option<PathBuf>,
     /// Rendered image size (the room awareness runs on it).
@@ -255,7 +255,7 @@ enum Cmd {
         #[command(flatten)]
         network: protocol::net::NetworkArgs,
     },
-    /// Draws the pictures of the README, like the paper's figures, from simulated
+    /// Draws the pictures of docs/how-it-works.md, like the paper's figures, from simulated
     /// trials of its protocol: confidence histories with the commands marked
     /// (head-only with this project's defaults and as published, walking), the
     /// background model unrolled with a sector's histograms, the field from above

@@ -30,7 +30,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
-use protocol::auth::{wall_ms, Credentials, Opener, Roster, Sealer, DEFAULT_MAX_SKEW_MS};
+use protocol::auth::{wall_ms, Credentials, Opener, Sealer, DEFAULT_MAX_SKEW_MS};
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs, RouterAccess};
 use protocol::{BallObservation, Body, CommandKind, Envelope, FrameInputMsg, Pose, Rect};
@@ -109,7 +109,8 @@ impl Default for TeamOptions {
 struct RunKeys {
     dir: std::path::PathBuf,
     world: Login,
-    rosters: BTreeMap<u8, Roster>,
+    /// Per team number: the server's credentials (the roster, every robot's MAC key).
+    servers: BTreeMap<u8, Credentials>,
 }
 
 impl Drop for RunKeys {
@@ -136,7 +137,7 @@ impl RunKeys {
         let mut keys = Self {
             dir,
             world,
-            rosters: BTreeMap::new(),
+            servers: BTreeMap::new(),
         };
         let mut users = format!("{}:{}\n", keys.world.user, keys.world.password);
         for &team in teams {
@@ -148,7 +149,7 @@ impl RunKeys {
             team_server::init::init_team(&options, &keys.team_dir(team))?;
             users += &std::fs::read_to_string(keys.server_dir(team).join(protocol::net::USERS_FILE))?;
             let server = Credentials::load(&keys.server_dir(team))?;
-            keys.rosters.insert(team, server.roster);
+            keys.servers.insert(team, server);
         }
         let users_file = keys.dir.join("router_users.txt");
         std::fs::write(&users_file, users).context("writing the router's users")?;
@@ -170,7 +171,7 @@ impl RunKeys {
     fn access(&self) -> RouterAccess {
         RouterAccess {
             users_file: self.dir.join("router_users.txt"),
-            rosters: self.rosters.values().cloned().collect(),
+            rosters: self.servers.values().map(|c| c.roster.clone()).collect(),
             world_user: Some(self.world.user.clone()),
         }
     }
@@ -526,11 +527,10 @@ impl TeamLink {
             sent.push((key, bytes));
         }
         for &t in &self.options.team_numbers {
-            let roster = self.keys.as_ref().and_then(|k| k.rosters.get(&t));
-            self.openers.entry(t).or_insert_with(|| match roster {
-                Some(r) => Opener::signed(r.clone(), DEFAULT_MAX_SKEW_MS),
-                None => Opener::insecure(t, DEFAULT_MAX_SKEW_MS),
-            });
+            let server = self.keys.as_ref().and_then(|k| k.servers.get(&t));
+            self.openers
+                .entry(t)
+                .or_insert_with(|| Opener::new(t, server, DEFAULT_MAX_SKEW_MS));
         }
         let sim = &self.sim;
         let outputs = &self.outputs;

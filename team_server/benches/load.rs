@@ -2,9 +2,10 @@
 //! present with its liveliness token), each robot sending its status at a rate
 //! to its team's server, while a querier asks team 1's server for the merged
 //! model (every tile known) every 20 ms. Each rate runs twice, side by side in
-//! one process: *insecure* (no signatures, TCP) and *secure* (every status
-//! signed and checked, every reply signed and checked by the querier, TLS with
-//! the team authority's certificates both ways). The offered rate doubles from
+//! one process: *insecure* (nothing authenticated, TCP) and *secure* (every
+//! status with its robot's MAC, checked by the server; every reply signed by
+//! the server and checked by the querier; TLS with the team authority's
+//! certificates both ways and the Zenoh passwords). The offered rate doubles from
 //! 30 Hz per robot (3000 messages/s) until the server no longer holds it.
 //!
 //! Per run: messages offered, handled per second, lost (offered but not
@@ -21,7 +22,7 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use protocol::auth::{wall_ms, Credentials, Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
+use protocol::auth::{wall_ms, Credentials, MacKeys, Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs};
 use protocol::{Body, Pose, RobotStatus};
@@ -274,7 +275,7 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
     };
     // The querier: the merged model of team 1 every 20 ms, checked as an agent does.
     let mut opener = match &roster1 {
-        Some(r) => Opener::signed(r.clone(), DEFAULT_MAX_SKEW_MS),
+        Some(r) => Opener::signed(r.clone(), MacKeys::default(), DEFAULT_MAX_SKEW_MS),
         None => Opener::insecure(1, DEFAULT_MAX_SKEW_MS),
     };
     let mut query_ms = Vec::new();

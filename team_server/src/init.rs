@@ -9,8 +9,10 @@
 //! | `server/` | the server's identity, certificate, key, the Zenoh users its router admits | the sideline machine |
 //! | `robot<P>/` | player P's identity, certificate and key | robot P |
 //!
-//! An identity (`identity.toml`) holds the Ed25519 key that signs the
-//! machine's messages and its Zenoh user and password; the certificates are
+//! An identity (`identity.toml`) holds the machine's Ed25519 key, a robot's
+//! MAC key (its messages to the server carry a MAC, the server's are signed)
+//! and its Zenoh user and password; the server's folder also holds every
+//! robot's MAC key (`robot_mac_keys.toml`); the certificates are
 //! the team authority's (ECDSA P-256) for mutual TLS, named after the Zenoh
 //! user (`t5-robot3`). Secret files are written readable by their owner only.
 
@@ -19,7 +21,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use protocol::auth::{Identity, Roster, IDENTITY_FILE, ROSTER_FILE, SERVER};
+use protocol::auth::{Identity, MacKeys, Roster, IDENTITY_FILE, MAC_KEYS_FILE, ROSTER_FILE, SERVER};
 use protocol::net::{zenoh_user, CA_FILE, CERT_FILE, KEY_FILE, USERS_FILE};
 use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair, KeyUsagePurpose};
 
@@ -175,6 +177,8 @@ pub fn init_team(options: &InitTeam, dir: &Path) -> anyhow::Result<Vec<PathBuf>>
                 .map(|(u, p)| format!("{u}:{p}\n"))
                 .collect();
             write_file(&folder.join(USERS_FILE), &users, true)?;
+            let mac_keys = MacKeys::of(identities.values());
+            write_file(&folder.join(MAC_KEYS_FILE), &mac_keys.to_toml(team), true)?;
         }
         written.push(folder);
     }
@@ -209,6 +213,7 @@ mod tests {
         let server = Credentials::load(&dir.join("server")).unwrap();
         assert_eq!(server.identity.speaker(), SERVER);
         assert_eq!(server.identity.zenoh_user().map(|(u, _)| u), Some("t5-server"));
+        assert!((1..=3).all(|p| server.mac_keys.key(p).is_some()));
         for p in 1..=3 {
             let robot = Credentials::load(&dir.join(format!("robot{p}"))).unwrap();
             assert_eq!(robot.identity.speaker(), p);

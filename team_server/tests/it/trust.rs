@@ -131,7 +131,11 @@ async fn put_as(
 /// The merged model, as a robot asks for it: only replies the server signed.
 async fn merged(s: &zenoh::Session, creds: &Creds) -> ModelSnapshot {
     let key = keys::server_model(TEAM);
-    let mut opener = Opener::signed(creds.credentials(&creds.server()).roster, DEFAULT_MAX_SKEW_MS);
+    let mut opener = Opener::new(
+        TEAM,
+        Some(&creds.credentials(&creds.server())),
+        DEFAULT_MAX_SKEW_MS,
+    );
     let replies = timeout(
         T,
         s.get(&key)
@@ -506,7 +510,11 @@ async fn the_router_admits_only_the_teams_identities_and_each_robot_only_under_i
     .await
     .expect("in time")
     .expect("get");
-    let mut opener = Opener::signed(creds.credentials(&creds.server()).roster, DEFAULT_MAX_SKEW_MS);
+    let mut opener = Opener::new(
+        TEAM,
+        Some(&creds.credentials(&creds.server())),
+        DEFAULT_MAX_SKEW_MS,
+    );
     let mut answers = 0;
     while let Ok(Ok(reply)) = timeout(T, replies.recv_async()).await {
         let sample = reply.result().expect("a reply");
