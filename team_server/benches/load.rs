@@ -17,7 +17,7 @@
 //! least 3000 messages/s with none lost and query p99 ≤ 10 ms; the secure
 //! server's highest rate at least half the insecure one's). `-- --seconds N`
 //! sets each run's time (default 5), `-- --max-hz H` the highest rate tried
-//! (default 480).
+//! (default 960).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -58,7 +58,7 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let bench = args.iter().any(|a| a == "--bench");
     let seconds = arg(&args, "--seconds").unwrap_or(if bench { 5.0 } else { 1.0 });
-    let max_hz = arg(&args, "--max-hz").unwrap_or(if bench { 480.0 } else { 30.0 });
+    let max_hz = arg(&args, "--max-hz").unwrap_or(if bench { 960.0 } else { 30.0 });
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async {
         let dir = std::env::temp_dir().join(format!("team_server_load_{}", std::process::id()));
