@@ -824,6 +824,12 @@ impl Opener {
         &self.counters
     }
 
+    /// Also checks the robots of `keys` (a tool that is several robots' own
+    /// software).
+    pub fn add_mac_keys(&mut self, keys: &MacKeys) {
+        self.mac_keys.keys.extend(keys.keys.iter().map(|(p, k)| (*p, *k)));
+    }
+
     /// The roster, if messages must be signed.
     pub fn roster(&self) -> Option<&Roster> {
         self.roster.as_ref()

@@ -239,6 +239,12 @@ enum Cmd {
         /// SPL team number of the simulated team (and of the external agents).
         #[arg(long, default_value_t = 1)]
         team: u8,
+        /// With --connect: the team's credentials folder (`team_server
+        /// init-team` output). The simulator is every robot's own software: it
+        /// logs in as each robot (`DIR/robot<P>`) and seals that robot's frames
+        /// with its key, so agents and server run with `--identity`.
+        #[arg(long, value_name = "DIR")]
+        team_credentials: Option<std::path::PathBuf>,
         /// Learning at the kick-off positions before play, simulated seconds.
         #[arg(long, default_value_t = 20.0)]
         warm_up_s: f64,
@@ -622,6 +628,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             jobs,
             team,
+            team_credentials,
             warm_up_s,
             limit_s,
             pace,
@@ -648,8 +655,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(1..=254).contains(&team) {
                 anyhow::bail!("--team {team} must lie in 1..=254");
             }
+            if team_credentials.is_some() && !external {
+                anyhow::bail!(
+                    "--team-credentials is for --connect or --listen: embedded runs issue their own"
+                );
+            }
             let pace = check_pace(pace)?;
             let options = TeamOptions {
+                credentials: team_credentials,
                 network: if external {
                     Network::External(network)
                 } else {

@@ -41,9 +41,7 @@ use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 use tokio::time::timeout;
 use tracing::{debug, info};
-use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
-use zenoh::sample::Sample;
 
 use crate::gamecontroller::{GameControllerReport, SimGameController};
 use crate::world::{RemoteAnswer, SensorFrame, World};
@@ -85,6 +83,11 @@ pub struct TeamOptions {
     /// Embedded: no credentials; nothing signed or checked, every Zenoh user
     /// admitted (the set-up of a lab on loopback, to compare with).
     pub insecure: bool,
+    /// External: the team's credentials folder (`team_server init-team`
+    /// output). The world, every robot's own software, logs in as each robot
+    /// (`robot<P>/`) on a session of its own and seals that robot's frames with
+    /// its key, as on the robots; without it the world talks unauthenticated.
+    pub credentials: Option<std::path::PathBuf>,
 }
 
 impl Default for TeamOptions {
@@ -101,6 +104,7 @@ impl Default for TeamOptions {
             game_length_s: 600.0,
             record: None,
             insecure: false,
+            credentials: None,
         }
     }
 }
@@ -214,8 +218,14 @@ pub struct TeamLink {
     /// Where embedded agents connect.
     endpoint: Option<String>,
     router: Option<zenoh::Session>,
-    sim: zenoh::Session,
-    outputs: Subscriber<FifoChannelHandler<Sample>>,
+    /// The world's own session (none when it logs in as each robot).
+    sim: Option<zenoh::Session>,
+    /// External with credentials: each robot's own session.
+    robot_sessions: BTreeMap<(u8, u8), zenoh::Session>,
+    /// Every agent's results, from whichever session heard them.
+    outputs: tokio::sync::mpsc::UnboundedReceiver<(String, Vec<u8>)>,
+    output_tx: tokio::sync::mpsc::UnboundedSender<(String, Vec<u8>)>,
+    output_subscribers: Vec<Subscriber<()>>,
     servers: Vec<ServerTask>,
     agents: BTreeMap<(u8, u8), AgentTask>,
     /// Robots whose agent is known to run (external: seen alive).
@@ -354,23 +364,29 @@ impl TeamLink {
                     }
                     Network::External(args) => (None, None, args.config(Mode::Client)?),
                 };
-            let sim = open_config(sim_config, patience).await?;
-            let outputs = timeout(
-                patience,
-                sim.declare_subscriber(keys::every_team(RobotTopic::Output)),
-            )
-            .await
-            .context("declaring the output subscriber timed out")?
-            .map_err(z)?;
-            anyhow::Ok((router, endpoint, sim, outputs))
+            let (tx, outputs) = tokio::sync::mpsc::unbounded_channel();
+            let (sim, subscriber) = if options.credentials.is_some() && !embedded {
+                (None, None)
+            } else {
+                let sim = open_config(sim_config, patience).await?;
+                let subscriber =
+                    output_subscriber(&sim, keys::every_team(RobotTopic::Output), tx.clone(), patience)
+                        .await?;
+                (Some(sim), Some(subscriber))
+            };
+            anyhow::Ok((router, endpoint, sim, (tx, outputs, subscriber)))
         })?;
+        let (output_tx, outputs, subscriber) = outputs;
         let mut link = TeamLink {
             runtime,
             options: options.clone(),
             endpoint,
             router,
             sim,
+            robot_sessions: BTreeMap::new(),
             outputs,
+            output_tx,
+            output_subscribers: subscriber.into_iter().collect(),
             servers: Vec::new(),
             agents: BTreeMap::new(),
             running: Default::default(),
@@ -465,9 +481,51 @@ impl TeamLink {
             })?;
             self.agents.insert((team, player), agent);
         }
+        if let (None, Some(root), Network::External(args)) =
+            (&self.endpoint, &self.options.credentials, &self.options.network)
+        {
+            if !self.robot_sessions.contains_key(&(team, player)) {
+                let dir = root.join(format!("robot{player}"));
+                let credentials = Credentials::load(&dir)?;
+                credentials
+                    .check_speaker(team, player)
+                    .map_err(anyhow::Error::msg)?;
+                let args = args.clone().with_identity(&dir);
+                let tx = self.output_tx.clone();
+                let (session, subscriber) = self.runtime.block_on(async {
+                    let session = open(args, Mode::Client, patience).await?;
+                    let subscriber = output_subscriber(
+                        &session,
+                        keys::robot(team, player, RobotTopic::Output),
+                        tx,
+                        patience,
+                    )
+                    .await?;
+                    anyhow::Ok((session, subscriber))
+                })?;
+                self.output_subscribers.push(subscriber);
+                self.robot_sessions.insert((team, player), session);
+                self.sealers
+                    .insert((team, player), Sealer::signed(credentials.identity.clone()));
+                // The world checks each robot's results with that robot's key.
+                let opener = self.openers.entry(team).or_insert_with(|| {
+                    Opener::signed(
+                        credentials.roster.clone(),
+                        Default::default(),
+                        DEFAULT_MAX_SKEW_MS,
+                    )
+                });
+                opener.add_mac_keys(&credentials.mac_keys);
+            }
+        }
         // Its input subscriber is declared before its token.
+        let session = self
+            .robot_sessions
+            .get(&(team, player))
+            .or(self.sim.as_ref())
+            .ok_or_else(|| anyhow!("no session for team {team} player {player}"))?;
         self.runtime
-            .block_on(wait_alive(&self.sim, team, player, patience))?;
+            .block_on(wait_alive(session, team, player, patience))?;
         self.running.insert((team, player));
         Ok(())
     }
@@ -532,12 +590,17 @@ impl TeamLink {
                 .entry(t)
                 .or_insert_with(|| Opener::new(t, server, DEFAULT_MAX_SKEW_MS));
         }
-        let sim = &self.sim;
-        let outputs = &self.outputs;
+        let sim = self.sim.as_ref();
+        let robot_sessions = &self.robot_sessions;
+        let outputs = &mut self.outputs;
         let openers = &mut self.openers;
         self.runtime.block_on(async {
             let publish = |key: String, bytes: Vec<u8>| async move {
-                let put = sim
+                let session = keys::parse_robot(&key)
+                    .and_then(|(t, p, _)| robot_sessions.get(&(t, p)))
+                    .or(sim)
+                    .ok_or_else(|| anyhow!("no session to publish {key}"))?;
+                let put = session
                     .put(&key, bytes)
                     .congestion_control(zenoh::qos::CongestionControl::Block);
                 timeout(patience, put)
@@ -551,7 +614,7 @@ impl TeamLink {
             let mut answers = Vec::with_capacity(waiting.len());
             let deadline = tokio::time::Instant::now() + patience;
             while !waiting.is_empty() {
-                let Ok(sample) = timeout(RESEND_AFTER, outputs.recv_async()).await else {
+                let Ok(sample) = timeout(RESEND_AFTER, outputs.recv()).await else {
                     if tokio::time::Instant::now() >= deadline {
                         let missing: Vec<String> = waiting
                             .keys()
@@ -572,8 +635,8 @@ impl TeamLink {
                     }
                     continue;
                 };
-                let sample = sample.map_err(|e| anyhow!("output subscriber closed: {e}"))?;
-                let Some((team, player, _)) = keys::parse_robot(sample.key_expr().as_str()) else {
+                let (key, payload) = sample.ok_or_else(|| anyhow!("output subscribers closed"))?;
+                let Some((team, player, _)) = keys::parse_robot(&key) else {
                     continue;
                 };
                 let Some(&(robot, tick)) = waiting.get(&(team, player)) else {
@@ -582,11 +645,7 @@ impl TeamLink {
                 let Some(opener) = openers.get_mut(&team) else {
                     continue;
                 };
-                let payload = sample.payload().to_bytes();
-                match opener
-                    .open(sample.key_expr().as_str(), player, &payload, wall_ms())
-                    .map(|o| o.envelope)
-                {
+                match opener.open(&key, player, &payload, wall_ms()).map(|o| o.envelope) {
                     Ok(Envelope {
                         body: Body::FrameResult(r),
                         ..
@@ -612,6 +671,8 @@ impl TeamLink {
         let agents = std::mem::take(&mut self.agents);
         let servers = std::mem::take(&mut self.servers);
         let (sim, router) = (self.sim.clone(), self.router.clone());
+        let robot_sessions = std::mem::take(&mut self.robot_sessions);
+        let subscribers = std::mem::take(&mut self.output_subscribers);
         let gamecontroller = self.gamecontroller.take().map(|mut gc| {
             gc.receive();
             gc.report().clone()
@@ -633,7 +694,10 @@ impl TeamLink {
                 info!(team = s.team, ?counters, "team server stopped");
                 report.servers.insert(s.team, counters);
             }
-            let _ = timeout(patience, sim.close()).await;
+            drop(subscribers);
+            for session in robot_sessions.into_values().chain(sim) {
+                let _ = timeout(patience, session.close()).await;
+            }
             if let Some(router) = router {
                 let _ = timeout(patience, router.close()).await;
             }
@@ -660,6 +724,25 @@ async fn stop_agent(agent: AgentTask, patience: Duration) -> anyhow::Result<Agen
         .context("a robot agent task failed")??;
     let _ = timeout(patience, agent.session.close()).await;
     Ok(counters)
+}
+
+/// A subscriber on `key` that hands every sample to `tx`.
+async fn output_subscriber(
+    session: &zenoh::Session,
+    key: String,
+    tx: tokio::sync::mpsc::UnboundedSender<(String, Vec<u8>)>,
+    patience: Duration,
+) -> anyhow::Result<Subscriber<()>> {
+    let declared = session.declare_subscriber(key).callback(move |sample| {
+        let _ = tx.send((
+            sample.key_expr().as_str().to_string(),
+            sample.payload().to_bytes().into_owned(),
+        ));
+    });
+    timeout(patience, declared)
+        .await
+        .context("declaring the output subscriber timed out")?
+        .map_err(z)
 }
 
 /// Waits until the liveliness token of (team, player) is seen.

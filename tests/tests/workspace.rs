@@ -119,21 +119,48 @@ fn wait(child: &mut std::process::Child, limit: std::time::Duration) -> Option<s
 #[test]
 fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly_on_ctrl_c() {
     let dir = std::env::temp_dir().join(format!("room_awareness_e2e_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .expect("a free loopback port")
         .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // The competition set-up of the README: the team's credentials, the server
+    // on TLS with its identity, every agent with its own.
+    let creds = dir.join("creds");
+    let issued = std::process::Command::new(binary("team_server"))
+        .args(["init-team", "--team", "7", "--players", "1-5"])
+        .arg(&creds)
+        .output()
+        .expect("team_server init-team runs");
+    assert!(
+        issued.status.success(),
+        "{}",
+        String::from_utf8_lossy(&issued.stderr)
+    );
+    let folder = |name: &str| creds.join(name).display().to_string();
+    let listen = format!("tls/127.0.0.1:{port}");
+    let endpoint = format!("tls/localhost:{port}");
+    let server_identity = folder("server");
     let server = Process::start(
         "team_server",
         "team_server",
-        &["--team", "7", "--listen", &endpoint, "--publish-s", "0.1"],
+        &[
+            "--team",
+            "7",
+            "--identity",
+            &server_identity,
+            "--listen",
+            &listen,
+            "--publish-s",
+            "0.1",
+        ],
         &dir,
     );
     let agents: Vec<Process> = (1..=5)
         .map(|p| {
             let player = p.to_string();
+            let identity = folder(&format!("robot{p}"));
             Process::start(
                 &format!("robot_agent_{p}"),
                 "robot_agent",
@@ -143,6 +170,10 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
                     "7",
                     "--player",
                     &player,
+                    "--identity",
+                    &identity,
+                    "--mode",
+                    "client",
                     "--connect",
                     &endpoint,
                     "--model-s",
@@ -162,6 +193,8 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
             "1",
             "--team",
             "7",
+            "--team-credentials",
+            &creds.display().to_string(),
             "--connect",
             &endpoint,
             "--warm-up-s",
@@ -208,6 +241,16 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
     let (status, log) = server.interrupt();
     assert!(status.success(), "team_server: {status}\n{log}");
     assert!(log.contains("contributions_accepted"), "{log}");
+    // Every robot's messages passed the server's checks.
+    let counter = |name: &str| {
+        log.split(&format!("{name}: "))
+            .last()
+            .and_then(|s| s.split(',').next())
+            .and_then(|n| n.trim().parse::<u64>().ok())
+            .unwrap_or_else(|| panic!("no {name} in:\n{log}"))
+    };
+    assert!(counter("contributions_accepted") > 0, "{log}");
+    assert_eq!(counter("dropped_unauthenticated"), 0, "{log}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
