@@ -8,4 +8,5 @@ pub mod crosscheck;
 pub mod init;
 pub mod merge;
 pub mod node;
+pub mod playing;
 pub mod store;

@@ -52,6 +52,11 @@ struct Cli {
     /// deploying).
     #[arg(long, default_value_t = 10.0)]
     max_clock_skew_s: f64,
+    /// Listen for the GameController's control data here (UDP, e.g.
+    /// `0.0.0.0:3838`): while it is heard, robots it lists as substitutes do
+    /// not vote (robots of the last game, test robots).
+    #[arg(long, value_name = "ADDR")]
+    gamecontroller: Option<std::net::SocketAddr>,
     #[command(flatten)]
     network: NetworkArgs,
 }
@@ -161,6 +166,7 @@ async fn serve(cli: Cli) -> anyhow::Result<()> {
         status_interval: seconds("--status-s", cli.status_s)?,
         credentials,
         max_skew_ms: (cli.max_clock_skew_s * 1000.0) as u64,
+        gamecontroller: cli.gamecontroller,
         ..ServerConfig::default()
     };
     if config.credentials.is_none() {

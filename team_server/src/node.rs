@@ -46,6 +46,10 @@ pub struct ServerConfig {
     pub credentials: Option<Credentials>,
     /// How far a sender's wall clock may be from the server's, ms.
     pub max_skew_ms: u64,
+    /// Where to listen for the GameController's control data (UDP, e.g.
+    /// `0.0.0.0:3838`): while it is heard, only the robots it lists as playing
+    /// (not substitutes) vote ([`crate::playing`]).
+    pub gamecontroller: Option<std::net::SocketAddr>,
 }
 
 impl Default for ServerConfig {
@@ -61,6 +65,7 @@ impl Default for ServerConfig {
             crosscheck: CrossCheckParams::default(),
             credentials: None,
             max_skew_ms: DEFAULT_MAX_SKEW_MS,
+            gamecontroller: None,
         }
     }
 }
@@ -84,6 +89,11 @@ pub struct Counters {
     pub dropped_replayed: u64,
     /// Dropped because their robot is not present (no liveliness token).
     pub dropped_absent: u64,
+    /// Dropped because the GameController lists their robot as a substitute.
+    pub dropped_not_playing: u64,
+    /// GameController packets used (of this team's game) and ignored.
+    pub gamecontroller_packets: u64,
+    pub gamecontroller_ignored: u64,
     /// Dropped unread because the queue of received messages was full (a
     /// flood): [`QUEUE`] messages wait at most.
     pub dropped_queue_full: u64,
@@ -107,6 +117,7 @@ struct State {
     crosscheck: CrossCheck,
     deltas: DeltaTracker,
     present: BTreeSet<u8>,
+    playing: crate::playing::Playing,
     opener: Opener,
     sealer: Sealer,
     started: Instant,
@@ -178,6 +189,14 @@ impl State {
             return;
         }
         let now = self.now_ms();
+        if !self.playing.allows(player, now) {
+            self.counters.dropped_not_playing += 1;
+            debug!(
+                key,
+                player, "message of a robot the GameController lists as a substitute dropped"
+            );
+            return;
+        }
         match (topic, envelope.body) {
             (RobotTopic::Status, Body::Status(s)) => self.crosscheck.status(player, s),
             (RobotTopic::Ball, Body::Ball(b)) => self.crosscheck.ball(player, b, now, envelope.time_ms),
@@ -292,6 +311,7 @@ pub async fn run(
         merger,
         deltas: DeltaTracker::new(),
         present: BTreeSet::new(),
+        playing: Default::default(),
         opener: Opener::new(team, config.credentials.as_ref(), config.max_skew_ms),
         sealer: Sealer::new(team, SERVER, config.credentials.as_ref()),
         started: Instant::now(),
@@ -345,6 +365,15 @@ pub async fn run(
         .declare_token(keys::alive_server(team))
         .await
         .map_err(z)?;
+    let gc_socket = match config.gamecontroller {
+        Some(addr) => Some(
+            tokio::net::UdpSocket::bind(addr)
+                .await
+                .map_err(|e| anyhow::anyhow!("cannot listen for the GameController on {addr}: {e}"))?,
+        ),
+        None => None,
+    };
+    let mut gc_buf = [0u8; 512];
     let mut publish = tokio::time::interval(config.publish_interval);
     let mut snapshot_timer = tokio::time::interval(config.snapshot_interval);
     let mut status_timer = tokio::time::interval(config.status_interval);
@@ -354,6 +383,23 @@ pub async fn run(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
+            received = async {
+                match &gc_socket {
+                    Some(socket) => socket.recv_from(&mut gc_buf).await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                if let Ok((n, _)) = received {
+                    let now = state.now_ms();
+                    let used = protocol::gamecontroller::ControlData::parse(&gc_buf[..n])
+                        .is_ok_and(|d| state.playing.control(team, &d, now));
+                    if used {
+                        state.counters.gamecontroller_packets += 1;
+                    } else {
+                        state.counters.gamecontroller_ignored += 1;
+                    }
+                }
+            }
             message = robots.recv() => {
                 let Some((key, bytes)) = message else { break };
                 state.handle(&key, &bytes, wall_ms());
@@ -415,6 +461,7 @@ pub async fn run(
                     dropped_stale = c.dropped_stale,
                     dropped_replayed = c.dropped_replayed,
                     dropped_absent = c.dropped_absent,
+                    dropped_not_playing = c.dropped_not_playing,
                     dropped_queue_full = c.dropped_queue_full,
                     accepted = c.contributions_accepted,
                     rejected_mirrored = c.contributions_rejected_mirrored,
