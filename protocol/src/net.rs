@@ -427,6 +427,34 @@ pub async fn open(config: zenoh::Config) -> anyhow::Result<zenoh::Session> {
         .map_err(|e| anyhow::anyhow!("cannot open the Zenoh session: {e}"))
 }
 
+/// Opens a Zenoh session, and where that fails (a client whose router is not
+/// up yet: robots boot before the sideline machine) tries again, backing off
+/// from 250 ms to every 4 s, until it opens or `shutdown` completes (`None`).
+/// `on_retry` hears each failure with the wait before the next try.
+pub async fn open_patiently(
+    config: zenoh::Config,
+    shutdown: impl std::future::Future<Output = ()>,
+    mut on_retry: impl FnMut(&anyhow::Error, std::time::Duration),
+) -> Option<zenoh::Session> {
+    tokio::pin!(shutdown);
+    let mut wait = std::time::Duration::from_millis(250);
+    loop {
+        let attempt = tokio::select! {
+            _ = &mut shutdown => return None,
+            opened = open(config.clone()) => opened,
+        };
+        match attempt {
+            Ok(session) => return Some(session),
+            Err(e) => on_retry(&e, wait),
+        }
+        tokio::select! {
+            _ = &mut shutdown => return None,
+            _ = tokio::time::sleep(wait) => {}
+        }
+        wait = (wait * 2).min(std::time::Duration::from_secs(4));
+    }
+}
+
 /// Completes on Ctrl-C (SIGINT); never, where no handler can be installed.
 pub async fn ctrl_c() {
     if tokio::signal::ctrl_c().await.is_err() {
@@ -447,6 +475,55 @@ pub fn free_loopback_udp_port() -> std::io::Result<u16> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn a_client_started_before_its_router_connects_when_the_router_comes() {
+        let port = free_loopback_port().unwrap();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let client = NetworkArgs::loopback(Mode::Client, None, Some(endpoint.clone()))
+            .config(Mode::Client)
+            .unwrap();
+        let failures = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+        let counted = failures.clone();
+        let waiting = tokio::spawn(open_patiently(client, std::future::pending(), move |_, _| {
+            counted.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }));
+        // No router for a while: the client keeps trying.
+        while failures.load(std::sync::atomic::Ordering::Relaxed) < 2 {
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        assert!(!waiting.is_finished());
+        let router = open(
+            NetworkArgs::loopback(Mode::Router, Some(endpoint), None)
+                .config(Mode::Router)
+                .unwrap(),
+        )
+        .await
+        .unwrap();
+        let session = tokio::time::timeout(std::time::Duration::from_secs(30), waiting)
+            .await
+            .expect("connects once the router is up")
+            .unwrap()
+            .expect("a session");
+        session.close().await.unwrap();
+        router.close().await.unwrap();
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn waiting_for_a_router_stops_on_shutdown() {
+        let port = free_loopback_port().unwrap();
+        let client = NetworkArgs::loopback(Mode::Client, None, Some(format!("tcp/127.0.0.1:{port}")))
+            .config(Mode::Client)
+            .unwrap();
+        let stop = tokio::time::sleep(std::time::Duration::from_millis(300));
+        let opened = tokio::time::timeout(
+            std::time::Duration::from_secs(30),
+            open_patiently(client, stop, |_, _| {}),
+        )
+        .await
+        .expect("returns after the shutdown");
+        assert!(opened.is_none());
+    }
 
     #[test]
     fn only_loopback_endpoints_count_as_loopback() {

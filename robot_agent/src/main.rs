@@ -175,7 +175,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 .build()
                 .context("cannot start the runtime")?;
             runtime.block_on(async move {
-                let session = protocol::net::open(zenoh_config).await?;
+                // A robot boots before the sideline machine: without a router
+                // yet, keep trying (Ctrl-C stops).
+                let Some(session) =
+                    protocol::net::open_patiently(zenoh_config, protocol::net::ctrl_c(), |e, wait| {
+                        tracing::warn!(error = %e, "no Zenoh session yet; trying again in {wait:?}");
+                    })
+                    .await
+                else {
+                    return Ok(());
+                };
                 let counters =
                     robot_agent::node::run(session.clone(), config, protocol::net::ctrl_c()).await?;
                 println!("{counters:?}");

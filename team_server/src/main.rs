@@ -175,7 +175,14 @@ async fn serve(cli: Cli) -> anyhow::Result<()> {
         );
     }
     let zenoh_config = cli.network.config(Mode::Router)?;
-    let session = protocol::net::open(zenoh_config).await?;
+    // In client mode the router may not be up yet: keep trying (Ctrl-C stops).
+    let Some(session) = protocol::net::open_patiently(zenoh_config, protocol::net::ctrl_c(), |e, wait| {
+        tracing::warn!(error = %e, "no Zenoh session yet; trying again in {wait:?}");
+    })
+    .await
+    else {
+        return Ok(());
+    };
     let counters = run(session.clone(), config, protocol::net::ctrl_c()).await?;
     println!("{counters:?}");
     session
