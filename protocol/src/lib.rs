@@ -24,7 +24,7 @@ use thiserror::Error;
 /// The first bytes of every message.
 pub const MAGIC: [u8; 2] = *b"RA";
 /// The format this build writes and reads.
-pub const FORMAT_VERSION: u8 = 2;
+pub const FORMAT_VERSION: u8 = 3;
 /// Largest encoded message accepted (a 640x480 camera frame and some).
 pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
 /// Largest player number (SPL: five players and substitutes).
@@ -203,7 +203,14 @@ pub struct FrameInputMsg {
     pub heading_spread: f32,
     pub head_yaw: f32,
     pub head_pitch: f32,
+    /// Body rotation since the previous frame from odometry, radians.
     pub odometry_rotation: f32,
+    /// The torso's roll and pitch from the inertial unit, radians.
+    pub torso_roll: f32,
+    pub torso_pitch: f32,
+    /// The self-localization was set or reset since the previous frame (not by
+    /// a room-awareness command): start, placement, kidnap, return from a penalty.
+    pub localization_reset: bool,
     pub fallen: bool,
     pub penalised: bool,
     pub occluders: Vec<Rect>,
@@ -471,7 +478,9 @@ pub fn validate(body: &Body) -> Result<(), ProtocolError> {
                 && finite_in(f.heading_spread, 0.0, 100.0)
                 && finite_in(f.head_yaw, -3.2, 3.2)
                 && finite_in(f.head_pitch, -1.6, 1.6)
-                && finite_in(f.odometry_rotation, -7.0, 7.0);
+                && finite_in(f.odometry_rotation, -7.0, 7.0)
+                && finite_in(f.torso_roll, -1.6, 1.6)
+                && finite_in(f.torso_pitch, -1.6, 1.6);
             ok.then_some(()).ok_or_else(|| invalid("frame state"))?;
             if f.occluders.len() > 64
                 || f.occluders
@@ -642,6 +651,9 @@ mod tests {
                 head_yaw: 0.5,
                 head_pitch: 0.1,
                 odometry_rotation: 0.0,
+                torso_roll: 0.0,
+                torso_pitch: 0.0,
+                localization_reset: false,
                 fallen: false,
                 penalised: false,
                 occluders: vec![Rect {

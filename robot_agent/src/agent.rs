@@ -11,7 +11,7 @@ use protocol::{
 };
 use tracing::{debug, info, warn};
 
-use crate::camera::HeadAngles;
+use crate::camera::{HeadAngles, TorsoTilt};
 use crate::controller::{Command, RobotState};
 use crate::frames::RobotPose;
 use crate::histogram::PixelRect;
@@ -491,7 +491,7 @@ impl Agent {
         if let Some(last) = &self.last_input {
             let moved = (last.pose.x - msg.pose.x).hypot(last.pose.y - msg.pose.y);
             let turned = crate::frames::normalize_angle(f64::from(last.pose.theta - msg.pose.theta)).abs();
-            if moved > POSE_JUMP_M || turned > POSE_JUMP_RAD {
+            if moved > POSE_JUMP_M || turned > POSE_JUMP_RAD || msg.localization_reset {
                 self.verdict_at_s = f64::NEG_INFINITY;
                 self.jumped_at_ms = (time_s.max(0.0) * 1000.0).round() as u64;
             }
@@ -499,6 +499,10 @@ impl Agent {
         let fresh = (time_s - self.verdict_at_s).abs() <= VERDICT_TTL_S;
         let input = FrameInput {
             odometry_rotation: f64::from(msg.odometry_rotation),
+            torso: TorsoTilt {
+                roll: f64::from(msg.torso_roll),
+                pitch: f64::from(msg.torso_pitch),
+            },
             occluders: &occluders,
             state: RobotState {
                 fallen: msg.fallen,
@@ -509,6 +513,7 @@ impl Agent {
                 // A verdict holds for a while; a silent server says nothing.
                 team_mirrored_support: if fresh { self.team_support } else { 0.0 },
                 team_confirms_pose: fresh && self.team_confirms,
+                localization_reset: msg.localization_reset,
             },
             ..FrameInput::new(time_s, image, pose, head)
         };

@@ -15,15 +15,18 @@ use crate::params::ParamError;
 pub struct ConfidenceParams {
     /// Width of the virtual field of view around each view centre, degrees.
     pub virtual_fov_deg: f64,
-    /// Weight of a new value in the moving average (1: no smoothing).
-    pub smoothing: f64,
+    /// Time constant of the moving average, seconds: a frame `dt` after the last
+    /// one takes the share `1 − exp(−dt / time_constant_s)` of the new value, so
+    /// the smoothing is the same in time at any frame rate (0.45 s: a fifth per
+    /// frame at 10 Hz).
+    pub time_constant_s: f64,
 }
 
 impl Default for ConfidenceParams {
     fn default() -> Self {
         Self {
             virtual_fov_deg: 50.0,
-            smoothing: 0.2,
+            time_constant_s: 0.45,
         }
     }
 }
@@ -36,10 +39,10 @@ impl ConfidenceParams {
                 self.virtual_fov_deg
             )));
         }
-        if !(self.smoothing > 0.0 && self.smoothing <= 1.0) {
+        if !(self.time_constant_s.is_finite() && (0.0..=60.0).contains(&self.time_constant_s)) {
             return Err(ParamError::Invalid(format!(
-                "confidence: smoothing {} must lie in (0, 1]",
-                self.smoothing
+                "confidence: time_constant_s {} must lie in [0, 60] (0: no smoothing)",
+                self.time_constant_s
             )));
         }
         Ok(())
@@ -77,10 +80,11 @@ impl ConfidenceTracker {
         }
     }
 
-    /// Updates the moving averages and returns them.
-    pub fn update(&mut self, filter: &ViewDirectionFilter, view_centre: f64) -> Confidences {
+    /// Updates the moving averages with a frame `dt` seconds after the last one
+    /// and returns them.
+    pub fn update(&mut self, filter: &ViewDirectionFilter, view_centre: f64, dt: f64) -> Confidences {
         let raw = self.raw(filter, view_centre);
-        let a = self.params.smoothing;
+        let a = share_per_frame(dt, self.params.time_constant_s);
         self.smoothed.current += a * (raw.current - self.smoothed.current);
         self.smoothed.mirrored += a * (raw.mirrored - self.smoothed.mirrored);
         self.smoothed
@@ -97,5 +101,31 @@ impl ConfidenceTracker {
 
     pub fn reset(&mut self) {
         self.smoothed = Confidences::default();
+    }
+}
+
+/// The share of a new value an exponential moving average with time constant
+/// `tau` seconds takes from a sample `dt` seconds after the last (1 without
+/// smoothing).
+pub fn share_per_frame(dt: f64, tau: f64) -> f64 {
+    if tau <= 0.0 {
+        1.0
+    } else {
+        1.0 - (-dt.max(0.0) / tau).exp()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn three_frames_at_30_hz_smooth_as_much_as_one_at_10_hz() {
+        let ten = share_per_frame(0.1, 0.45);
+        let thirty = share_per_frame(1.0 / 30.0, 0.45);
+        assert!((ten - 0.2).abs() < 0.002, "{ten}");
+        let left_after_three = (1.0 - thirty).powi(3);
+        assert!((left_after_three - (1.0 - ten)).abs() < 1e-12);
+        assert_eq!(share_per_frame(0.1, 0.0), 1.0);
     }
 }

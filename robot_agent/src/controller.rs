@@ -61,6 +61,12 @@ pub struct RobotState {
     /// The team server finds this robot's ball where its teammates see the ball
     /// (away from the centre): its pose is not mirrored, and no flip is sent.
     pub team_confirms_pose: bool,
+    /// The self-localization was set or reset since the last frame (started,
+    /// placed, kidnapped, put back from a penalty), not by a command of the room
+    /// awareness: the view direction is then what the new belief predicts, and
+    /// nothing tracked before carries over.
+    #[serde(default)]
+    pub localization_reset: bool,
 }
 
 /// What the current frame alone says: the ratio of the model distance at the

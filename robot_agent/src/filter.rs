@@ -30,14 +30,21 @@ use crate::params::ParamError;
 pub struct FilterParams {
     /// Number of particles.
     pub particles: usize,
-    /// Standard deviation of the white motion noise per frame, degrees.
-    pub motion_noise_deg: f64,
-    /// Share of particles replaced by injected ones per weighted frame.
-    pub injection_share: f64,
+    /// The white motion noise as a random walk, degrees per square root of a
+    /// second: a frame `dt` after the last adds `motion_noise_deg_per_sqrt_s ·
+    /// √dt` (4.74: 1.5° per frame at 10 Hz).
+    pub motion_noise_deg_per_sqrt_s: f64,
+    /// Rate at which particles are replaced by injected ones, per second: a
+    /// weighted frame `dt` after the last replaces the share `1 − exp(−rate · dt)`
+    /// (0.513: 5 % per frame at 10 Hz).
+    pub injection_per_s: f64,
     /// Spread of injected particles around the best shift, in columns.
     pub injection_spread_columns: f64,
-    /// `λ`, the sharpness of the relative likelihood with full evidence.
-    pub likelihood_sharpness: f64,
+    /// `λ` per second of frames, the sharpness of the relative likelihood with
+    /// full evidence: a frame `dt` after the last weighs with `λ · dt`, so that
+    /// the evidence of a second is the same at any frame rate (frames of one
+    /// view are not independent; 80: 8 per frame at 10 Hz).
+    pub likelihood_sharpness_per_s: f64,
     /// A frame with fewer perceived tiles than this is no evidence: it is not
     /// weighted at all.
     pub min_tiles: usize,
@@ -53,10 +60,10 @@ impl Default for FilterParams {
     fn default() -> Self {
         Self {
             particles: 300,
-            motion_noise_deg: 1.5,
-            injection_share: 0.05,
+            motion_noise_deg_per_sqrt_s: 4.74,
+            injection_per_s: 0.513,
             injection_spread_columns: 0.3,
-            likelihood_sharpness: 8.0,
+            likelihood_sharpness_per_s: 80.0,
             min_tiles: 2,
             full_evidence_tiles: 6,
             seed: 7,
@@ -70,16 +77,11 @@ impl FilterParams {
         if self.particles == 0 || self.particles > 100_000 {
             return bad(format!("particles {} must lie in 1..=100000", self.particles));
         }
-        if !(0.0..=1.0).contains(&self.injection_share) {
-            return bad(format!(
-                "injection_share {} must lie in [0, 1]",
-                self.injection_share
-            ));
-        }
         for (n, v) in [
-            ("motion_noise_deg", self.motion_noise_deg),
+            ("motion_noise_deg_per_sqrt_s", self.motion_noise_deg_per_sqrt_s),
+            ("injection_per_s", self.injection_per_s),
             ("injection_spread_columns", self.injection_spread_columns),
-            ("likelihood_sharpness", self.likelihood_sharpness),
+            ("likelihood_sharpness_per_s", self.likelihood_sharpness_per_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{n} {v} must be finite and not negative"));
@@ -125,6 +127,21 @@ impl ViewDirectionFilter {
         self.weights.resize(n, 1.0 / n as f64);
     }
 
+    /// Puts every particle around `centre` with a normal spread of `sigma` radians:
+    /// the view direction the self-localization's belief predicts, when that belief
+    /// has just been set (and may be wrong).
+    pub fn set_around(&mut self, centre: f64, sigma: f64) {
+        let n = self.params.particles;
+        let normal = Normal::new(0.0, sigma.max(1e-6)).ok();
+        self.azimuths.clear();
+        for _ in 0..n {
+            let d = normal.as_ref().map_or(0.0, |d| d.sample(&mut self.rng));
+            self.azimuths.push(wrap_two_pi(centre + d));
+        }
+        self.weights.clear();
+        self.weights.resize(n, 1.0 / n as f64);
+    }
+
     /// The particles' azimuths in `[0, 2π)`.
     pub fn azimuths(&self) -> &[f64] {
         &self.azimuths
@@ -135,9 +152,10 @@ impl ViewDirectionFilter {
         &self.weights
     }
 
-    /// Moves every particle by `view_motion` radians plus white noise.
-    pub fn predict(&mut self, view_motion: f64) {
-        let sigma = self.params.motion_noise_deg.to_radians();
+    /// Moves every particle by `view_motion` radians plus the white noise of
+    /// `dt` seconds.
+    pub fn predict(&mut self, view_motion: f64, dt: f64) {
+        let sigma = self.params.motion_noise_deg_per_sqrt_s.to_radians() * dt.max(0.0).sqrt();
         let noise = Normal::new(0.0, sigma.max(1e-12)).ok();
         for a in &mut self.azimuths {
             let n = match &noise {
@@ -150,10 +168,16 @@ impl ViewDirectionFilter {
 
     /// Weights the particles by the shift distances `distances[s]` (see
     /// [`crate::matching::shift_distances`]) of `tiles` perceived tiles relative to
-    /// the predicted view centre `predicted`, resamples and injects. Returns the
-    /// best shift, or `None` when no shift could be scored or the tiles are too few
-    /// (then nothing changes).
-    pub fn correct(&mut self, predicted: f64, distances: &[Option<f32>], tiles: usize) -> Option<i32> {
+    /// the predicted view centre `predicted` of a frame `dt` seconds after the
+    /// last, resamples and injects. Returns the best shift, or `None` when no
+    /// shift could be scored or the tiles are too few (then nothing changes).
+    pub fn correct(
+        &mut self,
+        predicted: f64,
+        distances: &[Option<f32>],
+        tiles: usize,
+        dt: f64,
+    ) -> Option<i32> {
         let columns = distances.len();
         if columns == 0 || tiles < self.params.min_tiles.max(1) {
             return None;
@@ -175,7 +199,8 @@ impl ViewDirectionFilter {
         let d_min = f64::from(best_d).max(1e-6);
         let width = TAU / columns as f64;
         let evidence = (tiles as f64 / self.params.full_evidence_tiles.max(1) as f64).min(1.0);
-        let lambda = self.params.likelihood_sharpness * evidence;
+        let dt = dt.max(0.0);
+        let lambda = self.params.likelihood_sharpness_per_s * dt * evidence;
         let d_at = |i: usize| distances[i % columns].map_or(unknown, f64::from);
         let mut total = 0.0;
         for (a, w) in self.azimuths.iter().zip(self.weights.iter_mut()) {
@@ -192,7 +217,7 @@ impl ViewDirectionFilter {
             self.weights.iter_mut().for_each(|w| *w /= total);
         }
         self.resample();
-        self.inject(predicted + best_shift as f64 * width, width);
+        self.inject(predicted + best_shift as f64 * width, width, dt);
         Some(if best_shift > columns / 2 {
             best_shift as i32 - columns as i32
         } else {
@@ -220,9 +245,10 @@ impl ViewDirectionFilter {
         self.weights.fill(step);
     }
 
-    fn inject(&mut self, centre: f64, width: f64) {
+    fn inject(&mut self, centre: f64, width: f64, dt: f64) {
         let n = self.azimuths.len();
-        let k = (self.params.injection_share * n as f64).round() as usize;
+        let share = 1.0 - (-self.params.injection_per_s * dt).exp();
+        let k = (share * n as f64).round() as usize;
         let spread = (self.params.injection_spread_columns * width).max(1e-12);
         let Ok(normal) = Normal::new(0.0, spread) else {
             return;
@@ -273,8 +299,8 @@ mod tests {
             })
             .collect();
         for _ in 0..30 {
-            f.predict(0.0);
-            assert_eq!(f.correct(0.3, &distances, 10), Some(18));
+            f.predict(0.0, 0.1);
+            assert_eq!(f.correct(0.3, &distances, 10, 0.1), Some(18));
         }
         let at_mirror = f.share_near(0.3 + 18.0 * width, 0.5);
         assert!(at_mirror > 0.8, "{at_mirror}");
@@ -295,8 +321,8 @@ mod tests {
         let converged = || {
             let mut f = ViewDirectionFilter::new(&FilterParams::default());
             for _ in 0..30 {
-                f.predict(0.0);
-                f.correct(0.0, &favouring(0), 10);
+                f.predict(0.0, 0.1);
+                f.correct(0.0, &favouring(0), 10, 0.1);
             }
             f
         };
@@ -306,16 +332,16 @@ mod tests {
             ..FilterParams::default()
         });
         let before = f.azimuths().to_vec();
-        assert_eq!(f.correct(0.0, &favouring(18), 2), None);
+        assert_eq!(f.correct(0.0, &favouring(18), 2, 0.1), None);
         assert_eq!(f.azimuths(), &before[..]);
         // Two tiles move the particles less than ten would.
         let mut two = converged();
         let mut ten = converged();
         for _ in 0..5 {
-            two.predict(0.0);
-            ten.predict(0.0);
-            two.correct(0.0, &favouring(18), 2);
-            ten.correct(0.0, &favouring(18), 10);
+            two.predict(0.0, 0.1);
+            ten.predict(0.0, 0.1);
+            two.correct(0.0, &favouring(18), 2, 0.1);
+            ten.correct(0.0, &favouring(18), 10, 0.1);
         }
         let (a, b) = (two.share_near(0.0, 0.5), ten.share_near(0.0, 0.5));
         assert!(a > b + 0.1, "two tiles {a}, ten tiles {b}");
@@ -325,18 +351,27 @@ mod tests {
     fn with_no_scored_shift_the_filter_is_left_as_it_was() {
         let mut f = ViewDirectionFilter::new(&FilterParams::default());
         let before = f.azimuths().to_vec();
-        assert_eq!(f.correct(0.0, &[None; 36], 10), None);
+        assert_eq!(f.correct(0.0, &[None; 36], 10, 0.1), None);
         assert_eq!(f.azimuths(), &before[..]);
+    }
+
+    #[test]
+    fn a_filter_set_around_a_view_centre_holds_all_its_particles_near_it() {
+        let mut f = ViewDirectionFilter::new(&FilterParams::default());
+        f.set_around(6.2, 0.05);
+        assert!(f.share_near(6.2, 0.2) > 0.99);
+        assert!(f.share_near(6.2 - PI, PI / 2.0) < 0.01);
+        assert_relative_eq!(f.weights().iter().sum::<f64>(), 1.0, epsilon = 1e-9);
     }
 
     #[test]
     fn motion_moves_every_particle_by_the_view_change() {
         let mut f = ViewDirectionFilter::new(&FilterParams {
-            motion_noise_deg: 0.0,
+            motion_noise_deg_per_sqrt_s: 0.0,
             ..FilterParams::default()
         });
         let before = f.azimuths().to_vec();
-        f.predict(0.5);
+        f.predict(0.5, 0.1);
         for (a, b) in before.iter().zip(f.azimuths()) {
             assert_relative_eq!(crate::frames::normalize_angle(b - a), 0.5, epsilon = 1e-9);
         }

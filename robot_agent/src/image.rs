@@ -90,7 +90,7 @@ impl<'a> YuyvImage<'a> {
 }
 
 /// An owned YUYV image.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
 pub struct YuyvBuffer {
     pub width: u32,
     pub height: u32,

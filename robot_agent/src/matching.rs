@@ -197,6 +197,7 @@ mod tests {
                 0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
             ],
             50.0,
+            true,
         );
         for kind in [
             DistanceKind::ShrunkChiSquare,
@@ -233,6 +234,7 @@ mod tests {
                     0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                 ],
                 50.0,
+                true,
             );
             let a = if i % 2 == 0 { 0.3 } else { 0.7 };
             unstable.update(
@@ -253,6 +255,7 @@ mod tests {
                     0.0,
                 ],
                 50.0,
+                true,
             );
         }
         let x = [

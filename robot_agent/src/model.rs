@@ -14,14 +14,21 @@ use crate::tiles::{TileId, TileParams};
 #[serde(deny_unknown_fields, default)]
 pub struct ModelParams {
     /// The paper's N: the weight of the old mean against one new perception. The
-    /// update uses `min(count, n)`, so the first perception is copied and the
-    /// first `n` are averaged exactly.
+    /// first perception of a tile is copied.
     pub n: f32,
+    /// Weigh the old mean by `min(count, n)` instead of `n`, so that the first
+    /// `n` perceptions are averaged exactly (this project's; the paper uses a
+    /// fixed `n` after the first copy, under which the first perception keeps a
+    /// weight of `n / (n + 1)` after the second).
+    pub ramp_up: bool,
 }
 
 impl Default for ModelParams {
     fn default() -> Self {
-        Self { n: 50.0 }
+        Self {
+            n: 50.0,
+            ramp_up: true,
+        }
     }
 }
 
@@ -45,9 +52,15 @@ impl Default for TileStats {
 }
 
 impl TileStats {
-    /// The paper's moving-average update with weight `n` for the old values.
-    pub fn update(&mut self, x: &Histogram, n_max: f32) {
-        let n = (self.count as f32).min(n_max);
+    /// The paper's moving-average update, equations (1) and (2), with weight `n`
+    /// for the old values: `min(count, n_max)` with `ramp_up`, else `n_max`; the
+    /// first perception is copied either way.
+    pub fn update(&mut self, x: &Histogram, n_max: f32, ramp_up: bool) {
+        let n = match (self.count, ramp_up) {
+            (0, _) => 0.0,
+            (c, true) => (c as f32).min(n_max),
+            (_, false) => n_max,
+        };
         let k = 1.0 / (n + 1.0);
         for b in 0..BINS {
             let d = self.mean[b] - x[b];
@@ -149,7 +162,7 @@ impl BackgroundModel {
     pub fn update(&mut self, percepts: &[Percept], params: &ModelParams) {
         for p in percepts {
             if let Some(t) = self.tiles.get_mut(usize::from(p.tile)) {
-                t.update(&p.histogram, params.n);
+                t.update(&p.histogram, params.n, params.ramp_up);
             }
         }
     }
@@ -325,7 +338,10 @@ mod tests {
     #[test]
     fn with_n_fixed_the_model_forgets_old_perceptions() {
         let mut m = BackgroundModel::new(&TileParams::default());
-        let p = ModelParams { n: 4.0 };
+        let p = ModelParams {
+            n: 4.0,
+            ramp_up: true,
+        };
         for _ in 0..10 {
             m.update(&[percept(0, one_hot(0))], &p);
         }
@@ -333,6 +349,23 @@ mod tests {
             m.update(&[percept(0, one_hot(5))], &p);
         }
         assert!(m.tile(0).mean[5] > 0.99);
+    }
+
+    #[test]
+    fn with_a_fixed_n_the_first_perception_is_copied_and_then_weighs_n_to_one() {
+        let mut m = BackgroundModel::new(&TileParams::default());
+        let p = ModelParams {
+            n: 4.0,
+            ramp_up: false,
+        };
+        m.update(&[percept(0, one_hot(0))], &p);
+        assert_relative_eq!(m.tile(0).mean[0], 1.0);
+        m.update(&[percept(0, one_hot(1))], &p);
+        // Equation (1) with N = 4: (4 * 1 + 0) / 5.
+        assert_relative_eq!(m.tile(0).mean[0], 0.8);
+        assert_relative_eq!(m.tile(0).mean[1], 0.2);
+        // Equation (2): (4 * 0 + 4/5 * 1) / 5.
+        assert_relative_eq!(m.tile(0).variance[0], 0.16);
     }
 
     #[test]

@@ -167,17 +167,49 @@ mod tests {
     }
 
     #[test]
-    fn the_paper_preset_differs_from_the_defaults_only_where_the_paper_does() {
+    fn the_paper_preset_turns_off_what_this_project_adds_and_keeps_the_rest() {
         let paper = RoomAwarenessParams::paper().unwrap();
         let default = RoomAwarenessParams::default();
+        // The paper's equations with a fixed N after the first copy.
+        assert!(!paper.model.ramp_up);
+        assert_eq!(paper.model.n, default.model.n);
+        // No prior, no photometric normalisation, no added gates.
         assert_eq!(paper.matching.distance, crate::matching::DistanceKind::ChiSquare);
-        assert!(!paper.controller.train_only_when_consistent);
         assert!(!paper.photometric.enabled);
+        let c = &paper.controller;
+        assert!(!c.train_only_when_consistent);
+        assert!(c.max_train_spread_m >= 1000.0);
+        assert_eq!(c.post_fall_pause_s, 0.0);
+        // A circular standard deviation is at most sqrt(-2 ln 1e-12) < 7.5.
+        assert!(c.max_command_heading_spread_rad > 7.5);
+        assert!(c.purge_min_reflection_share <= 0.01);
+        // Where the paper is silent, this project's values.
         assert_eq!(
-            (paper.tiles, paper.histogram),
-            (default.tiles.clone(), default.histogram.clone())
+            (paper.tiles, paper.histogram, paper.camera),
+            (
+                default.tiles.clone(),
+                default.histogram.clone(),
+                default.camera.clone()
+            )
         );
         assert_eq!(paper.filter, default.filter);
+        assert_eq!(paper.confidence, default.confidence);
+        assert_eq!(
+            (
+                c.flip_confidence,
+                c.purge_confidence,
+                c.min_lead,
+                c.hold_s,
+                c.cooldown_s
+            ),
+            (
+                default.controller.flip_confidence,
+                default.controller.purge_confidence,
+                default.controller.min_lead,
+                default.controller.hold_s,
+                default.controller.cooldown_s
+            )
+        );
     }
 
     #[test]

@@ -30,8 +30,10 @@ pub struct PhotometricParams {
     pub enabled: bool,
     /// Fewer green samples than this leave the correction as it was.
     pub min_samples: u32,
-    /// Share of the new measurement taken per frame (exponential smoothing).
-    pub smoothing: f64,
+    /// Time constant of the exponential smoothing of the measurements, seconds
+    /// (0: none); the same in time at any frame rate (0.28 s: 0.3 per frame at
+    /// 10 Hz).
+    pub time_constant_s: f64,
     /// Largest brightness ratio corrected, as a deviation from 1.
     pub max_gain_change: f64,
     /// Largest chroma offset corrected, levels.
@@ -43,7 +45,7 @@ impl Default for PhotometricParams {
         Self {
             enabled: true,
             min_samples: 12,
-            smoothing: 0.3,
+            time_constant_s: 0.28,
             max_gain_change: 0.4,
             max_chroma_shift: 24.0,
         }
@@ -53,8 +55,11 @@ impl Default for PhotometricParams {
 impl PhotometricParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         let bad = |m: String| Err(ParamError::Invalid(format!("photometric: {m}")));
-        if !(self.smoothing > 0.0 && self.smoothing <= 1.0) {
-            return bad(format!("smoothing {} must lie in (0, 1]", self.smoothing));
+        if !(self.time_constant_s.is_finite() && (0.0..=60.0).contains(&self.time_constant_s)) {
+            return bad(format!(
+                "time_constant_s {} must lie in [0, 60] (0: no smoothing)",
+                self.time_constant_s
+            ));
         }
         if !(0.0..0.9).contains(&self.max_gain_change) {
             return bad(format!(
@@ -186,9 +191,10 @@ impl CarpetTracker {
         Some(m)
     }
 
-    /// Moves the correction towards what `measured` says against `reference`.
-    /// Without either, the correction stays.
-    pub fn update(&mut self, reference: Option<[f32; 3]>, measured: Option<[f32; 3]>) -> Correction {
+    /// Moves the correction towards what `measured` (of a frame `dt` seconds
+    /// after the last) says against `reference`. Without either, the correction
+    /// stays.
+    pub fn update(&mut self, reference: Option<[f32; 3]>, measured: Option<[f32; 3]>, dt: f64) -> Correction {
         if !self.params.enabled {
             self.correction = Correction::IDENTITY;
             return self.correction;
@@ -206,7 +212,7 @@ impl CarpetTracker {
             cb_shift: f64::from(m[1] - r[1]).clamp(-c, c),
             cr_shift: f64::from(m[2] - r[2]).clamp(-c, c),
         };
-        let a = self.params.smoothing;
+        let a = crate::confidence::share_per_frame(dt, self.params.time_constant_s);
         let k = &mut self.correction;
         k.y_scale += a * (target.y_scale - k.y_scale);
         k.cb_shift += a * (target.cb_shift - k.cb_shift);
@@ -273,7 +279,7 @@ mod tests {
         let reference = Some([88.0, 106.0, 94.0]);
         let brighter = Some([96.8, 110.0, 93.0]);
         for _ in 0..40 {
-            t.update(reference, brighter);
+            t.update(reference, brighter, 0.1);
         }
         let c = t.correction();
         assert!((c.y_scale - 1.1).abs() < 1e-3, "{c:?}");
@@ -282,16 +288,16 @@ mod tests {
             "{c:?}"
         );
         // No reference: no correction.
-        assert_eq!(t.update(None, brighter), Correction::IDENTITY);
+        assert_eq!(t.update(None, brighter, 0.1), Correction::IDENTITY);
     }
 
     #[test]
     fn corrections_are_bounded() {
         let mut t = CarpetTracker::new(&PhotometricParams {
-            smoothing: 1.0,
+            time_constant_s: 0.0,
             ..PhotometricParams::default()
         });
-        let c = t.update(Some([88.0, 106.0, 94.0]), Some([250.0, 20.0, 120.0]));
+        let c = t.update(Some([88.0, 106.0, 94.0]), Some([250.0, 20.0, 120.0]), 0.1);
         assert_eq!(c.y_scale, 1.4);
         assert_eq!((c.cb_shift, c.cr_shift), (-24.0, 24.0));
     }

@@ -18,6 +18,15 @@ use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
 use crate::photometric::{CarpetTracker, Correction};
 
+/// The frame interval assumed for the first frame, seconds (a NAO's camera rate).
+const FIRST_FRAME_DT_S: f64 = 1.0 / 30.0;
+/// Frame intervals are taken within these bounds, seconds: a clock that jumps
+/// back or a long gap must not turn a frame into no evidence or all of it.
+const FRAME_DT_BOUNDS_S: [f64; 2] = [1e-3, 0.5];
+
+/// Least spread of the view-direction particles set from a new belief, radians.
+const RESET_MIN_SPREAD_RAD: f64 = 0.1;
+
 /// What one frame brings.
 #[derive(Clone, Copy, Debug)]
 pub struct FrameInput<'a> {
@@ -92,6 +101,8 @@ pub struct RoomAwareness {
     controller: BehaviourController,
     distances: Vec<Option<f32>>,
     last_head_yaw: Option<f64>,
+    /// Time of the last frame, seconds.
+    last_time: Option<f64>,
     was_fallen: bool,
     training_enabled: bool,
 }
@@ -111,6 +122,7 @@ impl RoomAwareness {
             controller: BehaviourController::new(&params.controller),
             distances: Vec::with_capacity(usize::from(params.tiles.columns)),
             last_head_yaw: None,
+            last_time: None,
             was_fallen: false,
             training_enabled: true,
         }
@@ -174,8 +186,15 @@ impl RoomAwareness {
         self.training_enabled = enabled;
     }
 
-    /// Processes one frame.
+    /// Processes one frame. Every rate-dependent step (motion noise, the
+    /// weight of the evidence, injection, smoothing) scales with the time since
+    /// the last frame, so the behaviour in time is the same at any frame rate.
     pub fn update(&mut self, input: &FrameInput<'_>) -> FrameOutput {
+        let dt = self
+            .last_time
+            .map_or(FIRST_FRAME_DT_S, |t| input.time - t)
+            .clamp(FRAME_DT_BOUNDS_S[0], FRAME_DT_BOUNDS_S[1]);
+        self.last_time = Some(input.time);
         let height = input.camera_height.unwrap_or(self.params.camera.height_m);
         let camera = camera_pose_at_height(
             &input.pose,
@@ -195,6 +214,13 @@ impl RoomAwareness {
             self.confidence.reset();
         }
         self.was_fallen = input.state.fallen;
+        // A self-localization set anew: the robot knows its view direction only
+        // through that belief, right or wrong.
+        if input.state.localization_reset {
+            let sigma = input.state.heading_spread.max(RESET_MIN_SPREAD_RAD);
+            self.filter.set_around(view_centre, sigma);
+            self.confidence.reset();
+        }
 
         // Motion: head and body rotation since the last frame, linearised at the
         // current view centre.
@@ -203,7 +229,7 @@ impl RoomAwareness {
         let rotation = input.odometry_rotation + yaw_change;
         let view_motion =
             normalize_angle(view_centre - cylinder_azimuth(position, heading - rotation, radius));
-        self.filter.predict(view_motion);
+        self.filter.predict(view_motion, dt);
 
         let mut out = FrameOutput {
             view_centre,
@@ -227,7 +253,7 @@ impl RoomAwareness {
         } else {
             None
         };
-        out.correction = self.carpet.update(self.model.carpet(), measured);
+        out.correction = self.carpet.update(self.model.carpet(), measured, dt);
         self.extractor.set_correction(out.correction);
         let percepts = self
             .extractor
@@ -240,8 +266,10 @@ impl RoomAwareness {
             percepts,
             &mut self.distances,
         );
-        out.best_shift = self.filter.correct(view_centre, &self.distances, out.percepts);
-        out.confidences = self.confidence.update(&self.filter, view_centre);
+        out.best_shift = self
+            .filter
+            .correct(view_centre, &self.distances, out.percepts, dt);
+        out.confidences = self.confidence.update(&self.filter, view_centre, dt);
         let half_turn = i32::from(self.params.tiles.columns / 2);
         let frame_margin = match (
             best_in_window(&self.distances, 0, 1),

@@ -1,6 +1,15 @@
-//! The paper's experiments (its Table 1) on the simulated world: a learning phase
-//! at the correct pose, then the self-localization set to the mirrored
-//! ("incorrect") pose, sides switched after half the trials, 200 s limit.
+//! The paper's experiments (its Table 1) on the simulated world, as the paper ran
+//! them: a robot with "a previously learned visual background model" is put on
+//! the default start position beside the field with its self-localization
+//! initialised with the opposite ("incorrect") pose; sides switched after half
+//! the trials; the background trained online throughout; 200 s limit.
+//!
+//! The model is learned earlier and elsewhere: the robot first walks a loop
+//! through the middle of the field, correctly localised, for
+//! [`Protocol::learn_s`]; then it is picked up and put down at the start
+//! position. Its room awareness is told only what the robot's software knows:
+//! that the self-localization was set, so its view-direction filter starts
+//! from the (wrong) belief, never from the truth.
 //!
 //! * test 1, [`Test::HeadOnly`]: the robot beside the field moves only its head;
 //! * test 2, [`Test::Walking`]: it walks from one penalty position to the other and
@@ -90,7 +99,8 @@ impl Test {
 /// Settings of the protocol.
 #[derive(Clone, Debug)]
 pub struct Protocol {
-    /// Learning time at the correct pose, seconds.
+    /// Learning time elsewhere (walking [`LEARNING_LOOP`], correctly
+    /// localised), seconds.
     pub learn_s: f64,
     /// Time limit after the mirroring, seconds.
     pub limit_s: f64,
@@ -106,7 +116,7 @@ pub struct Protocol {
 impl Default for Protocol {
     fn default() -> Self {
         Self {
-            learn_s: 20.0,
+            learn_s: 60.0,
             limit_s: 200.0,
             settle_s: 20.0,
             correct_m: 0.5,
@@ -148,6 +158,21 @@ pub fn start_pose(index: usize, trials: usize) -> RobotPose {
     }
 }
 
+/// Where the robot learns the model before the test (team frame): it starts at
+/// the first point, facing +x, and walks to the others in turn, through the
+/// middle of the field, away from the start positions of the test.
+pub const LEARNING_LOOP: [[f64; 2]; 5] = [[-1.5, -1.0], [1.5, -1.0], [1.5, 1.0], [-1.5, 1.0], [-1.5, -1.0]];
+
+/// The learning run's start pose.
+pub fn learning_start() -> RobotPose {
+    RobotPose::new(LEARNING_LOOP[0][0], LEARNING_LOOP[0][1], 0.0)
+}
+
+/// The learning run's plan.
+pub fn learning_plan() -> Plan {
+    Plan::Route(LEARNING_LOOP[1..].to_vec())
+}
+
 /// The world of trial `index` of a run on `world`: its own seed.
 pub fn trial_world(world: &WorldParams, index: usize) -> WorldParams {
     WorldParams {
@@ -156,8 +181,9 @@ pub fn trial_world(world: &WorldParams, index: usize) -> WorldParams {
     }
 }
 
-/// The world of trial `index` of `trials` with its one robot, at its start pose
-/// beside the field (returned too), its room awareness as given.
+/// The world of trial `index` of `trials` with its one robot at the start of
+/// its learning loop, its room awareness as given, and the test's start pose
+/// beside the field.
 pub fn single_robot_world(
     world: &WorldParams,
     venue: &Venue,
@@ -172,9 +198,9 @@ pub fn single_robot_world(
         &[RobotSetup {
             team: 0,
             player: 1,
-            start,
-            believed_start: start,
-            plan: Plan::Stand,
+            start: learning_start(),
+            believed_start: learning_start(),
+            plan: learning_plan(),
             awareness,
             accidents: false,
         }],
@@ -182,19 +208,19 @@ pub fn single_robot_world(
     (world, start)
 }
 
-/// The protocol's mirroring of robot 0, which started at `start`: its
-/// self-localization is set to the mirrored pose; in the walking test it then
-/// walks, in the frame of its belief, from the penalty position of the half it
-/// believes it is in to the other and back.
+/// The protocol's start of the test for robot 0: put down at `start` with its
+/// self-localization initialised with the mirrored pose; in the walking test it
+/// then walks, in the frame of its belief, from the penalty position of the half
+/// it believes it is in to the other and back.
 pub fn mirror_robot(world: &mut World, test: Test, start: RobotPose) {
-    let near = [start.mirrored().x().signum() * dims::PENALTY_MARK_X, 0.0];
+    let believed = start.mirrored();
+    let near = [believed.x().signum() * dims::PENALTY_MARK_X, 0.0];
     let far = [-near[0], 0.0];
-    if let Some(r) = world.robot_mut(0) {
-        r.mislocalize();
-        if test == Test::Walking {
-            r.plan = Plan::Route(vec![near, far, near]);
-        }
-    }
+    let plan = match test {
+        Test::HeadOnly => Plan::Stand,
+        Test::Walking => Plan::Route(vec![near, far, near]),
+    };
+    world.place(0, start, believed, plan);
 }
 
 /// Runs trial `index` of `trials` with the room awareness (if any) in the world.
@@ -218,10 +244,11 @@ pub fn run_trial(
 }
 
 /// Runs trial `index` of `trials` of [`Mode::Team`]: the robot under test (player
-/// 2) and four teammates standing at their kick-off positions, all learning, each
-/// with its room awareness in a robot agent, a team server, over Zenoh in
-/// lock-step. The ball lies in the half of the robot under test, away from the
-/// centre, where most teammates see it. Only the robot under test is mislocalised.
+/// 2, learning on its loop first) and four teammates standing at their kick-off
+/// positions, all learning, each with its room awareness in a robot agent, a
+/// team server, over Zenoh in lock-step. The ball lies in the half of the robot
+/// under test, away from the centre, where most teammates see it. Only the robot
+/// under test is put down mislocalised.
 pub fn run_team_trial(
     test: Test,
     protocol: &Protocol,
@@ -234,9 +261,9 @@ pub fn run_team_trial(
     let mut setups = vec![RobotSetup {
         team: 0,
         player: 2,
-        start,
-        believed_start: start,
-        plan: Plan::Stand,
+        start: learning_start(),
+        believed_start: learning_start(),
+        plan: learning_plan(),
         awareness: Awareness::Remote,
         accidents: false,
     }];
@@ -261,9 +288,10 @@ pub fn run_team_trial(
     Ok(outcome)
 }
 
-/// The protocol on a world whose robot 0 is the robot under test, started at
-/// `start`: learning, mirroring, then until the pose has been right for
-/// `settle_s` or the limit; `step` advances the world by a tick.
+/// The protocol on a world whose robot 0 is the robot under test, at the start
+/// of its learning loop: learning, then put down at `start` mislocalised, then
+/// until the pose has been right for `settle_s` or the limit; `step` advances
+/// the world by a tick.
 fn score_trial<E>(
     test: Test,
     protocol: &Protocol,

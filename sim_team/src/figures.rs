@@ -1,7 +1,7 @@
 //! The pictures of docs/how-it-works.md, like the paper's figures, from simulated trials
-//! of the paper's protocol (`sim_team figures`): one robot beside the field
-//! learns the hall at its correct pose, then its self-localization is set to the
-//! mirrored pose.
+//! of the paper's protocol (`sim_team figures`): one robot learns the hall on
+//! a loop through the middle of the field, correctly localised, then it is put
+//! down beside the field with its self-localization set to the mirrored pose.
 //!
 //! * `confidence_head_only` (PNG, SVG): the confidences and commands of a
 //!   head-only trial with this project's defaults (Fig. 5);
@@ -46,7 +46,7 @@ pub struct FigureSettings {
 impl Default for FigureSettings {
     fn default() -> Self {
         Self {
-            learn_s: 20.0,
+            learn_s: 60.0,
             after_s: 15.0,
             after_walking_s: 40.0,
             shown_before_s: 5.0,

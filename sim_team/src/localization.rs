@@ -150,12 +150,19 @@ pub struct LocalizationParams {
     pub particles: usize,
     /// Odometry noise: share of the distance walked, and radians per radian turned.
     pub odometry_noise: [f64; 2],
-    /// Noise added per update, metres and radians.
+    /// Noise added as a random walk, metres and radians per square root of a
+    /// second (an update `dt` after the last adds `diffusion · √dt`).
     pub diffusion: [f64; 2],
     /// Measurement standard deviation of a percept, metres.
     pub sigma: f64,
     /// Share of particles replaced at random when the percepts fit badly.
     pub sensor_reset_share: f64,
+    /// Share of particles a reset (start, placement) spreads over the whole
+    /// field instead of around the poses it is given, as particle-filter
+    /// localizations keep some for what the reset did not name. Those that happen
+    /// to lie near the true pose of a robot set to the wrong one can grow into the
+    /// second cluster a room awareness's *purge reflection* removes.
+    pub reset_uniform_share: f64,
     pub seed: u64,
 }
 
@@ -164,9 +171,10 @@ impl Default for LocalizationParams {
         Self {
             particles: 200,
             odometry_noise: [0.1, 0.1],
-            diffusion: [0.01, 0.01],
+            diffusion: [0.0316, 0.0316],
             sigma: 0.25,
             sensor_reset_share: 0.02,
+            reset_uniform_share: 0.1,
             seed: 1,
         }
     }
@@ -188,7 +196,8 @@ pub struct Summary {
     pub spread: f64,
     /// Share of particles nearer the mirrored estimate than the estimate.
     pub reflection_share: f64,
-    /// Circular standard deviation of the particles' headings, radians.
+    /// Circular standard deviation of the headings of the particles nearer the
+    /// estimate than its mirror, radians.
     pub heading_spread: f64,
 }
 
@@ -203,6 +212,9 @@ pub struct MonteCarloLocalization {
     line_map: &'static LineDistanceMap,
     features: Vec<(Feature, Vec<[f64; 2]>)>,
     fit: f64,
+    /// Resets so far (the start is one): what the robot's software tells the
+    /// room awareness, which cannot tell a reset from a motion otherwise.
+    resets: u64,
     /// The estimate of the current particles, once computed.
     cached: std::cell::Cell<Option<RobotPose>>,
 }
@@ -227,6 +239,7 @@ impl MonteCarloLocalization {
             .map(|k| (k, feature_positions(k)))
             .collect(),
             fit: 1.0,
+            resets: 0,
             cached: std::cell::Cell::new(None),
         };
         s.reset_to(pose, 0.05, 0.05);
@@ -246,10 +259,16 @@ impl MonteCarloLocalization {
         if poses.is_empty() {
             return;
         }
+        self.resets += 1;
         let pos = Normal::new(0.0, spread_m.max(1e-9)).ok();
         let rot = Normal::new(0.0, spread_rad.max(1e-9)).ok();
         self.particles.clear();
-        for i in 0..n {
+        let uniform = (self.params.reset_uniform_share.clamp(0.0, 1.0) * n as f64).round() as usize;
+        for _ in 0..uniform.min(n) {
+            let p = self.random_particle(n);
+            self.particles.push(p);
+        }
+        for i in 0..n - uniform.min(n) {
             let pose = poses[i % poses.len()];
             let (dx, dy, dt) = match (&pos, &rot) {
                 (Some(p), Some(r)) => (
@@ -268,11 +287,13 @@ impl MonteCarloLocalization {
         }
     }
 
-    /// Moves every particle by the odometry `(forward, left, turn)` in the robot frame.
-    pub fn predict(&mut self, forward: f64, left: f64, turn: f64) {
+    /// Moves every particle by the odometry `(forward, left, turn)` in the robot
+    /// frame, `dt` seconds after the last update.
+    pub fn predict(&mut self, forward: f64, left: f64, turn: f64, dt: f64) {
         self.cached.set(None);
         let [kd, kt] = self.params.odometry_noise;
-        let [dm, dr] = self.params.diffusion;
+        let root = dt.max(0.0).sqrt();
+        let [dm, dr] = self.params.diffusion.map(|d| d * root);
         let dist = forward.hypot(left);
         let pos = Normal::new(0.0, (kd * dist + dm).max(1e-9)).ok();
         let rot = Normal::new(0.0, (kt * turn.abs() + dr).max(1e-9)).ok();
@@ -342,16 +363,26 @@ impl MonteCarloLocalization {
             let k = (self.params.sensor_reset_share * n as f64).ceil() as usize;
             for _ in 0..k {
                 let i = self.rng.random_range(0..n);
-                self.particles[i] = Particle {
-                    x: self.rng.random_range(-dims::HALF_LENGTH..dims::HALF_LENGTH),
-                    y: self
-                        .rng
-                        .random_range(-dims::HALF_WIDTH - 0.5..dims::HALF_WIDTH + 0.5),
-                    theta: self.rng.random_range(-PI..PI),
-                    w: 1.0 / n as f64,
-                };
+                self.particles[i] = self.random_particle(n);
             }
         }
+    }
+
+    /// A particle anywhere on the field (and a little beside it), any heading.
+    fn random_particle(&mut self, n: usize) -> Particle {
+        Particle {
+            x: self.rng.random_range(-dims::HALF_LENGTH..dims::HALF_LENGTH),
+            y: self
+                .rng
+                .random_range(-dims::HALF_WIDTH - 0.5..dims::HALF_WIDTH + 0.5),
+            theta: self.rng.random_range(-PI..PI),
+            w: 1.0 / n as f64,
+        }
+    }
+
+    /// How often the localization was set or reset (the start counts).
+    pub fn resets(&self) -> u64 {
+        self.resets
     }
 
     fn resample(&mut self) {
@@ -449,19 +480,25 @@ impl MonteCarloLocalization {
         let mut near_mirror = 0usize;
         let (mut ss, mut sc) = (0.0, 0.0);
         for p in &self.particles {
-            ss += p.theta.sin();
-            sc += p.theta.cos();
             let d = (p.x - estimate.x()).hypot(p.y - estimate.y());
             var += d * d;
-            near_mirror += usize::from((p.x - m.x()).hypot(p.y - m.y()) < d);
+            let mirrored = (p.x - m.x()).hypot(p.y - m.y()) < d;
+            near_mirror += usize::from(mirrored);
+            // The heading spread is the estimate's own: a second cluster at the
+            // mirror (heading turned by π) is the reflection share's to tell.
+            if !mirrored {
+                ss += p.theta.sin();
+                sc += p.theta.cos();
+            }
         }
         let n = self.particles.len() as f64;
+        let own = (n - near_mirror as f64).max(1.0);
         Summary {
             estimate,
             spread: (var / n).sqrt(),
             reflection_share: near_mirror as f64 / n,
             // sqrt(−2 ln R) with R the mean resultant length.
-            heading_spread: (-2.0 * (ss.hypot(sc) / n).clamp(1e-12, 1.0).ln()).sqrt(),
+            heading_spread: (-2.0 * (ss.hypot(sc) / own).clamp(1e-12, 1.0).ln()).sqrt(),
         }
     }
 }
@@ -553,9 +590,28 @@ mod tests {
     fn a_reset_to_two_hypotheses_splits_the_particles_between_them() {
         let a = RobotPose::new(-3.2, 3.5, -PI / 2.0);
         let b = RobotPose::new(-3.2, -3.5, PI / 2.0);
-        let mut mcl = MonteCarloLocalization::new(&LocalizationParams::default(), a);
+        let params = LocalizationParams {
+            reset_uniform_share: 0.0,
+            ..LocalizationParams::default()
+        };
+        let mut mcl = MonteCarloLocalization::new(&params, a);
         mcl.reset_to_any(&[a, b], 0.01, 0.01);
         let near_a = mcl.particles.iter().filter(|p| p.y > 0.0).count();
         assert_eq!(near_a, mcl.particles.len() / 2);
+        assert_eq!(mcl.resets(), 2);
+    }
+
+    #[test]
+    fn a_reset_spreads_its_uniform_share_over_the_whole_field() {
+        let a = RobotPose::new(-3.2, 3.5, -PI / 2.0);
+        let mcl = MonteCarloLocalization::new(&LocalizationParams::default(), a);
+        let far = mcl
+            .particles
+            .iter()
+            .filter(|p| (p.x - a.x()).hypot(p.y - a.y()) > 1.0)
+            .count();
+        // 10 % spread over the field; a few of those land near the pose.
+        assert!((14..=20).contains(&far), "{far} of {}", mcl.particles.len());
+        assert_eq!(mcl.resets(), 1);
     }
 }

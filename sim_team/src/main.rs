@@ -174,9 +174,11 @@ enum Cmd {
     },
     /// Runs the paper's experiments (its Table 1) with the modes side by side.
     ///
-    /// Protocol: a learning phase at the correct pose beside the field, then the
-    /// self-localization is set to the mirrored pose; sides switch after half the
-    /// trials; 200 s limit. Test 1 (head-only): the robot moves only its head.
+    /// Protocol: the robot first learns the hall elsewhere (60 s walking a loop
+    /// through the middle of the field, correctly localised), then it is put down
+    /// at the start position beside the field with its self-localization set to
+    /// the mirrored pose, learning online on; sides switch after half the trials;
+    /// 200 s limit. Test 1 (head-only): the robot moves only its head.
     /// Test 2 (walking): it walks from one penalty position to the other and back
     /// on its own localization. A pose is correct within 0.5 m and 30°.
     ///

@@ -165,7 +165,7 @@ mod tests {
                 truth.y() + s * fwd,
                 normalize_angle(truth.theta() + turn),
             );
-            mcl.predict(fwd * 1.05, 0.0, turn * 0.95);
+            mcl.predict(fwd * 1.05, 0.0, turn * 0.95, 0.1);
             let yaw = 1.0 * (k as f64 * 0.05).sin();
             perceive(&params, &truth, yaw, &[], &mut rng, &mut percepts);
             mcl.correct(&percepts);

@@ -316,7 +316,10 @@ pub fn frame_message(f: &SensorFrame) -> FrameInputMsg {
         heading_spread: f.heading_spread.clamp(0.0, 100.0) as f32,
         head_yaw: f.head.yaw as f32,
         head_pitch: f.head.pitch as f32,
-        odometry_rotation: 0.0,
+        odometry_rotation: f.odometry_rotation as f32,
+        torso_roll: f.torso.roll as f32,
+        torso_pitch: f.torso.pitch as f32,
+        localization_reset: f.localization_reset,
         fallen: f.fallen,
         penalised: f.penalised,
         occluders: f.occluders.iter().take(64).map(rect).collect(),
@@ -561,8 +564,8 @@ impl TeamLink {
     pub fn exchange(&mut self, frames: &[SensorFrame]) -> anyhow::Result<Vec<RemoteAnswer>> {
         let mut waiting: BTreeMap<(u8, u8), (usize, u64)> = BTreeMap::new();
         let patience = self.options.patience;
-        let mut sent: Vec<(String, Vec<u8>)> = Vec::with_capacity(frames.len());
-        let now = wall_ms();
+        // Each frame to send: key, sender, capture time (ms) and message.
+        let mut sent: Vec<(String, (u8, u8), u64, FrameInputMsg)> = Vec::with_capacity(frames.len());
         for f in frames {
             let team = self.number(f.team);
             if !self.running.contains(&(team, f.player)) {
@@ -570,20 +573,26 @@ impl TeamLink {
             }
             waiting.insert((team, f.player), (f.robot, f.tick));
             let key = keys::robot(team, f.player, RobotTopic::Input);
-            let sealer = self
-                .sealers
+            self.sealers
                 .entry((team, f.player))
                 .or_insert_with(|| Sealer::insecure(team, f.player));
-            let bytes = sealer
-                .seal(
-                    &key,
-                    (f.time * 1000.0).round() as u64,
-                    now,
-                    Body::FrameInput(frame_message(f)),
-                )
-                .context("encoding a frame")?;
-            sent.push((key, bytes));
+            sent.push((
+                key,
+                (team, f.player),
+                (f.time * 1000.0).round() as u64,
+                frame_message(f),
+            ));
         }
+        // Sealed anew every time it goes out: a receiver refuses the same sealed
+        // bytes twice (a replay), so a frame sent again needs a new sequence.
+        let sealers = &mut self.sealers;
+        let mut seal = |key: &str, sender: (u8, u8), time_ms: u64, msg: &FrameInputMsg| {
+            sealers
+                .get_mut(&sender)
+                .ok_or_else(|| anyhow!("no sealer for {key}"))?
+                .seal(key, time_ms, wall_ms(), Body::FrameInput(msg.clone()))
+                .context("encoding a frame")
+        };
         for &t in &self.options.team_numbers {
             let server = self.keys.as_ref().and_then(|k| k.servers.get(&t));
             self.openers
@@ -608,8 +617,8 @@ impl TeamLink {
                     .with_context(|| format!("publishing on {key} timed out"))?
                     .map_err(z)
             };
-            for (key, bytes) in &sent {
-                publish(key.clone(), bytes.clone()).await?;
+            for (key, sender, time_ms, msg) in &sent {
+                publish(key.clone(), seal(key, *sender, *time_ms, msg)?).await?;
             }
             let mut answers = Vec::with_capacity(waiting.len());
             let deadline = tokio::time::Instant::now() + patience;
@@ -628,9 +637,9 @@ impl TeamLink {
                     // An agent restarted or a link dropped the frame or its answer:
                     // the frame again (an agent answers a repeated tick without
                     // processing it twice).
-                    for (key, bytes) in &sent {
-                        if keys::parse_robot(key).is_some_and(|(t, p, _)| waiting.contains_key(&(t, p))) {
-                            publish(key.clone(), bytes.clone()).await?;
+                    for (key, sender, time_ms, msg) in &sent {
+                        if waiting.contains_key(sender) {
+                            publish(key.clone(), seal(key, *sender, *time_ms, msg)?).await?;
                         }
                     }
                     continue;

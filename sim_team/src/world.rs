@@ -60,6 +60,52 @@ impl Disturbances {
     };
 }
 
+/// What a real robot's own sensors get wrong, none of it known to the room
+/// awareness: joint angles read with noise and a delay against the image,
+/// the torso swaying while walking (read by the inertial unit with noise), and
+/// each robot's camera mounted a little off its nominal pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorErrors {
+    /// Standard deviation of the head joint angles as read, radians.
+    pub head_noise_rad: f64,
+    /// How much older the joint angles are than the image, seconds.
+    pub head_latency_s: f64,
+    /// Standard deviation of each robot's fixed camera offsets (yaw, pitch and
+    /// roll), radians: its calibration error.
+    pub calibration_rad: f64,
+    /// Torso roll and pitch amplitudes while walking, radians, at `sway_hz`.
+    pub sway_rad: [f64; 2],
+    pub sway_hz: f64,
+    /// Standard deviation of the torso tilt as the inertial unit reads it, radians.
+    pub imu_noise_rad: f64,
+}
+
+impl SensorErrors {
+    /// Sensors that read the truth (for tests of the room awareness itself).
+    pub const NONE: Self = Self {
+        head_noise_rad: 0.0,
+        head_latency_s: 0.0,
+        calibration_rad: 0.0,
+        sway_rad: [0.0, 0.0],
+        sway_hz: 2.0,
+        imu_noise_rad: 0.0,
+    };
+    /// A NAO's: joint angles to 0.3°, 30 ms older than the image; cameras off
+    /// by 1° per axis; 2.5° of roll and 1° of pitch at 2 Hz while walking, read
+    /// to 0.5°.
+    pub const NAO: Self = Self {
+        head_noise_rad: 0.3 * std::f64::consts::PI / 180.0,
+        head_latency_s: 0.03,
+        calibration_rad: 1.0 * std::f64::consts::PI / 180.0,
+        sway_rad: [
+            2.5 * std::f64::consts::PI / 180.0,
+            1.0 * std::f64::consts::PI / 180.0,
+        ],
+        sway_hz: 2.0,
+        imu_noise_rad: 0.5 * std::f64::consts::PI / 180.0,
+    };
+}
+
 /// Settings of the world.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WorldParams {
@@ -83,6 +129,10 @@ pub struct WorldParams {
     pub penalties_per_minute: f64,
     pub penalty_s: f64,
     pub disturbances: Disturbances,
+    /// What the robots' own sensors get wrong.
+    pub sensors: SensorErrors,
+    /// Simulated time at the start, seconds (the lighting drifts with it).
+    pub start_time_s: f64,
     pub localization: LocalizationParams,
     pub perception: PerceptionParams,
     pub seed: u64,
@@ -103,6 +153,8 @@ impl Default for WorldParams {
             penalties_per_minute: 0.0,
             penalty_s: 45.0,
             disturbances: Disturbances::NONE,
+            sensors: SensorErrors::NAO,
+            start_time_s: 0.0,
             localization: LocalizationParams::default(),
             perception: PerceptionParams::default(),
             seed: 1,
@@ -229,6 +281,18 @@ pub struct SimRobot {
     /// room awareness runs.
     pub confidences: Option<[f64; 2]>,
     pub stats: RobotStats,
+    /// The head joint angles and the torso tilt as the robot's own sensors read
+    /// them (what its room awareness gets).
+    pub measured_head: HeadAngles,
+    pub measured_torso: TorsoTilt,
+    /// The true torso tilt (swaying while walking).
+    torso: TorsoTilt,
+    /// This robot's camera mounting error: yaw, pitch, roll offsets, radians.
+    camera_offset: [f64; 3],
+    /// The body rotation odometry reported in the last tick, radians.
+    odometry_turn: f64,
+    /// Localization resets already told to the room awareness.
+    resets_told: u64,
     accidents: bool,
     route_next: usize,
     head_phase: f64,
@@ -297,9 +361,56 @@ impl SimRobot {
     }
 
     /// Sets the self-localization to the mirrored pose (the paper's "incorrect"
-    /// initial pose).
+    /// initial pose). Its software knows it was set, not that it is wrong.
     pub fn mislocalize(&mut self) {
         self.localization.reset_to(self.truth.mirrored(), 0.05, 0.05);
+    }
+
+    /// Whether the self-localization was set or reset since the last frame: what
+    /// the robot's software tells its room awareness.
+    fn take_reset(&mut self) -> bool {
+        let resets = self.localization.resets();
+        let reset = resets != self.resets_told;
+        self.resets_told = resets;
+        reset
+    }
+
+    /// Robot `i`'s frame for its room awareness, built from its sensors and its
+    /// self-localization's belief only: `image` and `occluders` as its camera and
+    /// obstacle detection give them, `ball` as it sees it.
+    #[allow(clippy::too_many_arguments)]
+    fn frame(
+        &mut self,
+        i: usize,
+        t: f64,
+        tick: u64,
+        image: YuyvBuffer,
+        occluders: Vec<PixelRect>,
+        ball: Option<BallSeen>,
+        fallen: bool,
+        penalised: bool,
+    ) -> SensorFrame {
+        let belief = self.localization.summary();
+        SensorFrame {
+            robot: i,
+            team: self.team,
+            player: self.player,
+            time: t,
+            tick,
+            image,
+            estimate: belief.estimate,
+            spread: belief.spread,
+            reflection_share: belief.reflection_share,
+            heading_spread: belief.heading_spread,
+            head: self.measured_head,
+            torso: self.measured_torso,
+            odometry_rotation: self.odometry_turn,
+            localization_reset: self.take_reset(),
+            fallen,
+            penalised,
+            occluders,
+            ball,
+        }
     }
 }
 
@@ -377,6 +488,15 @@ impl World {
                     },
                     s.believed_start,
                 );
+                let e = &params.sensors;
+                let offset = Normal::new(0.0, e.calibration_rad.max(1e-12)).ok();
+                let mut off = || {
+                    offset
+                        .as_ref()
+                        .filter(|_| e.calibration_rad > 0.0)
+                        .map_or(0.0, |n| n.sample(&mut rng))
+                };
+                let camera_offset = [off(), off(), off()];
                 let awareness = match &s.awareness {
                     Awareness::Local(p) => {
                         let mut p = p.as_ref().clone();
@@ -398,6 +518,12 @@ impl World {
                     last_output: None,
                     confidences: None,
                     stats: RobotStats::default(),
+                    measured_head: head_scan(0.0),
+                    measured_torso: TorsoTilt::default(),
+                    torso: TorsoTilt::default(),
+                    camera_offset,
+                    odometry_turn: 0.0,
+                    resets_told: 0,
                     accidents: s.accidents,
                     route_next: 0,
                     head_phase: rng.random_range(0.0..6.0),
@@ -415,7 +541,7 @@ impl World {
             ball: [0.0, 0.0],
             ball_velocity: [0.0, 0.0],
             score: [0, 0],
-            time: 0.0,
+            time: params.start_time_s,
             tick: 0,
             events: Vec::new(),
             image: YuyvBuffer {
@@ -478,6 +604,19 @@ impl World {
     pub fn bench(&mut self, i: usize, back_at: f64) {
         if let Some(r) = self.robots.get_mut(i) {
             r.activity = Activity::Penalised { back_at };
+        }
+    }
+
+    /// Picks robot `i` up and puts it down at `truth` (team frame), playing, its
+    /// self-localization set to `believed` (its software is told where it was
+    /// put, rightly or not), its plan `plan`.
+    pub fn place(&mut self, i: usize, truth: RobotPose, believed: RobotPose, plan: Plan) {
+        if let Some(r) = self.robots.get_mut(i) {
+            r.truth = truth;
+            r.localization.reset_to(believed, 0.05, 0.05);
+            r.activity = Activity::Playing;
+            r.plan = plan;
+            r.route_next = 0;
         }
     }
 
@@ -616,8 +755,10 @@ impl World {
                 });
             }
             Activity::Penalised { .. } => {
-                // An agent learns of the penalty from its frames.
-                return r.remote.then(|| blank_frame(r, i, t, self.tick, &p, false, true));
+                // The room awareness learns of the penalty from its frames.
+                r.odometry_turn = 0.0;
+                let frame = blank_frame(r, i, t, self.tick, &p, false, true);
+                return self.awareness_step(i, frame);
             }
             Activity::Fallen {
                 get_up_at,
@@ -628,8 +769,9 @@ impl World {
                     r.truth.y(),
                     normalize_angle(r.truth.theta() + heading_change),
                 );
-                // The robot's own software forgets its heading when it gets up.
-                r.localization.reset_orientation();
+                // The self-localization is not told how the heading changed: it
+                // keeps its old one until its percepts or the room awareness's
+                // *reset orientation* say otherwise.
                 r.activity = Activity::Playing;
                 self.events.push(Event {
                     time: t,
@@ -655,7 +797,9 @@ impl World {
                         robot: i,
                         kind: EventKind::Penalised,
                     });
-                    return r.remote.then(|| blank_frame(r, i, t, self.tick, &p, false, true));
+                    r.odometry_turn = 0.0;
+                    let frame = blank_frame(r, i, t, self.tick, &p, false, true);
+                    return self.awareness_step(i, frame);
                 }
                 if r.rng.random::<f64>() < p.falls_per_minute / 60.0 * dt {
                     r.fall(t, &p);
@@ -720,7 +864,8 @@ impl World {
             let y = (r.truth.y() + s * f).clamp(-dims::CARPET_HALF_WIDTH, dims::CARPET_HALF_WIDTH);
             r.truth = RobotPose::new(x, y, normalize_angle(r.truth.theta() + dtheta));
         }
-        r.localization.predict(forward, 0.0, turn);
+        r.localization.predict(forward, 0.0, turn, dt);
+        r.odometry_turn = turn;
 
         // Kicking: towards the opponent goal as the robot believes it to be.
         if is_striker && !fallen && ball_rel.norm() < 0.25 && t >= r.kick_ready_at {
@@ -735,10 +880,39 @@ impl World {
             r.kick_ready_at = t + 1.0;
         }
 
-        // Head and camera.
+        // Head and camera: the truth, and what the joint sensors and the inertial
+        // unit read.
         r.head = head_scan(t + r.head_phase);
         let yaw_rate = ((r.head.yaw - r.last_yaw) / dt).abs() + (turn / dt).abs();
         r.last_yaw = r.head.yaw;
+        let e = p.sensors;
+        let walking = forward != 0.0 || turn != 0.0;
+        let w = TAU * e.sway_hz * t;
+        r.torso = if walking && !fallen {
+            TorsoTilt {
+                roll: e.sway_rad[0] * w.sin(),
+                pitch: e.sway_rad[1] * (2.0 * w).sin(),
+            }
+        } else {
+            TorsoTilt::default()
+        };
+        let mut noise = |sigma: f64| {
+            Normal::new(0.0, sigma)
+                .ok()
+                .filter(|_| sigma > 0.0)
+                .map_or(0.0, |n| n.sample(&mut r.rng))
+        };
+        let read = head_scan(t + r.head_phase - e.head_latency_s);
+        let (hy, hp) = (noise(e.head_noise_rad), noise(e.head_noise_rad));
+        let (tr, tp) = (noise(e.imu_noise_rad), noise(e.imu_noise_rad));
+        r.measured_head = HeadAngles {
+            yaw: read.yaw + hy,
+            pitch: read.pitch + hp,
+        };
+        r.measured_torso = TorsoTilt {
+            roll: r.torso.roll + tr,
+            pitch: r.torso.pitch + tp,
+        };
 
         // Percepts and self-localization.
         if !fallen {
@@ -767,76 +941,84 @@ impl World {
             }
             return None;
         }
-        let world_pose = to_world(r.team, r.truth);
-        let camera = camera_pose(&world_pose, r.head, TorsoTilt::default(), &p.camera);
-        self.occluders.clear();
-        let belief = r.localization.summary();
-        if !fallen {
-            let view = View {
-                renderer: &mut self.renderer,
-                venue: &self.venue,
-                bodies: &self.bodies,
-                visible: &mut self.visible,
-                occluders: &mut self.occluders,
-            };
-            view.render(
-                &p.disturbances,
-                &camera,
-                i,
-                ball_world,
-                t,
-                self.tick,
-                yaw_rate,
-                &mut self.image,
-            );
+        if fallen {
+            let frame = blank_frame(r, i, t, self.tick, &p, true, false);
+            return self.awareness_step(i, frame);
         }
+        // The camera where it truly is: the robot's pose, its true head angles,
+        // its swaying torso and its mounting error.
+        let world_pose = to_world(r.team, r.truth);
+        let o = r.camera_offset;
+        let camera = camera_pose(
+            &world_pose,
+            HeadAngles {
+                yaw: r.head.yaw + o[0],
+                pitch: r.head.pitch + o[1],
+            },
+            TorsoTilt {
+                roll: r.torso.roll + o[2],
+                pitch: r.torso.pitch,
+            },
+            &p.camera,
+        );
+        self.occluders.clear();
+        let view = View {
+            renderer: &mut self.renderer,
+            venue: &self.venue,
+            bodies: &self.bodies,
+            visible: &mut self.visible,
+            occluders: &mut self.occluders,
+        };
+        view.render(
+            &p.disturbances,
+            &camera,
+            i,
+            ball_world,
+            t,
+            self.tick,
+            yaw_rate,
+            &mut self.image,
+        );
+        let hfov = self.renderer.intrinsics().horizontal_fov();
+        let believed = r.localization.estimate();
+        let ball = see_ball(r, point_to_team(r.team, ball_world), hfov, &believed);
+        // An outside room awareness gets a copy (the world keeps its last image);
+        // the one in the world borrows the buffer and gives it back.
+        let image = if r.remote {
+            self.image.clone()
+        } else {
+            std::mem::take(&mut self.image)
+        };
+        let occluders = std::mem::take(&mut self.occluders);
+        let frame = r.frame(i, t, self.tick, image, occluders, ball, false, false);
+        self.awareness_step(i, frame)
+    }
+
+    /// Hands robot `i`'s frame to its room awareness: back to the caller for one
+    /// outside the world, through the one in the world otherwise. Both see the
+    /// same [`SensorFrame`] and nothing else.
+    fn awareness_step(&mut self, i: usize, frame: SensorFrame) -> Option<SensorFrame> {
+        let dt = 1.0 / self.params.rate_hz;
+        let t = self.time;
+        let r = &mut self.robots[i];
         if r.remote {
-            if fallen {
-                return Some(blank_frame(r, i, t, self.tick, &p, true, false));
-            }
-            let hfov = self.renderer.intrinsics().horizontal_fov();
-            let ball = see_ball(r, point_to_team(r.team, ball_world), hfov, &belief.estimate);
-            return Some(SensorFrame {
-                robot: i,
-                team: r.team,
-                player: r.player,
-                time: t,
-                tick: self.tick,
-                image: self.image.clone(),
-                estimate: belief.estimate,
-                spread: belief.spread,
-                reflection_share: belief.reflection_share,
-                heading_spread: belief.heading_spread,
-                head: r.head,
-                fallen: false,
-                penalised: false,
-                occluders: self.occluders.clone(),
-                ball,
-            });
+            return Some(frame);
         }
         let ra = r.awareness.as_mut()?;
-        let out = ra.update(&FrameInput {
-            occluders: &self.occluders,
-            state: RobotState {
-                fallen,
-                penalised: false,
-                localization_spread: belief.spread,
-                reflection_share: belief.reflection_share,
-                heading_spread: belief.heading_spread,
-                team_mirrored_support: 0.0,
-                team_confirms_pose: false,
-            },
-            ..FrameInput::new(t, self.image.view(), belief.estimate, r.head)
-        });
+        let out = ra.update(&frame.input());
         r.last_output = Some(out);
         r.confidences = Some([out.confidences.current, out.confidences.mirrored]);
-        if let Some(command) = out.command {
+        if let (Some(command), true) = (out.command, r.on_field()) {
             let event = command_taken(r, command, t, i);
             self.events.push(event);
         }
         if r.on_field() && r.is_mirrored() {
             r.stats.mirrored_s += dt;
         }
+        if !frame.fallen && !frame.penalised {
+            self.image = frame.image;
+        }
+        self.occluders = frame.occluders;
         None
     }
 
@@ -894,12 +1076,40 @@ pub struct SensorFrame {
     pub spread: f64,
     pub reflection_share: f64,
     pub heading_spread: f64,
+    /// The head joint angles as read (with noise, older than the image).
     pub head: HeadAngles,
+    /// The torso tilt as the inertial unit reads it.
+    pub torso: TorsoTilt,
+    /// Body rotation since the previous frame as odometry reports it, radians.
+    pub odometry_rotation: f64,
+    /// The self-localization was set or reset since the previous frame.
+    pub localization_reset: bool,
     pub fallen: bool,
     pub penalised: bool,
     /// Image regions hidden by robots and the ball.
     pub occluders: Vec<PixelRect>,
     pub ball: Option<BallSeen>,
+}
+
+impl SensorFrame {
+    /// The room awareness's input: this frame and nothing else.
+    pub fn input(&self) -> FrameInput<'_> {
+        FrameInput {
+            torso: self.torso,
+            odometry_rotation: self.odometry_rotation,
+            occluders: &self.occluders,
+            state: RobotState {
+                fallen: self.fallen,
+                penalised: self.penalised,
+                localization_spread: self.spread,
+                reflection_share: self.reflection_share,
+                heading_spread: self.heading_spread,
+                localization_reset: self.localization_reset,
+                ..RobotState::default()
+            },
+            ..FrameInput::new(self.time, self.image.view(), self.estimate, self.head)
+        }
+    }
 }
 
 /// A ball the robot sees.
@@ -947,7 +1157,7 @@ fn command_taken(r: &mut SimRobot, command: Command, t: f64, i: usize) -> Event 
 
 /// The frame of a robot that lies or is off the field: a black image.
 fn blank_frame(
-    r: &SimRobot,
+    r: &mut SimRobot,
     i: usize,
     t: f64,
     tick: u64,
@@ -955,28 +1165,12 @@ fn blank_frame(
     fallen: bool,
     penalised: bool,
 ) -> SensorFrame {
-    let belief = r.localization.summary();
-    SensorFrame {
-        robot: i,
-        team: r.team,
-        player: r.player,
-        time: t,
-        tick,
-        image: YuyvBuffer {
-            width: p.width,
-            height: p.height,
-            data: [16u8, 128].repeat(p.width as usize * p.height as usize),
-        },
-        estimate: belief.estimate,
-        spread: belief.spread,
-        reflection_share: belief.reflection_share,
-        heading_spread: belief.heading_spread,
-        head: r.head,
-        fallen,
-        penalised,
-        occluders: Vec::new(),
-        ball: None,
-    }
+    let image = YuyvBuffer {
+        width: p.width,
+        height: p.height,
+        data: [16u8, 128].repeat(p.width as usize * p.height as usize),
+    };
+    r.frame(i, t, tick, image, Vec::new(), None, fallen, penalised)
 }
 
 /// Farthest a robot sees the ball, metres.

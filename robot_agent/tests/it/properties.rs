@@ -20,7 +20,7 @@ proptest! {
     ) {
         let mut t = TileStats::default();
         for x in &xs {
-            t.update(x, f32::MAX);
+            t.update(x, f32::MAX, true);
         }
         let n = xs.len() as f64;
         for b in 0..BINS {
@@ -41,8 +41,8 @@ proptest! {
     ) {
         let mut f = ViewDirectionFilter::new(&FilterParams { seed, particles: 200, ..FilterParams::default() });
         for (motion, distances, predicted) in &steps {
-            f.predict(*motion);
-            f.correct(*predicted, distances, 10);
+            f.predict(*motion, 1.0 / 30.0);
+            f.correct(*predicted, distances, 10, 1.0 / 30.0);
             let sum: f64 = f.weights().iter().sum();
             prop_assert!((sum - 1.0).abs() < 1e-9, "weights sum to {}", sum);
             prop_assert!(f.weights().iter().all(|w| w.is_finite() && *w >= 0.0));
