@@ -14,6 +14,9 @@ pub mod auth;
 pub mod gamecontroller;
 pub mod keys;
 #[cfg(feature = "net")]
+pub mod logging;
+pub mod model_wire;
+#[cfg(feature = "net")]
 pub mod net;
 #[cfg(any(test, feature = "testkit"))]
 pub mod testkit;
@@ -29,8 +32,8 @@ pub const FORMAT_VERSION: u8 = 3;
 pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
 /// Largest player number (SPL: five players and substitutes).
 pub const MAX_PLAYER: u8 = 20;
-/// Histogram bins per tile (the paper's Fig. 3).
-pub const BINS: usize = 14;
+/// Histogram bins per tile (the paper's Fig. 3): the room awareness's own.
+pub use room_awareness::histogram::BINS;
 /// Most tiles a model may have.
 pub const MAX_TILES: usize = 4096;
 /// Largest image side of a camera frame.

@@ -14,7 +14,7 @@ use criterion::{criterion_group, Criterion};
 use robot_agent::camera::{camera_pose, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::{CameraToField, RobotPose};
 use robot_agent::histogram::{HistogramExtractor, HistogramParams};
-use robot_agent::image::YuyvBuffer;
+use robot_agent::yuyv::YuyvBuffer;
 use robot_agent::{FrameInput, RoomAwareness, RoomAwarenessParams};
 
 fn frame() -> Option<YuyvBuffer> {

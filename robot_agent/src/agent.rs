@@ -15,10 +15,10 @@ use crate::camera::{HeadAngles, TorsoTilt};
 use crate::controller::{Command, RobotState};
 use crate::frames::RobotPose;
 use crate::histogram::PixelRect;
-use crate::image::YuyvImage;
 use crate::params::RoomAwarenessParams;
 use crate::pipeline::{FrameInput, FrameOutput, RoomAwareness};
-use crate::team::{apply, model_from_snapshot, DeltaTracker};
+use crate::yuyv::YuyvImage;
+use protocol::model_wire::{apply, model_from_snapshot, DeltaTracker};
 
 /// The weight (count) a tile taken from the team's merged deltas starts with.
 const FILLED_TILE_COUNT: u32 = 5;
@@ -390,7 +390,7 @@ impl Agent {
         else {
             return;
         };
-        if !crate::team::same_geometry(&d.geometry, &self.config.params.tiles) {
+        if !protocol::model_wire::same_geometry(&d.geometry, &self.config.params.tiles) {
             return;
         }
         let (model, filled) = fill_unseen(self.ra.model(), &d.tiles, d.carpet);

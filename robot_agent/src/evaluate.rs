@@ -9,10 +9,10 @@ use serde::Deserialize;
 use crate::camera::{camera_pose_at_height, HeadAngles, Intrinsics, TorsoTilt};
 use crate::frames::RobotPose;
 use crate::histogram::{HistogramExtractor, Percept};
-use crate::image::YuyvBuffer;
 use crate::matching::{best_in_window, shift_distances};
 use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
+use crate::yuyv::YuyvBuffer;
 
 /// The shipped poses of the physar data set.
 pub const PHYSAR_POSES_TOML: &str = include_str!("../config/physar_poses.toml");

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use thiserror::Error;
 
-use crate::image::{ImageError, YuyvBuffer};
+use crate::yuyv::{ImageError, YuyvBuffer};
 
 /// Why an image file could not be read.
 #[derive(Debug, Error)]
@@ -54,8 +54,8 @@ pub fn decode_image(bytes: &[u8], name: &str) -> Result<YuyvBuffer, ImageFileErr
         message: e.to_string(),
     })?;
     let mut limits = image::Limits::default();
-    limits.max_image_width = Some(crate::image::MAX_SIDE);
-    limits.max_image_height = Some(crate::image::MAX_SIDE);
+    limits.max_image_width = Some(crate::yuyv::MAX_SIDE);
+    limits.max_image_height = Some(crate::yuyv::MAX_SIDE);
     limits.max_alloc = Some(512 << 20);
     reader.limits(limits);
     let decoded = reader.decode().map_err(|e| ImageFileError::Decode {
@@ -87,7 +87,7 @@ pub fn load_yuyv_file(path: &Path, width: u32, height: u32) -> Result<YuyvBuffer
         path: name.clone(),
         source,
     })?;
-    crate::image::YuyvImage::new(width, height, &data).map_err(|source| ImageFileError::Image {
+    crate::yuyv::YuyvImage::new(width, height, &data).map_err(|source| ImageFileError::Image {
         path: name.clone(),
         source,
     })?;

@@ -9,33 +9,24 @@
 //! *flip pose*, *purge reflection* and *reset orientation* commands for a
 //! particle-filter self-localization.
 //!
-//! Every stage is a plain struct without I/O: `new(&Params)`, then `update` or a
-//! stage-specific call per frame. [`pipeline::RoomAwareness`] wires them together;
-//! [`node`] runs it on the team network (Zenoh), [`team`] converts models to and
-//! from the team protocol.
+//! The algorithm is the [`room_awareness`] crate (no I/O, no network), re-exported
+//! here module by module; this crate adds the robot agent: [`agent`] (the logic
+//! between the robot's software, the team and the GameController), [`node`] (it
+//! on the team network, Zenoh), [`record`] (MCAP recording and replay), and the
+//! tools ([`evaluate`], [`pictures`], [`io`]).
 
 pub mod agent;
-pub mod camera;
-pub mod confidence;
-pub mod controller;
 pub mod evaluate;
-pub mod filter;
-pub mod frames;
-pub mod histogram;
-pub mod image;
 pub mod io;
-pub mod logging;
-pub mod matching;
-pub mod model;
 pub mod node;
-pub mod params;
-pub mod photometric;
 pub mod pictures;
-pub mod pipeline;
 pub mod record;
-pub mod team;
-pub mod tiles;
 
-pub use controller::{Command, RobotState, SelfLocalization};
-pub use params::{ParamError, RoomAwarenessParams};
-pub use pipeline::{FrameInput, FrameOutput, RoomAwareness};
+pub use room_awareness::{
+    camera, confidence, controller, filter, frames, histogram, matching, model, params, photometric,
+    pipeline, tiles, yuyv,
+};
+pub use room_awareness::{
+    Command, FrameInput, FrameOutput, ParamError, RobotState, RoomAwareness, RoomAwarenessParams,
+    SelfLocalization,
+};

@@ -111,8 +111,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // A node says what it does; a replay or an evaluation only what goes wrong
     // (`RUST_LOG` overrides both).
-    robot_agent::logging::init_tracing(match cli.command {
-        Cmd::Run { .. } => robot_agent::logging::NODE_DEFAULT,
+    protocol::logging::init_tracing(match cli.command {
+        Cmd::Run { .. } => protocol::logging::NODE_DEFAULT,
         _ => "warn",
     });
     match run(cli) {

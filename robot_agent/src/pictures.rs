@@ -26,9 +26,9 @@ use plotters::prelude::*;
 use crate::controller::Command;
 use crate::frames::RobotPose;
 use crate::histogram::{HistogramParams, Percept, BINS};
-use crate::image::ycbcr_to_rgb;
 use crate::model::BackgroundModel;
 use crate::tiles::TileView;
+use crate::yuyv::ycbcr_to_rgb;
 
 const FONT: &str = "sans-serif";
 

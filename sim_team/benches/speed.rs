@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
-use robot_agent::image::YuyvBuffer;
+use robot_agent::yuyv::YuyvBuffer;
 use sim_team::game::{setups, GameSettings, HOMES};
 use sim_team::render::{Effects, Renderer};
 use sim_team::venue::Venue;

@@ -37,7 +37,7 @@ use crate::world::{Awareness, EventKind, Plan, RobotSetup, World, WorldParams};
 pub enum Mode {
     /// Self-localization only, no room awareness.
     SlOnly,
-    /// Room awareness as published (`robot_agent/config/paper.toml`).
+    /// Room awareness as published (`room_awareness/config/paper.toml`).
     Paper,
     /// This project's room awareness on one robot (the default configuration).
     Solo,

@@ -19,10 +19,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use robot_agent::controller::Command;
-use robot_agent::image::ycbcr_to_rgb;
 use robot_agent::pictures::{
     save, CameraOverlay, ConfidenceHistory, ConfidenceSample, ModelPicture, TopRobot, TopView,
 };
+use robot_agent::yuyv::ycbcr_to_rgb;
 use robot_agent::RoomAwarenessParams;
 
 use crate::experiment::{mirror_robot, single_robot_world, Test};

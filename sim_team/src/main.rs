@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
-use robot_agent::image::YuyvBuffer;
+use robot_agent::yuyv::YuyvBuffer;
 use sim_team::experiment::{run_team_trial, run_trial, run_trials, summarize, Mode, Protocol, Summary, Test};
 use sim_team::game::{play, play_team, GameSettings};
 use sim_team::render::{Effects, Renderer};
@@ -313,7 +313,7 @@ enum Cmd {
 
 fn main() -> ExitCode {
     // The embedded agents and servers say what goes wrong, not that they started.
-    robot_agent::logging::init_tracing("warn");
+    protocol::logging::init_tracing("warn");
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

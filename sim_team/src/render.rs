@@ -3,7 +3,7 @@
 
 use robot_agent::camera::Intrinsics;
 use robot_agent::frames::{CameraToField, Field, Point3};
-use robot_agent::image::{rgb_to_ycbcr_u8, YuyvBuffer};
+use robot_agent::yuyv::{rgb_to_ycbcr_u8, YuyvBuffer};
 
 use crate::field::{dims, Floor, FloorMap, GOAL_POSTS};
 use crate::venue::Venue;

@@ -5,7 +5,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robot_agent::image::rgb_to_ycbcr_u8;
+use robot_agent::yuyv::rgb_to_ycbcr_u8;
 
 /// Texel size of procedural textures, metres.
 pub const TEXEL: f64 = 0.05;

@@ -36,7 +36,7 @@ use std::path::{Path, PathBuf};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use robot_agent::image::rgb_to_ycbcr_u8;
+use robot_agent::yuyv::rgb_to_ycbcr_u8;
 use serde::Deserialize;
 use thiserror::Error;
 

@@ -19,7 +19,7 @@ use robot_agent::camera::{
 };
 use robot_agent::frames::{normalize_angle, CameraToField, Field, Point2, Point3, RobotPose};
 use robot_agent::histogram::PixelRect;
-use robot_agent::image::YuyvBuffer;
+use robot_agent::yuyv::YuyvBuffer;
 use robot_agent::{
     Command, FrameInput, FrameOutput, RobotState, RoomAwareness, RoomAwarenessParams, SelfLocalization,
 };

@@ -179,12 +179,12 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
     // Team 1's server starts from a full merged model, so its queries answer
     // with every tile (as at a competition after the set-up day).
     let model_file = dir.join(format!("team1_{}.rawm", u8::from(secure)));
-    let tiles = robot_agent::tiles::TileParams::default();
-    let mut full = robot_agent::model::BackgroundModel::new(&tiles);
+    let tiles = room_awareness::tiles::TileParams::default();
+    let mut full = room_awareness::model::BackgroundModel::new(&tiles);
     for id in 0..tiles.count() as u16 {
         full.set_tile(
             id,
-            robot_agent::model::TileStats {
+            room_awareness::model::TileStats {
                 count: 50,
                 mean: [1.0 / 14.0; 14],
                 variance: [0.001; 14],

@@ -95,7 +95,7 @@ fn seconds(name: &str, v: f64) -> anyhow::Result<Duration> {
 }
 
 fn main() -> ExitCode {
-    robot_agent::logging::init_tracing(robot_agent::logging::NODE_DEFAULT);
+    protocol::logging::init_tracing(protocol::logging::NODE_DEFAULT);
     let cli = Cli::parse();
     if let Some(Cmd::InitTeam {
         team,

@@ -27,12 +27,12 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use protocol::model_wire::same_geometry;
 use protocol::{ModelDelta, RobotStatus};
-use robot_agent::histogram::BINS;
-use robot_agent::matching::{tile_distance, MatchParams};
-use robot_agent::model::{BackgroundModel, TileStats};
-use robot_agent::team::same_geometry;
-use robot_agent::tiles::{TileId, TileParams};
+use room_awareness::histogram::BINS;
+use room_awareness::matching::{tile_distance, MatchParams};
+use room_awareness::model::{BackgroundModel, TileStats};
+use room_awareness::tiles::{TileId, TileParams};
 use serde::{Deserialize, Serialize};
 
 /// Merge parameters.
@@ -438,8 +438,8 @@ pub fn pool(tiles: impl Iterator<Item = TileStats> + Clone, n_cap: f32) -> Optio
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+    use protocol::model_wire::geometry_msg;
     use protocol::{Pose, TileUpdate};
-    use robot_agent::team::geometry_msg;
 
     fn confident() -> RobotStatus {
         RobotStatus {

@@ -16,9 +16,9 @@ use std::time::{Duration, Instant};
 
 use protocol::auth::{wall_ms, Credentials, Opener, Refused, Sealer, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
+use protocol::model_wire::{snapshot, DeltaTracker};
 use protocol::{Body, ProtocolError};
-use robot_agent::team::{snapshot, DeltaTracker};
-use robot_agent::tiles::TileParams;
+use room_awareness::tiles::TileParams;
 use tracing::{debug, info, warn};
 use zenoh::sample::SampleKind;
 

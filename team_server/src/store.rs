@@ -14,8 +14,8 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use protocol::auth::{fingerprint, Roster};
-use robot_agent::model::{BackgroundModel, ModelError};
-use robot_agent::tiles::TileParams;
+use room_awareness::model::{BackgroundModel, ModelError};
+use room_awareness::tiles::TileParams;
 use serde::{Deserialize, Serialize};
 
 /// Who a stored model was learned from.

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use system_tests::binary;
+
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -43,22 +45,6 @@ fn ci_runs_the_readme_test_command_and_the_lints() {
     assert!(ci.contains("cargo fmt --all -- --check"));
     assert!(ci.contains("-D warnings") && ci.contains("--all-targets"));
     assert!(test.contains("--locked"));
-}
-
-/// The workspace's binaries, built by `cargo test --workspace` next to this test.
-fn binary(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("the test's own path");
-    let dir = exe
-        .parent()
-        .and_then(|deps| deps.parent())
-        .expect("target/<profile>/deps");
-    let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        path.exists(),
-        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary",
-        path.display()
-    );
-    path
 }
 
 /// A child process that is interrupted (as by Ctrl-C) and reaped when dropped.

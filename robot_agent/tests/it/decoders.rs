@@ -9,10 +9,10 @@
 use proptest::prelude::*;
 use protocol::testkit::{fuzz, mutations};
 use robot_agent::histogram::BINS;
-use robot_agent::image::YuyvImage;
 use robot_agent::model::{BackgroundModel, TileStats};
 use robot_agent::params::{RoomAwarenessParams, DEFAULT_CONFIG_TOML};
 use robot_agent::tiles::TileParams;
+use robot_agent::yuyv::YuyvImage;
 
 fn small_model() -> BackgroundModel {
     let mut m = BackgroundModel::new(&TileParams::default());
@@ -69,8 +69,8 @@ fn the_camera_frame_decoder_accepts_exactly_the_sizes_that_fit() {
                         || w as usize * h as usize * 2 != len
                         || w == 0
                         || h == 0
-                        || w > robot_agent::image::MAX_SIDE
-                        || h > robot_agent::image::MAX_SIDE
+                        || w > robot_agent::yuyv::MAX_SIDE
+                        || h > robot_agent::yuyv::MAX_SIDE
                 ),
             }
             Ok(())

@@ -3,7 +3,7 @@
 
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
-use robot_agent::image::{rgb_to_ycbcr_u8, YuyvBuffer};
+use robot_agent::yuyv::{rgb_to_ycbcr_u8, YuyvBuffer};
 
 pub struct Room {
     pub radius: f64,

@@ -1,13 +1,10 @@
 //! Between the room awareness and the team protocol: models to snapshots and
 //! deltas and back, and what changed since the last delta.
 
-use protocol::{Geometry, ModelDelta, ModelSnapshot, TileUpdate, BINS as PROTOCOL_BINS};
+use room_awareness::model::{BackgroundModel, ModelError, TileStats};
+use room_awareness::tiles::{TileId, TileParams};
 
-use crate::histogram::BINS;
-use crate::model::{BackgroundModel, ModelError, TileStats};
-use crate::tiles::{TileId, TileParams};
-
-const _: () = assert!(PROTOCOL_BINS == BINS, "protocol and histogram bins differ");
+use crate::{Geometry, ModelDelta, ModelSnapshot, TileUpdate};
 
 /// The protocol's form of a tile geometry.
 pub fn geometry_msg(t: &TileParams) -> Geometry {
@@ -129,6 +126,7 @@ impl DeltaTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::BINS;
 
     fn model() -> BackgroundModel {
         let g = TileParams::default();
@@ -154,7 +152,7 @@ mod tests {
         let d = tracker.delta(&other).expect("two tiles changed");
         let counts: Vec<(u16, u32)> = d.tiles.iter().map(|t| (t.index, t.count)).collect();
         assert_eq!(counts, vec![(5, 0), (7, 3)]);
-        protocol::validate(&protocol::Body::ModelDelta(d)).expect("a forgotten tile is valid in a delta");
+        crate::validate(&crate::Body::ModelDelta(d)).expect("a forgotten tile is valid in a delta");
         assert_eq!(tracker.delta(&other), None);
     }
 
@@ -163,7 +161,7 @@ mod tests {
         let m = model();
         let s = snapshot(&m, 4);
         assert_eq!(s.tiles.len(), 1);
-        protocol::validate(&protocol::Body::ModelSnapshot(s.clone())).unwrap();
+        crate::validate(&crate::Body::ModelSnapshot(s.clone())).unwrap();
         assert_eq!(model_from_snapshot(&s, &TileParams::default()).unwrap(), m);
         let other = TileParams {
             columns: 24,

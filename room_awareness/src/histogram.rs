@@ -16,10 +16,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::Intrinsics;
 use crate::frames::CameraToField;
-use crate::image::YuyvImage;
 use crate::params::ParamError;
 use crate::photometric::Correction;
 use crate::tiles::{for_each_row_span, project_tiles, TileId, TileParams, TileView};
+use crate::yuyv::YuyvImage;
 
 /// Number of histogram bins.
 pub const BINS: usize = 14;
@@ -415,7 +415,7 @@ mod tests {
     use super::*;
     use crate::camera::{camera_pose_at_height, CameraParams, HeadAngles, TorsoTilt};
     use crate::frames::RobotPose;
-    use crate::image::YuyvBuffer;
+    use crate::yuyv::YuyvBuffer;
     use approx::assert_relative_eq;
 
     #[test]

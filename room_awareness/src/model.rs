@@ -1,6 +1,7 @@
 //! The background model: per tile, the moving mean and variance of every bin
 //! (the paper's equations 1 and 2), saved and loaded with a versioned format.
 
+#[cfg(feature = "files")]
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -258,6 +259,7 @@ impl BackgroundModel {
 
     /// Writes the model to a file atomically (a temporary file, then a rename), so a
     /// crash never leaves a half-written model.
+    #[cfg(feature = "files")]
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
         let io = |source| ModelError::Io {
             path: path.display().to_string(),
@@ -269,6 +271,7 @@ impl BackgroundModel {
     }
 
     /// Reads a model file; the error names the file.
+    #[cfg(feature = "files")]
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let name = path.display().to_string();
         let meta = std::fs::metadata(path).map_err(|source| ModelError::Io {

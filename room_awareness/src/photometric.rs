@@ -20,8 +20,8 @@ use serde::{Deserialize, Serialize};
 use crate::camera::{project_field_point, Intrinsics};
 use crate::frames::{CameraToField, Point3};
 use crate::histogram::PixelRect;
-use crate::image::YuyvImage;
 use crate::params::ParamError;
+use crate::yuyv::YuyvImage;
 
 /// Normalisation parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -232,7 +232,7 @@ mod tests {
     use super::*;
     use crate::camera::{camera_pose, CameraParams, HeadAngles, TorsoTilt};
     use crate::frames::RobotPose;
-    use crate::image::{rgb_to_ycbcr_u8, YuyvBuffer};
+    use crate::yuyv::{rgb_to_ycbcr_u8, YuyvBuffer};
 
     /// A frame whose lower half is carpet of the given colour.
     fn frame(carpet: [u8; 3]) -> (YuyvBuffer, Intrinsics, CameraToField) {

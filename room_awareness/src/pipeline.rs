@@ -12,11 +12,11 @@ use crate::controller::{BehaviourController, Command, RobotState};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
 use crate::histogram::{HistogramExtractor, PixelRect};
-use crate::image::YuyvImage;
 use crate::matching::{best_in_window, shift_distances};
 use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
 use crate::photometric::{CarpetTracker, Correction};
+use crate::yuyv::YuyvImage;
 
 /// The frame interval assumed for the first frame, seconds (a NAO's camera rate).
 const FIRST_FRAME_DT_S: f64 = 1.0 / 30.0;

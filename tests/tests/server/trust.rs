@@ -656,7 +656,7 @@ async fn messages_of_hundreds_of_megabytes_are_dropped_before_they_take_the_serv
     let port = free_loopback_port().expect("port");
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let server = Child(
-        std::process::Command::new(env!("CARGO_BIN_EXE_team_server"))
+        std::process::Command::new(system_tests::binary("team_server"))
             .args(["--team", "5", "--listen", &endpoint])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())

@@ -2,6 +2,7 @@
 //! TOML. Every field has a default; unknown fields are refused, so a typo in a
 //! config file is an error instead of a silently ignored setting.
 
+#[cfg(feature = "files")]
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -32,10 +33,10 @@ pub enum ParamError {
     },
 }
 
-/// The shipped default configuration (`robot_agent/config/default.toml`).
+/// The shipped default configuration (`room_awareness/config/default.toml`).
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../config/default.toml");
 
-/// The room awareness as published (`robot_agent/config/paper.toml`): the
+/// The room awareness as published (`room_awareness/config/paper.toml`): the
 /// baseline this project is measured against.
 pub const PAPER_CONFIG_TOML: &str = include_str!("../config/paper.toml");
 
@@ -66,6 +67,7 @@ impl RoomAwarenessParams {
     }
 
     /// Loads and validates a TOML file.
+    #[cfg(feature = "files")]
     pub fn load(path: &Path) -> Result<Self, ParamError> {
         let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
             path: path.display().to_string(),
@@ -76,12 +78,12 @@ impl RoomAwarenessParams {
 
     /// The shipped defaults.
     pub fn shipped_default() -> Result<Self, ParamError> {
-        Self::from_toml(DEFAULT_CONFIG_TOML, "robot_agent/config/default.toml")
+        Self::from_toml(DEFAULT_CONFIG_TOML, "room_awareness/config/default.toml")
     }
 
     /// The room awareness as published, for comparison.
     pub fn paper() -> Result<Self, ParamError> {
-        Self::from_toml(PAPER_CONFIG_TOML, "robot_agent/config/paper.toml")
+        Self::from_toml(PAPER_CONFIG_TOML, "room_awareness/config/paper.toml")
     }
 
     /// Checks every stage.
@@ -90,14 +92,14 @@ impl RoomAwarenessParams {
         if c.width == 0
             || c.height == 0
             || c.width % 2 != 0
-            || c.width > crate::image::MAX_SIDE
-            || c.height > crate::image::MAX_SIDE
+            || c.width > crate::yuyv::MAX_SIDE
+            || c.height > crate::yuyv::MAX_SIDE
         {
             return Err(ParamError::Invalid(format!(
                 "camera: size {}x{} must be non-empty, of even width and at most {} per side",
                 c.width,
                 c.height,
-                crate::image::MAX_SIDE
+                crate::yuyv::MAX_SIDE
             )));
         }
         for (n, v) in [

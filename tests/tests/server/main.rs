@@ -7,8 +7,8 @@ use protocol::net::{free_loopback_port, Mode, NetworkArgs};
 use protocol::{decode, encode, Body, Envelope, ModelDelta, Pose, RobotStatus, TileUpdate, BINS};
 
 mod trust;
-use robot_agent::team::geometry_msg;
-use robot_agent::tiles::TileParams;
+use protocol::model_wire::geometry_msg;
+use room_awareness::tiles::TileParams;
 use team_server::node::{run, Counters, ServerConfig};
 use tokio::time::timeout;
 
