@@ -21,8 +21,24 @@ pub const RETURN_BYTES: usize = 32;
 /// Robots per team in a packet.
 pub const MAX_NUM_PLAYERS: usize = 20;
 const TEAM_BYTES: usize = 50;
+/// The penalty codes of `RoboCupGameControlData.h` (`PENALTY_*`).
+pub const PENALTY_NONE: u8 = 0;
+pub const PENALTY_SPL_ILLEGAL_BALL_CONTACT: u8 = 1;
+pub const PENALTY_SPL_PLAYER_PUSHING: u8 = 2;
+pub const PENALTY_SPL_ILLEGAL_MOTION_IN_SET: u8 = 3;
+pub const PENALTY_SPL_INACTIVE_PLAYER: u8 = 4;
+pub const PENALTY_SPL_ILLEGAL_POSITION: u8 = 5;
+pub const PENALTY_SPL_LEAVING_THE_FIELD: u8 = 6;
+pub const PENALTY_SPL_REQUEST_FOR_PICKUP: u8 = 7;
+pub const PENALTY_SPL_LOCAL_GAME_STUCK: u8 = 8;
+pub const PENALTY_SPL_ILLEGAL_POSITION_IN_SET: u8 = 9;
+pub const PENALTY_SPL_PLAYER_STANCE: u8 = 10;
+pub const PENALTY_SPL_ILLEGAL_MOTION_IN_STANDBY: u8 = 11;
 /// Penalty code of a substitute (not on the field).
 pub const PENALTY_SUBSTITUTE: u8 = 14;
+pub const PENALTY_MANUAL: u8 = 15;
+/// The GameController wants a robot's status at 0.5 to 2 packets a second.
+pub const RETURN_INTERVAL_BOUNDS_S: [f64; 2] = [0.5, 2.0];
 
 /// Why a packet was refused.
 #[derive(Clone, Debug, PartialEq, Eq, Error)]
@@ -266,9 +282,12 @@ impl ReturnData {
     }
 
     /// Decodes a status packet as the GameController checks it: length, header,
-    /// version, `fallen` 0 or 1, no NaN.
+    /// version, a player number from 1 to 20, `fallen` 0 or 1, no NaN.
     pub fn parse(bytes: &[u8]) -> Result<Self, GameControllerError> {
         check(bytes, RETURN_BYTES, RETURN_HEADER, RETURN_VERSION)?;
+        if !(1..=MAX_NUM_PLAYERS).contains(&usize::from(bytes[5])) {
+            return Err(GameControllerError::Invalid("player must be 1 to 20"));
+        }
         if bytes[7] > 1 {
             return Err(GameControllerError::Invalid("fallen must be 0 or 1"));
         }
@@ -403,6 +422,60 @@ mod tests {
         let mut fallen = b;
         fallen[7] = 2;
         assert!(ReturnData::parse(&fallen).is_err());
+        // Players 1 to 20, as GameController3 takes them.
+        for (player, ok) in [(0u8, false), (1, true), (20, true), (21, false), (255, false)] {
+            let mut p = b;
+            p[5] = player;
+            assert_eq!(ReturnData::parse(&p).is_ok(), ok, "player {player}");
+        }
+    }
+
+    #[test]
+    fn the_penalty_codes_are_the_official_headers() {
+        let header = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../shared/reference/RoboCupGameControlData.h");
+        let Ok(text) = std::fs::read_to_string(&header) else {
+            eprintln!("skipped: {} is missing", header.display());
+            return;
+        };
+        let value = |name: &str| -> Option<u8> {
+            text.lines().find_map(|l| {
+                let mut w = l.split_whitespace();
+                (w.next() == Some("#define") && w.next() == Some(name))
+                    .then(|| w.next().and_then(|v| v.parse().ok()))
+                    .flatten()
+            })
+        };
+        for (name, code) in [
+            ("PENALTY_NONE", PENALTY_NONE),
+            (
+                "PENALTY_SPL_ILLEGAL_BALL_CONTACT",
+                PENALTY_SPL_ILLEGAL_BALL_CONTACT,
+            ),
+            ("PENALTY_SPL_PLAYER_PUSHING", PENALTY_SPL_PLAYER_PUSHING),
+            (
+                "PENALTY_SPL_ILLEGAL_MOTION_IN_SET",
+                PENALTY_SPL_ILLEGAL_MOTION_IN_SET,
+            ),
+            ("PENALTY_SPL_INACTIVE_PLAYER", PENALTY_SPL_INACTIVE_PLAYER),
+            ("PENALTY_SPL_ILLEGAL_POSITION", PENALTY_SPL_ILLEGAL_POSITION),
+            ("PENALTY_SPL_LEAVING_THE_FIELD", PENALTY_SPL_LEAVING_THE_FIELD),
+            ("PENALTY_SPL_REQUEST_FOR_PICKUP", PENALTY_SPL_REQUEST_FOR_PICKUP),
+            ("PENALTY_SPL_LOCAL_GAME_STUCK", PENALTY_SPL_LOCAL_GAME_STUCK),
+            (
+                "PENALTY_SPL_ILLEGAL_POSITION_IN_SET",
+                PENALTY_SPL_ILLEGAL_POSITION_IN_SET,
+            ),
+            ("PENALTY_SPL_PLAYER_STANCE", PENALTY_SPL_PLAYER_STANCE),
+            (
+                "PENALTY_SPL_ILLEGAL_MOTION_IN_STANDBY",
+                PENALTY_SPL_ILLEGAL_MOTION_IN_STANDBY,
+            ),
+            ("PENALTY_SUBSTITUTE", PENALTY_SUBSTITUTE),
+            ("PENALTY_MANUAL", PENALTY_MANUAL),
+        ] {
+            assert_eq!(value(name), Some(code), "{name}");
+        }
     }
 
     #[test]

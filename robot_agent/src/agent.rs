@@ -46,9 +46,15 @@ pub struct AgentConfig {
     /// `0.0.0.0:3838` on a robot); `None`: none, the robot software's penalised
     /// flag alone.
     pub gamecontroller: Option<std::net::SocketAddr>,
-    /// Port of the GameController host the status packet goes to (with each
-    /// status, once a control packet told where the GameController is).
+    /// Port of the GameController host the status packet goes to (once a
+    /// control packet told where the GameController is).
     pub gamecontroller_return_port: u16,
+    /// Frame time between status packets to the GameController, held within
+    /// the 0.5 to 2 s it requires.
+    pub gamecontroller_return_interval: Duration,
+    /// Without a control packet for this long, the agent stops following the
+    /// last one and goes by the robot software's own state (and says so).
+    pub gamecontroller_timeout: Duration,
     /// Record the run to this MCAP file ([`crate::record`]).
     pub record: Option<std::path::PathBuf>,
     /// This robot's identity and the team's roster: what it sends is signed,
@@ -71,6 +77,8 @@ impl AgentConfig {
             query_timeout: Duration::from_secs(1),
             gamecontroller: None,
             gamecontroller_return_port: protocol::gamecontroller::RETURN_PORT,
+            gamecontroller_return_interval: Duration::from_secs(1),
+            gamecontroller_timeout: Duration::from_secs(4),
             record: None,
             credentials: None,
             max_skew_ms: protocol::auth::DEFAULT_MAX_SKEW_MS,
@@ -97,6 +105,8 @@ pub struct AgentCounters {
     pub gamecontroller_ignored: u64,
     /// Status packets sent to the GameController.
     pub gamecontroller_returns: u64,
+    /// Times the GameController went silent for longer than the timeout.
+    pub gamecontroller_timeouts: u64,
     /// What the node's checks of received messages counted (opened, and
     /// refused by reason: forged, stale, replayed, ...).
     pub opened: protocol::auth::OpenerCounters,
@@ -141,6 +151,11 @@ pub struct Agent {
     gc_penalised: bool,
     /// Where the GameController's packets come from.
     gc_host: Option<std::net::IpAddr>,
+    /// Frame time of the last control packet used, and whether the agent
+    /// stopped following it for lack of newer ones.
+    gc_heard_s: Option<f64>,
+    gc_silent: bool,
+    next_return_s: f64,
     /// Frame time (seconds) at which the next status and model delta are due.
     next_status_s: f64,
     next_model_s: f64,
@@ -223,6 +238,9 @@ impl Agent {
             gc_playing: true,
             gc_penalised: false,
             gc_host: None,
+            gc_heard_s: None,
+            gc_silent: false,
+            next_return_s: f64::NEG_INFINITY,
             next_status_s: f64::NEG_INFINITY,
             next_model_s: f64::NEG_INFINITY,
             config,
@@ -518,6 +536,7 @@ impl Agent {
             ..FrameInput::new(time_s, image, pose, head)
         };
         self.last_time_s = time_s;
+        self.check_gamecontroller_silence();
         // No learning while penalised or while the game is not being played.
         self.ra
             .set_training_enabled(!msg.penalised && !self.gc_penalised && self.gc_playing);
@@ -558,6 +577,11 @@ impl Agent {
             return false;
         };
         self.counters.gamecontroller_packets += 1;
+        self.gc_heard_s = Some(self.last_time_s);
+        if self.gc_silent {
+            self.gc_silent = false;
+            info!("GameController heard again: following its game state and penalties");
+        }
         self.gc_playing = data.state == protocol::gamecontroller::GameState::Playing;
         let penalised = penalty != 0;
         if self.gc_penalised && !penalised {
@@ -566,6 +590,50 @@ impl Agent {
         }
         self.gc_penalised = penalised;
         true
+    }
+
+    /// After the GameController's timeout without a control packet (frame
+    /// time), the last one no longer holds: learning and penalties go by the
+    /// robot software's own state again.
+    fn check_gamecontroller_silence(&mut self) {
+        let Some(heard) = self.gc_heard_s else {
+            return;
+        };
+        let silent = self.last_time_s - heard > self.config.gamecontroller_timeout.as_secs_f64();
+        if silent && !self.gc_silent {
+            self.gc_silent = true;
+            self.gc_playing = true;
+            self.gc_penalised = false;
+            self.counters.gamecontroller_timeouts += 1;
+            warn!(
+                silent_s = self.last_time_s - heard,
+                "no GameController packet: following the robot software's own state"
+            );
+        }
+    }
+
+    /// Whether the GameController is being followed (heard within its timeout).
+    pub fn follows_gamecontroller(&self) -> bool {
+        self.gc_heard_s.is_some() && !self.gc_silent
+    }
+
+    /// The status packet for the GameController, when one is due at the latest
+    /// frame's time (every `gamecontroller_return_interval`, within 0.5 to
+    /// 2 s) and the GameController's address is known.
+    pub fn gamecontroller_return_due(
+        &mut self,
+    ) -> Option<(std::net::IpAddr, protocol::gamecontroller::ReturnData)> {
+        let host = self.gc_host?;
+        let [lo, hi] = protocol::gamecontroller::RETURN_INTERVAL_BOUNDS_S;
+        let interval = Duration::from_secs_f64(
+            self.config
+                .gamecontroller_return_interval
+                .as_secs_f64()
+                .clamp(lo, hi),
+        );
+        let msg = self.last_input.as_ref()?;
+        let packet = return_data(&self.config, msg);
+        due(&mut self.next_return_s, self.last_time_s, interval).then_some((host, packet))
     }
 
     /// The status from the latest frame.

@@ -72,10 +72,23 @@ enum Cmd {
         /// Seconds between model deltas.
         #[arg(long, default_value_t = 1.0)]
         model_s: f64,
+        /// Port the status packets go to on the GameController's host.
+        #[arg(long, default_value_t = protocol::gamecontroller::RETURN_PORT)]
+        gamecontroller_return_port: u16,
+        /// Seconds between status packets to the GameController (it requires
+        /// 0.5 to 2).
+        #[arg(long, default_value_t = 1.0)]
+        gamecontroller_return_s: f64,
+        /// Seconds without a GameController packet after which its last one no
+        /// longer holds.
+        #[arg(long, default_value_t = 4.0)]
+        gamecontroller_timeout_s: f64,
         /// Listen for the GameController's control data here (UDP; on a robot
         /// `0.0.0.0:3838`): no learning while penalised or not playing, the team's
-        /// model on return from a penalty; with each status, the status packet
-        /// (pose, fallen, ball) back to the GameController's host, port 3939.
+        /// model on return from a penalty; the status packet (pose, fallen,
+        /// ball) back to the GameController's host, port 3939, every
+        /// --gamecontroller-return-s. After --gamecontroller-timeout-s without a
+        /// packet it goes by the robot software's own state again (and logs so).
         /// Without it, only the robot software's penalised flag counts.
         #[arg(long, value_name = "ADDR")]
         gamecontroller: Option<std::net::SocketAddr>,
@@ -145,6 +158,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             team,
             player,
             status_s,
+            gamecontroller_return_s,
+            gamecontroller_timeout_s,
+            gamecontroller_return_port,
             model_s,
             gamecontroller,
             record,
@@ -163,6 +179,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let config = robot_agent::node::AgentConfig {
                 status_interval: seconds("--status-s", status_s)?,
                 model_interval: seconds("--model-s", model_s)?,
+                gamecontroller_return_interval: {
+                    let [lo, hi] = protocol::gamecontroller::RETURN_INTERVAL_BOUNDS_S;
+                    if !(lo..=hi).contains(&gamecontroller_return_s) {
+                        anyhow::bail!(
+                            "--gamecontroller-return-s {gamecontroller_return_s} must lie in {lo}..={hi} (the GameController's rule)"
+                        );
+                    }
+                    seconds("--gamecontroller-return-s", gamecontroller_return_s)?
+                },
+                gamecontroller_timeout: seconds("--gamecontroller-timeout-s", gamecontroller_timeout_s)?,
+                gamecontroller_return_port,
                 gamecontroller,
                 record,
                 credentials,

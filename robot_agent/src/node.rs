@@ -47,7 +47,7 @@ use protocol::keys::{self, RobotTopic};
 use protocol::{Body, CommandRecord, Envelope};
 use tracing::{debug, info, warn};
 
-use crate::agent::{return_data, Agent, Processed};
+use crate::agent::{Agent, Processed};
 pub use crate::agent::{AgentConfig, AgentCounters};
 use crate::record::Recorder;
 
@@ -245,14 +245,14 @@ pub async fn run(
                         if let Some(ball) = agent.last_input().and_then(|m| m.ball) {
                             publish(&mut link, &agent, RobotTopic::Ball, Body::Ball(ball)).await;
                         }
-                        if let (Some(socket), Some(host), Some(msg)) = (&gc_socket, agent.gamecontroller_host(), agent.last_input()) {
-                            let ret = return_data(agent.config(), msg);
-                            let to = std::net::SocketAddr::new(host, config.gamecontroller_return_port);
-                            match socket.send_to(&ret.to_bytes(), to).await {
-                                Ok(_) => agent.count_gamecontroller_return(),
-                                Err(e) => debug!(error = %e, "cannot send the GameController status"),
-                            }
-                        }
+                    }
+                }
+                // The GameController's status packet on its own timer (1 Hz by default).
+                if let (Some(socket), Some((host, ret))) = (&gc_socket, agent.gamecontroller_return_due()) {
+                    let to = std::net::SocketAddr::new(host, config.gamecontroller_return_port);
+                    match socket.send_to(&ret.to_bytes(), to).await {
+                        Ok(_) => agent.count_gamecontroller_return(),
+                        Err(e) => debug!(error = %e, "cannot send the GameController status"),
                     }
                 }
                 if let Some(delta) = agent.model_delta_due() {

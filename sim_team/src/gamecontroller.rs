@@ -23,7 +23,7 @@ use crate::world::{Activity, World};
 /// second), and the penalty code the simulator's penalties carry
 /// (`PENALTY_SPL_PLAYER_PUSHING`).
 const SEND_INTERVAL_S: f64 = 0.5;
-const PENALTY_PUSHING: u8 = 5;
+const PENALTY_PUSHING: u8 = protocol::gamecontroller::PENALTY_SPL_PLAYER_PUSHING;
 
 /// What the simulated GameController counted.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]

@@ -381,3 +381,140 @@ fn the_team_server_killed_mid_game_comes_back_with_its_model_file_while_the_robo
     drop(first);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_gamecontroller_built_on_the_official_header_hears_a_running_agent_once_a_second() {
+    use protocol::auth::{wall_ms, Sealer};
+    use protocol::keys::{self, RobotTopic};
+    use protocol::net::{free_loopback_port, free_loopback_udp_port, Mode, NetworkArgs};
+    use protocol::{Body, FrameInputMsg, Pose};
+
+    let reference = root().join("../shared/reference");
+    if !reference.join("RoboCupGameControlData.h").exists() {
+        eprintln!("skipped: {} is missing", reference.display());
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("room_awareness_gc_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let program = dir.join("gamecontroller");
+    let built = std::process::Command::new("cc")
+        .args([
+            "-std=c11",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-D_DEFAULT_SOURCE",
+            "-I",
+        ])
+        .arg(&reference)
+        .arg(root().join("tests/c/gamecontroller.c"))
+        .arg("-o")
+        .arg(&program)
+        .output()
+        .expect("cc runs (.ci/run installs it)");
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+
+    let port = free_loopback_port().expect("a free port");
+    let control = free_loopback_udp_port().expect("a free UDP port");
+    let back = free_loopback_udp_port().expect("a free UDP port");
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let agent = Process::start(
+        "agent",
+        "robot_agent",
+        &[
+            "run",
+            "--team",
+            "5",
+            "--player",
+            "2",
+            "--listen",
+            &endpoint,
+            "--gamecontroller",
+            &format!("127.0.0.1:{control}"),
+            "--gamecontroller-return-port",
+            &back.to_string(),
+        ],
+        &dir,
+    );
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .expect("a runtime");
+    let output = runtime.block_on(async {
+        let t = std::time::Duration::from_secs(10);
+        let config = NetworkArgs::loopback(Mode::Peer, None, Some(endpoint.clone()))
+            .config(Mode::Peer)
+            .expect("a Zenoh configuration");
+        let session = tokio::time::timeout(t, zenoh::open(config))
+            .await
+            .expect("in time")
+            .expect("a session");
+        // The GameController for 6 s while the robot's software sends 10 frames a
+        // second.
+        let gc = std::process::Command::new(&program)
+            .args([&control.to_string(), &back.to_string(), "5", "2", "6"])
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .expect("the GameController runs");
+        let key = keys::robot(5, 2, RobotTopic::Input);
+        let mut sealer = Sealer::insecure(5, 2);
+        for k in 0..60u64 {
+            let msg = FrameInputMsg {
+                tick: k,
+                width: 64,
+                height: 48,
+                yuyv: [90u8, 128].repeat(64 * 48),
+                pose: Pose {
+                    x: -1.0,
+                    y: 0.5,
+                    theta: 0.25,
+                },
+                spread: 0.1,
+                reflection_share: 0.0,
+                heading_spread: 0.05,
+                head_yaw: 0.0,
+                head_pitch: 0.1,
+                odometry_rotation: 0.0,
+                torso_roll: 0.0,
+                torso_pitch: 0.0,
+                localization_reset: k == 0,
+                fallen: false,
+                penalised: false,
+                occluders: Vec::new(),
+                ball: None,
+            };
+            let bytes = sealer
+                .seal(&key, k * 100, wall_ms(), Body::FrameInput(msg))
+                .expect("a frame");
+            let _ = tokio::time::timeout(t, session.put(&key, bytes)).await;
+            tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        }
+        let out = gc.wait_with_output().expect("the GameController ends");
+        let _ = tokio::time::timeout(t, session.close()).await;
+        out
+    });
+    let (status, log) = agent.interrupt();
+    let line = String::from_utf8_lossy(&output.stdout).to_string();
+    assert!(output.status.success(), "{line}\nagent log:\n{log}");
+    // About one status packet a second of the agent's frames (not one per team
+    // status, five a second), each as the official structure has it.
+    let valid: u32 = line
+        .split("status packets: ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .expect("a count");
+    assert!((3..=7).contains(&valid), "{line}");
+    assert!(line.contains(", 0 invalid"), "{line}");
+    assert!(
+        line.contains("player 2 team 5 fallen 0 pose -1000 500 0.25"),
+        "{line}"
+    );
+    assert!(status.success(), "the agent did not stop cleanly: {log}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -667,7 +667,7 @@ async fn a_robot_whose_link_to_the_server_is_cut_for_ten_seconds_keeps_working_a
 #[tokio::test(flavor = "multi_thread")]
 async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not_penalised_and_reports_back()
 {
-    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
+    use protocol::gamecontroller::{ControlData, GameState, TeamInfo, PENALTY_SPL_PLAYER_PUSHING};
     let port = free_loopback_port().expect("a free port");
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let sim = open(
@@ -739,15 +739,20 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
         frames
     };
     let mut count_trained = Vec::new();
-    for (state, penalty) in [
-        (GameState::Ready, 0u8),
-        (GameState::Playing, 0),
-        (GameState::Playing, 5),
+    // The last phase has no packet: after the GameController's timeout (4 s of
+    // frame time) the agent goes by the robot software's state (not penalised).
+    for (packet, frames) in [
+        (Some((GameState::Ready, 0u8)), 10),
+        (Some((GameState::Playing, 0)), 10),
+        (Some((GameState::Playing, PENALTY_SPL_PLAYER_PUSHING)), 10),
+        (None, 60),
     ] {
-        send(state, penalty);
-        tokio::time::sleep(Duration::from_millis(200)).await;
+        if let Some((state, penalty)) = packet {
+            send(state, penalty);
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
         let mut trained = 0;
-        for f in learned_in(10, &mut renderer) {
+        for f in learned_in(frames, &mut renderer) {
             let t = f.tick;
             let bytes = frame_bytes(2, t * 100, f);
             let put = sim
@@ -794,10 +799,20 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
         "never learned while playing: {count_trained:?}"
     );
     assert_eq!(count_trained[2], 0, "learned while penalised: {count_trained:?}");
+    assert!(
+        count_trained[3] > 0,
+        "the silent GameController's last penalty held for good: {count_trained:?}"
+    );
+    assert_eq!(c.gamecontroller_timeouts, 1, "{c:?}");
     assert_eq!(c.gamecontroller_packets, 3, "{c:?}");
     assert_eq!(c.gamecontroller_ignored, 1, "{c:?}");
-    // And it told the GameController where it is, in its status packets.
-    assert!(c.gamecontroller_returns > 0, "{c:?}");
+    // It told the GameController where it is, once a second of frame time (9 s
+    // of frames from the first packet), not with every status (every 0.1 s).
+    assert!(
+        (8..=10).contains(&c.gamecontroller_returns),
+        "{} status packets: {c:?}",
+        c.gamecontroller_returns
+    );
     gc.set_read_timeout(Some(Duration::from_secs(2)))
         .expect("timeout");
     let mut buf = [0u8; 64];
