@@ -214,6 +214,14 @@ impl BehaviourController {
     /// `post_fall_confidence` with a lead of `min_lead` (or `post_fall_pause_s`
     /// passed). For a model that was replaced because it was learned mirrored:
     /// what the robot sees before its pose is fixed must not go into the new one.
+    /// The pose jumped without a command (the self-localization moved its
+    /// estimate to another cluster): a lead held so far was about the old pose,
+    /// so its hold starts again.
+    pub fn pose_jumped(&mut self) {
+        self.flip_since = None;
+        self.purge_since = None;
+    }
+
     pub fn suspend_training(&mut self, now: f64) {
         self.suspended_at = Some(now);
     }
@@ -336,6 +344,18 @@ mod tests {
         current: 0.8,
         mirrored: 0.1,
     };
+
+    #[test]
+    fn a_pose_that_jumps_by_itself_starts_the_hold_of_a_lead_again() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let state = RobotState::default();
+        assert!(run(&mut c, 0.0, 0.35, MIRRORED, state).is_empty());
+        c.pose_jumped();
+        // Without the jump the flip would come at 0.5 s.
+        assert!(run(&mut c, 0.35, 0.75, MIRRORED, state).is_empty());
+        let later = run(&mut c, 0.75, 1.5, MIRRORED, state);
+        assert_eq!(later.first().map(|(_, c)| *c), Some(Command::FlipPose), "{later:?}");
+    }
 
     #[test]
     fn a_lasting_lead_of_the_mirrored_pose_flips_once_per_cooldown() {

@@ -24,6 +24,16 @@ const FIRST_FRAME_DT_S: f64 = 1.0 / 30.0;
 /// back or a long gap must not turn a frame into no evidence or all of it.
 const FRAME_DT_BOUNDS_S: [f64; 2] = [1e-3, 0.5];
 
+/// A pose that moves farther than this between two frames has jumped (no robot
+/// walks that fast), metres.
+const POSE_JUMP_M: f64 = 1.0;
+/// A jump that lands within this of the last pose's mirror image is the
+/// self-localization flipping by itself, metres.
+const MIRROR_JUMP_M: f64 = 0.5;
+
+/// A flip this module sent shows as a jump to the mirror within this time, s.
+const FLIP_APPLIED_WITHIN_S: f64 = 1.0;
+
 /// Least spread of the view-direction particles set from a new belief, radians.
 const RESET_MIN_SPREAD_RAD: f64 = 0.1;
 
@@ -103,6 +113,10 @@ pub struct RoomAwareness {
     last_head_yaw: Option<f64>,
     /// Time of the last frame, seconds.
     last_time: Option<f64>,
+    /// The pose of the last frame, and whether the last command was a flip
+    /// (whose jump to the mirrored pose is then expected).
+    last_pose: Option<RobotPose>,
+    flip_sent_at: Option<f64>,
     was_fallen: bool,
     training_enabled: bool,
 }
@@ -123,6 +137,8 @@ impl RoomAwareness {
             distances: Vec::with_capacity(usize::from(params.tiles.columns)),
             last_head_yaw: None,
             last_time: None,
+            last_pose: None,
+            flip_sent_at: None,
             was_fallen: false,
             training_enabled: true,
         }
@@ -214,6 +230,36 @@ impl RoomAwareness {
             self.confidence.reset();
         }
         self.was_fallen = input.state.fallen;
+        // A jump of the pose that no command asked for: the self-localization
+        // moved its estimate to another cluster. To its mirror image, what was
+        // the mirrored pose is now the current one (as after a flip); elsewhere
+        // the confidences start afresh. Either way a lead held so far was about
+        // the old pose.
+        if let (Some(last), false) = (self.last_pose, input.state.localization_reset) {
+            let p = input.pose;
+            if (p.x() - last.x()).hypot(p.y() - last.y()) > POSE_JUMP_M {
+                let m = last.mirrored();
+                let to_mirror = (p.x() - m.x()).hypot(p.y() - m.y()) < MIRROR_JUMP_M;
+                // A robot's software applies a command within a few frames.
+                let expected = self
+                    .flip_sent_at
+                    .is_some_and(|t| (0.0..=FLIP_APPLIED_WITHIN_S).contains(&(input.time - t)));
+                match (to_mirror, expected) {
+                    // The flip this module asked for: already accounted for.
+                    (true, true) => {}
+                    (true, false) => {
+                        self.confidence.swap();
+                        self.controller.pose_jumped();
+                    }
+                    (false, _) => {
+                        self.confidence.reset();
+                        self.controller.pose_jumped();
+                    }
+                }
+                self.flip_sent_at = None;
+            }
+        }
+        self.last_pose = Some(input.pose);
         // A self-localization set anew: the robot knows its view direction only
         // through that belief, right or wrong.
         if input.state.localization_reset {
@@ -289,6 +335,7 @@ impl RoomAwareness {
         out.command = decision.command;
         if decision.command == Some(Command::FlipPose) {
             self.confidence.swap();
+            self.flip_sent_at = Some(input.time);
         }
         if decision.train && self.training_enabled {
             if self.model.carpet().is_none() && self.params.photometric.enabled {
