@@ -396,6 +396,17 @@ impl NetworkArgs {
                 }
             }
         }
+        // A robot's agent listening for its own software on the robot: only a
+        // session with this machine's own login may connect (Zenoh refuses
+        // incoming links of a node with a login but no dictionary).
+        if let (Some(login), None, false) = (login, access, self.listen.is_empty()) {
+            let dictionary = local_users_file(login)?;
+            set(
+                &mut c,
+                "transport/auth/usrpwd/dictionary_file",
+                format!("{:?}", dictionary.display().to_string()),
+            )?;
+        }
         if let Some(access) = access {
             if !access.users_file.exists() {
                 anyhow::bail!("{}: no such users file", access.users_file.display());
@@ -413,6 +424,29 @@ impl NetworkArgs {
         }
         Ok(c)
     }
+}
+
+/// A Zenoh dictionary that admits this login alone, written beside its TLS
+/// files (or in the temporary folder), readable by its owner only.
+fn local_users_file(login: &Login) -> anyhow::Result<PathBuf> {
+    let dir = login.tls_dir.clone().unwrap_or_else(std::env::temp_dir);
+    let path = dir.join(format!("local_users_{}.txt", login.user));
+    let line = format!("{}:{}\n", login.user, login.password);
+    if std::fs::read_to_string(&path).ok().as_deref() != Some(line.as_str()) {
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create(true).truncate(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            options.mode(0o600);
+        }
+        let mut file = options
+            .open(&path)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        std::io::Write::write_all(&mut file, line.as_bytes())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    }
+    Ok(path)
 }
 
 fn json_list(items: &[String]) -> String {

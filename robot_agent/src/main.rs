@@ -75,6 +75,13 @@ enum Cmd {
         /// Port the status packets go to on the GameController's host.
         #[arg(long, default_value_t = protocol::gamecontroller::RETURN_PORT)]
         gamecontroller_return_port: u16,
+        /// A loopback endpoint (e.g. `tcp/127.0.0.1:7448`) where the robot's own
+        /// software connects for its frames and results, on a session of their
+        /// own: the frames stay on the robot and only the team's messages go over
+        /// --connect. With --identity only a session with this robot's login may
+        /// connect. Without it, frames and team share one session.
+        #[arg(long, value_name = "ENDPOINT")]
+        robot_listen: Option<String>,
         /// Seconds between status packets to the GameController (it requires
         /// 0.5 to 2).
         #[arg(long, default_value_t = 1.0)]
@@ -161,6 +168,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             gamecontroller_return_s,
             gamecontroller_timeout_s,
             gamecontroller_return_port,
+            robot_listen,
             model_s,
             gamecontroller,
             record,
@@ -197,6 +205,28 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ..robot_agent::node::AgentConfig::new(team, player, params)
             };
             let zenoh_config = network.config(protocol::net::Mode::Peer)?;
+            // The robot software's own session: listening on loopback only,
+            // connected nowhere else.
+            let robot_config = match &robot_listen {
+                Some(endpoint) => {
+                    if !protocol::net::is_loopback_endpoint(endpoint) {
+                        anyhow::bail!(
+                            "--robot-listen {endpoint}: the robot's own link must be a loopback endpoint"
+                        );
+                    }
+                    let args = protocol::net::NetworkArgs {
+                        mode: Some(protocol::net::Mode::Peer),
+                        connect: Vec::new(),
+                        listen: vec![endpoint.to_string()],
+                        identity: network.identity.clone(),
+                        insecure: false,
+                        zenoh_config: None,
+                        multicast_scouting: false,
+                    };
+                    Some(args.config(protocol::net::Mode::Peer)?)
+                }
+                None => None,
+            };
             let runtime = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
                 .build()
@@ -212,8 +242,24 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 else {
                     return Ok(());
                 };
-                let counters =
-                    robot_agent::node::run(session.clone(), config, protocol::net::ctrl_c()).await?;
+                let robot = match robot_config {
+                    Some(c) => Some(
+                        zenoh::open(c)
+                            .await
+                            .map_err(|e| anyhow::anyhow!("the robot's own link: {e}"))?,
+                    ),
+                    None => None,
+                };
+                let counters = robot_agent::node::run_with_robot_link(
+                    session.clone(),
+                    robot.clone().unwrap_or_else(|| session.clone()),
+                    config,
+                    protocol::net::ctrl_c(),
+                )
+                .await?;
+                if let Some(robot) = robot {
+                    let _ = robot.close().await;
+                }
                 println!("{counters:?}");
                 session
                     .close()

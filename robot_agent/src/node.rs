@@ -51,9 +51,12 @@ use crate::agent::{Agent, Processed};
 pub use crate::agent::{AgentConfig, AgentCounters};
 use crate::record::Recorder;
 
-/// What the node keeps besides the agent: its session and its seal.
+/// What the node keeps besides the agent: its sessions and its seal.
 struct Link {
+    /// The team's session (server, teammates).
     session: zenoh::Session,
+    /// The session of the robot's own software: frames in, results out.
+    robot: zenoh::Session,
     sealer: Sealer,
     opener: Opener,
 }
@@ -68,9 +71,15 @@ async fn publish(link: &mut Link, agent: &Agent, topic: RobotTopic, body: Body) 
     } else {
         zenoh::qos::CongestionControl::Drop
     };
+    // Results go to the robot's own software; the rest is for the team.
+    let session = if topic == RobotTopic::Output {
+        &link.robot
+    } else {
+        &link.session
+    };
     match link.sealer.seal(&key, agent.time_ms(), wall_ms(), body) {
         Ok(bytes) => {
-            if let Err(e) = link.session.put(&key, bytes).congestion_control(congestion).await {
+            if let Err(e) = session.put(&key, bytes).congestion_control(congestion).await {
                 debug!(key, error = %e, "cannot publish");
             }
         }
@@ -130,9 +139,22 @@ fn record(recorder: &mut Option<Recorder>, write: impl FnOnce(&mut Recorder) -> 
     }
 }
 
-/// Runs the agent on an open session until `shutdown` completes.
+/// Runs the agent on an open session (the team's and the robot software's at
+/// once) until `shutdown` completes.
 pub async fn run(
     session: zenoh::Session,
+    config: AgentConfig,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<AgentCounters> {
+    run_with_robot_link(session.clone(), session, config, shutdown).await
+}
+
+/// Runs the agent with the team on `session` and the robot's own software on
+/// `robot` (a session on the robot's loopback): camera frames come in and
+/// results go out only there, so they never cross the team's link.
+pub async fn run_with_robot_link(
+    session: zenoh::Session,
+    robot: zenoh::Session,
     config: AgentConfig,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> anyhow::Result<AgentCounters> {
@@ -142,6 +164,7 @@ pub async fn run(
     }
     let mut link = Link {
         session: session.clone(),
+        robot: robot.clone(),
         sealer: Sealer::new(team, player, config.credentials.as_ref()),
         opener: Opener::new(team, config.credentials.as_ref(), config.max_skew_ms),
     };
@@ -150,7 +173,7 @@ pub async fn run(
         Some(path) => Some(Recorder::create(path, &config)?),
         None => None,
     };
-    let inputs = session
+    let inputs = robot
         .declare_subscriber(keys::robot(team, player, RobotTopic::Input))
         .await
         .map_err(z)?;

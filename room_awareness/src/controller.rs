@@ -354,7 +354,11 @@ mod tests {
         // Without the jump the flip would come at 0.5 s.
         assert!(run(&mut c, 0.35, 0.75, MIRRORED, state).is_empty());
         let later = run(&mut c, 0.75, 1.5, MIRRORED, state);
-        assert_eq!(later.first().map(|(_, c)| *c), Some(Command::FlipPose), "{later:?}");
+        assert_eq!(
+            later.first().map(|(_, c)| *c),
+            Some(Command::FlipPose),
+            "{later:?}"
+        );
     }
 
     #[test]

@@ -451,8 +451,10 @@ mod in_the_world {
             let agent = &report.agents[&(1, player)];
             assert!(agent.gamecontroller_packets >= 10, "{agent:?}");
             assert_eq!(agent.gamecontroller_ignored, 0, "{agent:?}");
-            assert!(agent.gamecontroller_returns >= 10, "{agent:?}");
-            assert!(gc.returns_of(1, player) >= 10, "{gc:?}");
+            // Once a second of frame time (6 s of frames), within the 0.5 to 2 s
+            // the GameController requires.
+            assert!((4..=8).contains(&agent.gamecontroller_returns), "{agent:?}");
+            assert!((4..=8).contains(&gc.returns_of(1, player)), "{gc:?}");
         }
         assert_eq!(gc.returns_refused, 0);
         // The last status packet carries the pose the robot believed (mm).

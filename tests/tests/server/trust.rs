@@ -727,3 +727,209 @@ async fn messages_of_hundreds_of_megabytes_are_dropped_before_they_take_the_serv
     let _ = timeout(T, client.close()).await;
     let _ = timeout(T, again.close()).await;
 }
+
+/// A TCP proxy to `port` on loopback that keeps a copy of every byte; its port
+/// and the bytes.
+async fn recording_proxy(port: u16) -> (u16, std::sync::Arc<std::sync::Mutex<Vec<u8>>>) {
+    let proxy = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("proxy");
+    let proxy_port = proxy.local_addr().expect("addr").port();
+    let wire = std::sync::Arc::new(std::sync::Mutex::new(Vec::<u8>::new()));
+    let copy = wire.clone();
+    tokio::spawn(async move {
+        while let Ok((inbound, _)) = proxy.accept().await {
+            let Ok(outbound) = tokio::net::TcpStream::connect(("127.0.0.1", port)).await else {
+                continue;
+            };
+            let (ri, wi) = inbound.into_split();
+            let (ro, wo) = outbound.into_split();
+            tokio::spawn(relay(ri, wo, copy.clone()));
+            tokio::spawn(relay(ro, wi, copy.clone()));
+        }
+    });
+    (proxy_port, wire)
+}
+
+/// Publishes `n` 320×240 frames of robot `player` from `software` and waits
+/// for the agent's answer to each; how many were answered.
+async fn frames_answered(software: &zenoh::Session, creds: &Creds, player: u8, n: u64) -> u64 {
+    let mut sealer = creds.sealer(player);
+    let robot = creds.credentials(&creds.robot(player));
+    let mut opener = Opener::new(TEAM, Some(&robot), DEFAULT_MAX_SKEW_MS);
+    let first = 0;
+    let outputs = timeout(
+        T,
+        software.declare_subscriber(keys::robot(TEAM, player, RobotTopic::Output)),
+    )
+    .await
+    .expect("in time")
+    .expect("subscriber");
+    let key = keys::robot(TEAM, player, RobotTopic::Input);
+    let mut answered = 0;
+    for tick in first..first + n {
+        let msg = protocol::FrameInputMsg {
+            tick,
+            width: 320,
+            height: 240,
+            yuyv: [90u8, 128].repeat(320 * 240),
+            pose: protocol::Pose {
+                x: -1.0,
+                y: 0.5,
+                theta: 0.3,
+            },
+            spread: 0.1,
+            reflection_share: 0.0,
+            heading_spread: 0.05,
+            head_yaw: 0.0,
+            head_pitch: 0.1,
+            odometry_rotation: 0.0,
+            torso_roll: 0.0,
+            torso_pitch: 0.0,
+            localization_reset: tick == 0,
+            fallen: false,
+            penalised: false,
+            occluders: Vec::new(),
+            ball: None,
+        };
+        let bytes = sealer
+            .seal(&key, tick * 100, wall_ms(), Body::FrameInput(msg))
+            .expect("a frame");
+        timeout(T, software.put(&key, bytes))
+            .await
+            .expect("in time")
+            .expect("put");
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+        while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, outputs.recv_async()).await {
+            let opened = opener
+                .open(
+                    sample.key_expr().as_str(),
+                    player,
+                    &sample.payload().to_bytes(),
+                    wall_ms(),
+                )
+                .map(|o| o.envelope);
+            if matches!(opened, Ok(protocol::Envelope { body: Body::FrameResult(r), .. }) if r.tick == tick) {
+                answered += 1;
+                break;
+            }
+        }
+    }
+    answered
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_robots_frames_reach_its_agent_on_the_robot_and_do_not_cross_the_link_to_the_sideline() {
+    let creds = Creds::issue("onboard");
+    let router_port = free_loopback_port().expect("port");
+    let server = server(&creds, &format!("tls/127.0.0.1:{router_port}"), true, None).await;
+    // The robot's link to the sideline, through a proxy that counts the bytes.
+    let (proxy_port, wire) = recording_proxy(router_port).await;
+    let sideline = format!("tls/localhost:{proxy_port}");
+    // The agent on the robot, as the README sets it up (`robot_agent run
+    // --connect … --robot-listen tcp/127.0.0.1:…`): the team's session connects
+    // to the sideline, a session of its own listens on loopback for the robot's
+    // software.
+    let onboard = format!("tcp/127.0.0.1:{}", free_loopback_port().expect("port"));
+    let open_as_robot = |args: NetworkArgs| {
+        let config = args
+            .with_identity(&creds.robot(2))
+            .config(Mode::Peer)
+            .expect("config");
+        async move {
+            timeout(T, zenoh::open(config))
+                .await
+                .expect("in time")
+                .expect("a session")
+        }
+    };
+    let open_as_robot3 = |args: NetworkArgs| {
+        let config = args
+            .with_identity(&creds.robot(3))
+            .config(Mode::Peer)
+            .expect("config");
+        async move {
+            timeout(T, zenoh::open(config))
+                .await
+                .expect("in time")
+                .expect("a session")
+        }
+    };
+    let team_session = open_as_robot(NetworkArgs::loopback(Mode::Peer, None, Some(sideline.clone()))).await;
+    let robot_session = open_as_robot(NetworkArgs::loopback(Mode::Peer, Some(onboard.clone()), None)).await;
+    let config = AgentConfig {
+        credentials: Some(creds.credentials(&creds.robot(2))),
+        ..AgentConfig::new(TEAM, 2, RoomAwarenessParams::default())
+    };
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let agent = tokio::spawn(robot_agent::node::run_with_robot_link(
+        team_session.clone(),
+        robot_session.clone(),
+        config,
+        async move {
+            let _ = stopped.await;
+        },
+    ));
+    // The robot's software connects to its agent only, as a peer on loopback.
+    let software = {
+        let args =
+            NetworkArgs::loopback(Mode::Client, None, Some(onboard.clone())).with_identity(&creds.robot(2));
+        timeout(T, zenoh::open(args.config(Mode::Client).expect("config")))
+            .await
+            .expect("in time")
+            .expect("the robot's software connects to its agent")
+    };
+    sleep(Duration::from_millis(500)).await;
+    let frame_bytes = 320 * 240 * 2;
+    let before = wire.lock().expect("lock").len();
+    let answered = frames_answered(&software, &creds, 2, 20).await;
+    let crossed = wire.lock().expect("lock").len() - before;
+    if answered != 20 {
+        let _ = stop.send(());
+        let counters = timeout(T, agent).await;
+        panic!("the agent answered {answered} of 20 frames: {counters:?}");
+    }
+    assert!(
+        crossed < 2 * frame_bytes,
+        "{crossed} bytes went to the sideline for 20 frames of {frame_bytes} bytes"
+    );
+    // Against it, robot 3 as before: its agent and its software each on one
+    // session to the sideline's router. Its frames cross the link there and
+    // back.
+    let agent3_session =
+        open_as_robot3(NetworkArgs::loopback(Mode::Peer, None, Some(sideline.clone()))).await;
+    let (stop3, stopped3) = tokio::sync::oneshot::channel::<()>();
+    let agent3 = tokio::spawn(robot_agent::node::run(
+        agent3_session.clone(),
+        AgentConfig {
+            credentials: Some(creds.credentials(&creds.robot(3))),
+            ..AgentConfig::new(TEAM, 3, RoomAwarenessParams::default())
+        },
+        async move {
+            let _ = stopped3.await;
+        },
+    ));
+    let remote = session(&sideline, Some(&creds.robot(3)))
+        .await
+        .expect("robot 3's software connects to the sideline");
+    sleep(Duration::from_millis(500)).await;
+    let before = wire.lock().expect("lock").len();
+    let answered = frames_answered(&remote, &creds, 3, 5).await;
+    let crossed_remote = wire.lock().expect("lock").len() - before;
+    assert_eq!(answered, 5, "robot 3's agent answered {answered} of 5 frames");
+    assert!(
+        crossed_remote > 2 * 5 * frame_bytes,
+        "only {crossed_remote} bytes crossed for 5 frames through the sideline"
+    );
+    let _ = stop3.send(());
+    let _ = timeout(T, agent3).await;
+    let _ = timeout(T, agent3_session.close()).await;
+    eprintln!(
+        "to the sideline: {crossed} bytes for 20 frames kept on the robot, {crossed_remote} bytes for 5 frames through the router"
+    );
+    let _ = stop.send(());
+    let _ = timeout(T, agent).await;
+    let _ = timeout(T, software.close()).await;
+    let _ = timeout(T, remote.close()).await;
+    let _ = timeout(T, team_session.close()).await;
+    let _ = timeout(T, robot_session.close()).await;
+    let _ = server.stop().await;
+}
