@@ -67,8 +67,14 @@ pub struct SimGameController {
 impl SimGameController {
     /// Binds the return port on loopback (a free one).
     pub fn new(team_numbers: [u8; 2], game_length_s: f64) -> anyhow::Result<Self> {
-        let socket =
-            UdpSocket::bind("127.0.0.1:0").context("cannot bind the GameController's return port")?;
+        Self::on_port(team_numbers, game_length_s, 0)
+    }
+
+    /// As [`SimGameController::new`], taking the status packets on
+    /// `127.0.0.1:port` (0: any free port).
+    pub fn on_port(team_numbers: [u8; 2], game_length_s: f64, port: u16) -> anyhow::Result<Self> {
+        let socket = UdpSocket::bind(("127.0.0.1", port))
+            .with_context(|| format!("cannot bind the GameController's return port 127.0.0.1:{port}"))?;
         socket
             .set_nonblocking(true)
             .context("cannot make the GameController's socket non-blocking")?;
@@ -100,6 +106,11 @@ impl SimGameController {
         let addr = SocketAddr::from(([127, 0, 0, 1], port));
         self.targets.insert((team, player), addr);
         Ok(addr)
+    }
+
+    /// Sends to a robot's agent that listens at `addr` (an external agent).
+    pub fn add_robot_at(&mut self, team: u8, player: u8, addr: SocketAddr) {
+        self.targets.insert((team, player), addr);
     }
 
     /// Stops sending to a robot (its agent stopped).

@@ -247,6 +247,12 @@ enum Cmd {
         /// with its key, so agents and server run with `--identity`.
         #[arg(long, value_name = "DIR")]
         team_credentials: Option<std::path::PathBuf>,
+        /// With --connect: act as the GameController for the external agents
+        /// too: control data to 127.0.0.1:<PORT + player>, their status
+        /// packets taken on 127.0.0.1:PORT (start each agent with
+        /// `--gamecontroller 127.0.0.1:<PORT + player> --gamecontroller-return-port PORT`).
+        #[arg(long, value_name = "PORT")]
+        gamecontroller_base_port: Option<u16>,
         /// Learning at the kick-off positions before play, simulated seconds.
         #[arg(long, default_value_t = 20.0)]
         warm_up_s: f64,
@@ -631,6 +637,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             jobs,
             team,
             team_credentials,
+            gamecontroller_base_port,
             warm_up_s,
             limit_s,
             pace,
@@ -652,7 +659,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let external = !network.connect.is_empty() || !network.listen.is_empty();
             if external && names.contains(&Scenario::ColdStart) {
-                anyhow::bail!("cold-start starts its substitute's agent itself: run it without --connect");
+                anyhow::bail!(
+                    "cold-start cannot run with --connect: it starts its substitute's agent itself, \
+                     with no model, 10 s into the game, and with --connect the agents are processes \
+                     this simulator does not start; run it without --connect (the embedded team runs \
+                     the same agent and server code)"
+                );
+            }
+            if gamecontroller_base_port.is_some() && !external {
+                anyhow::bail!(
+                    "--gamecontroller-base-port is for --connect: embedded runs are their own GameController"
+                );
             }
             if !(1..=254).contains(&team) {
                 anyhow::bail!("--team {team} must lie in 1..=254");
@@ -665,6 +682,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let pace = check_pace(pace)?;
             let options = TeamOptions {
                 credentials: team_credentials,
+                external_gamecontroller_base_port: gamecontroller_base_port,
                 network: if external {
                     Network::External(network)
                 } else {

@@ -77,6 +77,12 @@ pub struct TeamOptions {
     pub gamecontroller: bool,
     /// The game's length the GameController counts down from, seconds.
     pub game_length_s: f64,
+    /// External: the world acts as the GameController for the external agents
+    /// too: control data to `127.0.0.1:(base + player)` of each robot of the
+    /// simulated team, status packets taken on `127.0.0.1:base` (start each
+    /// agent with `--gamecontroller 127.0.0.1:<base + player>
+    /// --gamecontroller-return-port <base>`).
+    pub external_gamecontroller_base_port: Option<u16>,
     /// Embedded: every agent records its run to an MCAP file in this folder
     /// (`team{t}_player{p}.mcap`; `_2`, `_3`, ... for a restarted agent).
     pub record: Option<std::path::PathBuf>,
@@ -102,6 +108,7 @@ impl Default for TeamOptions {
             patience: Duration::from_secs(30),
             gamecontroller: true,
             game_length_s: 600.0,
+            external_gamecontroller_base_port: None,
             record: None,
             insecure: false,
             credentials: None,
@@ -404,6 +411,12 @@ impl TeamLink {
                 options.team_numbers,
                 options.game_length_s,
             )?);
+        } else if let Some(base) = options.external_gamecontroller_base_port {
+            link.gamecontroller = Some(SimGameController::on_port(
+                options.team_numbers,
+                options.game_length_s,
+                base,
+            )?);
         }
         if let Some(router) = link.router.clone() {
             for &t in teams {
@@ -530,6 +543,15 @@ impl TeamLink {
         self.runtime
             .block_on(wait_alive(session, team, player, patience))?;
         self.running.insert((team, player));
+        if let (Some(gc), Some(base)) = (
+            &mut self.gamecontroller,
+            self.options.external_gamecontroller_base_port,
+        ) {
+            let port = base.checked_add(u16::from(player)).ok_or_else(|| {
+                anyhow!("--gamecontroller-base-port {base} + player {player} is beyond 65535")
+            })?;
+            gc.add_robot_at(team, player, std::net::SocketAddr::from(([127, 0, 0, 1], port)));
+        }
         Ok(())
     }
 

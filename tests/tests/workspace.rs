@@ -143,10 +143,15 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
         ],
         &dir,
     );
+    // The simulator is the GameController too: status packets to its base port,
+    // control data to base + player.
+    let gc_base = protocol::net::free_loopback_udp_port().expect("a free UDP port");
+    let gc_base_arg = gc_base.to_string();
     let agents: Vec<Process> = (1..=5)
         .map(|p| {
             let player = p.to_string();
             let identity = folder(&format!("robot{p}"));
+            let gc = format!("127.0.0.1:{}", gc_base + p);
             Process::start(
                 &format!("robot_agent_{p}"),
                 "robot_agent",
@@ -164,6 +169,10 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
                     &endpoint,
                     "--model-s",
                     "0.5",
+                    "--gamecontroller",
+                    &gc,
+                    "--gamecontroller-return-port",
+                    &gc_base_arg,
                 ],
                 &dir,
             )
@@ -183,6 +192,8 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
             &creds.display().to_string(),
             "--connect",
             &endpoint,
+            "--gamecontroller-base-port",
+            &gc_base_arg,
             "--warm-up-s",
             "10",
             "--limit-s",
@@ -223,6 +234,17 @@ fn the_real_binaries_as_processes_run_the_fallen_robot_scenario_and_stop_cleanly
             .and_then(|n| n.trim().parse::<u64>().ok())
             .unwrap_or_else(|| panic!("{name} printed no counters:\n{log}"));
         assert!(frames > 100, "{name} saw {frames} frames");
+        // It followed the simulated GameController and answered it.
+        let gc = |counter: &str| {
+            log.split(&format!("{counter}: "))
+                .nth(1)
+                .and_then(|s| s.split(',').next())
+                .and_then(|n| n.trim().parse::<u64>().ok())
+                .unwrap_or_else(|| panic!("{name} printed no {counter}:\n{log}"))
+        };
+        assert!(gc("gamecontroller_packets") > 10, "{name}:\n{log}");
+        assert!(gc("gamecontroller_returns") > 5, "{name}:\n{log}");
+        assert_eq!(gc("gamecontroller_ignored"), 0, "{name}:\n{log}");
     }
     let (status, log) = server.interrupt();
     assert!(status.success(), "team_server: {status}\n{log}");
