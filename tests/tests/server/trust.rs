@@ -563,23 +563,7 @@ async fn over_tls_only_machines_with_the_teams_certificates_connect_and_the_traf
     let router_port = free_loopback_port().expect("port");
     let server = server(&creds, &format!("tls/127.0.0.1:{router_port}"), true, None).await;
     // A TCP proxy on the way records what goes over the wire.
-    let proxy = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("proxy");
-    let proxy_port = proxy.local_addr().expect("addr").port();
-    let wire = std::sync::Arc::new(std::sync::Mutex::new(Vec::<u8>::new()));
-    {
-        let wire = wire.clone();
-        tokio::spawn(async move {
-            while let Ok((inbound, _)) = proxy.accept().await {
-                let Ok(outbound) = tokio::net::TcpStream::connect(("127.0.0.1", router_port)).await else {
-                    continue;
-                };
-                let (ri, wi) = inbound.into_split();
-                let (ro, wo) = outbound.into_split();
-                tokio::spawn(relay(ri, wo, wire.clone()));
-                tokio::spawn(relay(ro, wi, wire.clone()));
-            }
-        });
-    }
+    let (proxy_port, wire) = recording_proxy(router_port).await;
     let via_proxy = format!("tls/localhost:{proxy_port}");
     let robot = session(&via_proxy, Some(&creds.robot(1)))
         .await
