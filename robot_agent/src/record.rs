@@ -91,6 +91,8 @@ pub struct InputRecord {
     pub fallen: bool,
     pub penalised: bool,
     pub occluders: Vec<Rect>,
+    /// Absent (not null) without a ball.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ball: Option<BallObservation>,
 }
 
@@ -150,6 +152,8 @@ pub struct ResultRecord {
     pub tick: u64,
     pub confidence_current: f32,
     pub confidence_mirrored: f32,
+    /// Absent (not null) without a command.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub command: Option<CommandKind>,
     pub trained: bool,
     /// Where the view-direction filter puts the camera's view on the cylinder,
@@ -191,13 +195,28 @@ pub struct ModelRecord {
     pub model: String,
 }
 
+/// Fields a message may leave out (they are then absent, never null).
+const OPTIONAL_FIELDS: [&str; 2] = ["ball", "command"];
+
+/// A channel's schema as Foxglove's JSON-schema parser takes it: one type per
+/// field (no `["object", "null"]`), every enum typed, the fields every message
+/// has listed as required.
 fn object(title: &str, description: &str, properties: serde_json::Value) -> serde_json::Value {
+    let required: Vec<&String> = properties
+        .as_object()
+        .map(|p| {
+            p.keys()
+                .filter(|k| !OPTIONAL_FIELDS.contains(&k.as_str()))
+                .collect()
+        })
+        .unwrap_or_default();
     json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": title,
         "description": description,
         "type": "object",
         "properties": properties,
+        "required": required,
     })
 }
 
@@ -252,7 +271,7 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                     "occluders": {"type": "array", "items": {"type": "object", "properties": {
                         "u0": {"type": "integer"}, "v0": {"type": "integer"},
                         "u1": {"type": "integer"}, "v1": {"type": "integer"}}}},
-                    "ball": {"type": ["object", "null"], "properties": {
+                    "ball": {"type": "object", "description": "absent when the robot sees no ball", "properties": {
                         "relative": {"type": "array", "items": {"type": "number"}},
                         "field": {"type": "array", "items": {"type": "number"}},
                         "age_ms": {"type": "integer"}, "confidence": {"type": "number"}}}}),
@@ -281,7 +300,8 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                 json!({
                     "time_ms": {"type": "integer"}, "tick": {"type": "integer"},
                     "confidence_current": {"type": "number"}, "confidence_mirrored": {"type": "number"},
-                    "command": {"enum": ["FlipPose", "PurgeReflection", "ResetOrientation", null]},
+                    "command": {"type": "string", "enum": ["FlipPose", "PurgeReflection", "ResetOrientation"],
+                        "description": "absent when there is none"},
                     "trained": {"type": "boolean"}, "view_centre_deg": {"type": "number"},
                     "percepts": {"type": "integer"}}),
             ),
@@ -293,7 +313,7 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                 "A message from the team server or the GameController as received",
                 json!({
                     "time_ms": {"type": "integer", "description": "the latest frame's time"},
-                    "event": {"enum": ["model_reply", "no_model", "merged_delta", "verdict",
+                    "event": {"type": "string", "enum": ["model_reply", "no_model", "merged_delta", "verdict",
                         "server_present", "server_absent", "game_controller"]},
                     "data": {"type": "string", "contentEncoding": "base64",
                         "description": "protocol envelope (bincode) or GameController packet"}}),
@@ -810,12 +830,92 @@ mod tests {
         }
         assert_eq!(topics["/room_awareness/config"], 1);
         assert_eq!(topics["/spl/team/3/robot/4/camera"], 30);
+        assert_eq!(topics.len(), 7, "{topics:?}");
         assert_eq!(topics["/spl/team/3/robot/4/input"], 30);
         assert_eq!(topics["/spl/team/3/robot/4/pose"], 30);
         assert_eq!(topics["/spl/team/3/robot/4/result"], 30);
         assert_eq!(topics["/spl/team/3/robot/4/team"], 1);
         // At the start and at the end.
         assert_eq!(topics["/spl/team/3/robot/4/model"], 2);
+        std::fs::remove_file(path).ok();
+    }
+
+    /// What Foxglove Studio's JSON-schema parser refuses, anywhere in `schema`.
+    fn unparsable(schema: &serde_json::Value, at: &str, found: &mut Vec<String>) {
+        match schema {
+            serde_json::Value::Object(map) => {
+                if map.get("type").is_some_and(|t| !t.is_string()) {
+                    found.push(format!("{at}: a type that is not one string"));
+                }
+                if let Some(e) = map.get("enum") {
+                    if !map.get("type").is_some_and(|t| t.is_string()) {
+                        found.push(format!("{at}: an enum without a type"));
+                    }
+                    if e.as_array().is_some_and(|v| v.iter().any(|x| x.is_null())) {
+                        found.push(format!("{at}: null in an enum"));
+                    }
+                }
+                if let Some(props) = map.get("properties").and_then(|p| p.as_object()) {
+                    if let Some(req) = map.get("required").and_then(|r| r.as_array()) {
+                        for r in req {
+                            if !r.as_str().is_some_and(|k| props.contains_key(k)) {
+                                found.push(format!("{at}: required {r} is no property"));
+                            }
+                        }
+                    }
+                }
+                for (k, v) in map {
+                    unparsable(v, &format!("{at}/{k}"), found);
+                }
+            }
+            serde_json::Value::Array(items) => {
+                for (i, v) in items.iter().enumerate() {
+                    unparsable(v, &format!("{at}/{i}"), found);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn has_null(v: &serde_json::Value) -> bool {
+        match v {
+            serde_json::Value::Null => true,
+            serde_json::Value::Object(m) => m.values().any(has_null),
+            serde_json::Value::Array(a) => a.iter().any(has_null),
+            _ => false,
+        }
+    }
+
+    #[test]
+    fn every_channels_schema_is_one_foxglove_parses_and_every_message_has_its_required_fields_and_no_null() {
+        let mut found = Vec::new();
+        for (name, schema) in schemas() {
+            unparsable(&schema, name, &mut found);
+            assert!(
+                schema["required"].as_array().is_some_and(|r| !r.is_empty()),
+                "{name}"
+            );
+        }
+        assert!(found.is_empty(), "{found:#?}");
+        // The messages of a run (with and without a ball and a command).
+        let path = std::env::temp_dir().join(format!("ra-record-foxglove-{}.mcap", std::process::id()));
+        let config = AgentConfig::new(3, 4, RoomAwarenessParams::default());
+        record_run(&path, &config);
+        let bytes = std::fs::read(&path).unwrap();
+        let mut checked = 0;
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            let schema: serde_json::Value =
+                serde_json::from_slice(&m.channel.schema.as_ref().expect("a schema").data).unwrap();
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            assert!(!has_null(&v), "{}: a null in {v}", m.channel.topic);
+            for r in schema["required"].as_array().unwrap() {
+                let r = r.as_str().unwrap();
+                assert!(v.get(r).is_some(), "{}: no {r} in {v}", m.channel.topic);
+            }
+            checked += 1;
+        }
+        assert!(checked > 100, "{checked} messages");
         std::fs::remove_file(path).ok();
     }
 }
