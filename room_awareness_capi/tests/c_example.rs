@@ -9,16 +9,22 @@ fn crate_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The static library cargo built next to this test (target/<profile>/).
+/// The static library cargo built for this test: beside it in
+/// target/<profile>/deps (what `cargo test` builds), else in target/<profile>
+/// (what `cargo build -p room_awareness_capi` leaves there).
 fn static_library() -> PathBuf {
     let exe = std::env::current_exe().expect("the test's own path");
-    let dir = exe
-        .parent()
-        .and_then(|deps| deps.parent())
-        .expect("target/<profile>/deps");
-    let lib = dir.join("libroom_awareness_capi.a");
-    assert!(lib.exists(), "{} is missing", lib.display());
-    lib
+    let deps = exe.parent().expect("target/<profile>/deps");
+    let candidates = [
+        deps.join("libroom_awareness_capi.a"),
+        deps.parent()
+            .map_or_else(PathBuf::new, |d| d.join("libroom_awareness_capi.a")),
+    ];
+    candidates
+        .iter()
+        .find(|p| p.exists())
+        .cloned()
+        .unwrap_or_else(|| panic!("no libroom_awareness_capi.a in {candidates:?}"))
 }
 
 fn temp_dir(name: &str) -> PathBuf {
