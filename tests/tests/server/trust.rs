@@ -733,13 +733,12 @@ async fn recording_proxy(port: u16) -> (u16, std::sync::Arc<std::sync::Mutex<Vec
     (proxy_port, wire)
 }
 
-/// Publishes `n` 320×240 frames of robot `player` from `software` and waits
-/// for the agent's answer to each; how many were answered.
-async fn frames_answered(software: &zenoh::Session, creds: &Creds, player: u8, n: u64) -> u64 {
+/// Publishes `n` 320×240 frames of robot `player` from `software` (ticks from
+/// `first`) and waits for the agent's answer to each; how many were answered.
+async fn frames_answered(software: &zenoh::Session, creds: &Creds, player: u8, first: u64, n: u64) -> u64 {
     let mut sealer = creds.sealer(player);
     let robot = creds.credentials(&creds.robot(player));
     let mut opener = Opener::new(TEAM, Some(&robot), DEFAULT_MAX_SKEW_MS);
-    let first = 0;
     let outputs = timeout(
         T,
         software.declare_subscriber(keys::robot(TEAM, player, RobotTopic::Output)),
@@ -864,7 +863,7 @@ async fn a_robots_frames_reach_its_agent_on_the_robot_and_do_not_cross_the_link_
     sleep(Duration::from_millis(500)).await;
     let frame_bytes = 320 * 240 * 2;
     let before = wire.lock().expect("lock").len();
-    let answered = frames_answered(&software, &creds, 2, 20).await;
+    let answered = frames_answered(&software, &creds, 2, 0, 20).await;
     let crossed = wire.lock().expect("lock").len() - before;
     if answered != 20 {
         let _ = stop.send(());
@@ -895,8 +894,10 @@ async fn a_robots_frames_reach_its_agent_on_the_robot_and_do_not_cross_the_link_
         .await
         .expect("robot 3's software connects to the sideline");
     sleep(Duration::from_millis(500)).await;
+    // A first frame until the way through the router is set up (not counted).
+    let _ = frames_answered(&remote, &creds, 3, 0, 1).await;
     let before = wire.lock().expect("lock").len();
-    let answered = frames_answered(&remote, &creds, 3, 5).await;
+    let answered = frames_answered(&remote, &creds, 3, 1, 5).await;
     let crossed_remote = wire.lock().expect("lock").len() - before;
     assert_eq!(answered, 5, "robot 3's agent answered {answered} of 5 frames");
     assert!(
