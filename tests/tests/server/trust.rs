@@ -776,10 +776,11 @@ async fn frames_answered(software: &zenoh::Session, creds: &Creds, player: u8, f
         let bytes = sealer
             .seal(&key, tick * 100, wall_ms(), Body::FrameInput(msg))
             .expect("a frame");
-        timeout(T, software.put(&key, bytes))
-            .await
-            .expect("in time")
-            .expect("put");
+        // As a lock-step simulator sends them: not dropped under congestion.
+        let put = software
+            .put(&key, bytes)
+            .congestion_control(zenoh::qos::CongestionControl::Block);
+        timeout(T, put).await.expect("in time").expect("put");
         let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
         while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, outputs.recv_async()).await {
             let opened = opener
