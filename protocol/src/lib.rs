@@ -221,6 +221,34 @@ pub struct FrameInputMsg {
     pub ball: Option<BallObservation>,
 }
 
+impl FrameInputMsg {
+    /// The frame of a robot standing upright and well localised at `pose`, head
+    /// pitched `head_pitch` down, nothing else going on (no ball, no occluders,
+    /// not fallen or penalised); set the other fields with struct update syntax.
+    pub fn standing(tick: u64, width: u32, height: u32, yuyv: Vec<u8>, pose: Pose, head_pitch: f32) -> Self {
+        Self {
+            tick,
+            width,
+            height,
+            yuyv,
+            pose,
+            spread: 0.1,
+            reflection_share: 0.0,
+            heading_spread: 0.05,
+            head_yaw: 0.0,
+            head_pitch,
+            odometry_rotation: 0.0,
+            torso_roll: 0.0,
+            torso_pitch: 0.0,
+            localization_reset: false,
+            fallen: false,
+            penalised: false,
+            occluders: Vec::new(),
+            ball: None,
+        }
+    }
+}
+
 /// What one input frame gave.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameResult {

@@ -168,28 +168,19 @@ fn main() {
                 wall_from = Instant::now();
             }
             let msg = FrameInputMsg {
-                tick: k as u64,
-                width: image.width,
-                height: image.height,
-                yuyv: image.data.clone(),
-                pose: Pose {
-                    x: POSE.0 as f32,
-                    y: POSE.1 as f32,
-                    theta: POSE.2 as f32,
-                },
-                spread: 0.1,
-                reflection_share: 0.0,
-                heading_spread: 0.05,
-                head_yaw: 0.0,
-                head_pitch: 0.05,
-                odometry_rotation: 0.0,
-                torso_roll: 0.0,
-                torso_pitch: 0.0,
                 localization_reset: k == 0,
-                fallen: false,
-                penalised: false,
-                occluders: Vec::new(),
-                ball: None,
+                ..FrameInputMsg::standing(
+                    k as u64,
+                    image.width,
+                    image.height,
+                    image.data.clone(),
+                    Pose {
+                        x: POSE.0 as f32,
+                        y: POSE.1 as f32,
+                        theta: POSE.2 as f32,
+                    },
+                    0.05,
+                )
             };
             let bytes = sealer
                 .seal(&key, (k as u64) * 33, wall_ms(), Body::FrameInput(msg))

@@ -487,28 +487,19 @@ fn a_gamecontroller_built_on_the_official_header_hears_a_running_agent_once_a_se
         let mut sealer = Sealer::insecure(5, 2);
         for k in 0..60u64 {
             let msg = FrameInputMsg {
-                tick: k,
-                width: 64,
-                height: 48,
-                yuyv: [90u8, 128].repeat(64 * 48),
-                pose: Pose {
-                    x: -1.0,
-                    y: 0.5,
-                    theta: 0.25,
-                },
-                spread: 0.1,
-                reflection_share: 0.0,
-                heading_spread: 0.05,
-                head_yaw: 0.0,
-                head_pitch: 0.1,
-                odometry_rotation: 0.0,
-                torso_roll: 0.0,
-                torso_pitch: 0.0,
                 localization_reset: k == 0,
-                fallen: false,
-                penalised: false,
-                occluders: Vec::new(),
-                ball: None,
+                ..FrameInputMsg::standing(
+                    k,
+                    64,
+                    48,
+                    [90u8, 128].repeat(64 * 48),
+                    Pose {
+                        x: -1.0,
+                        y: 0.5,
+                        theta: 0.25,
+                    },
+                    0.1,
+                )
             };
             let bytes = sealer
                 .seal(&key, k * 100, wall_ms(), Body::FrameInput(msg))

@@ -750,28 +750,19 @@ async fn frames_answered(software: &zenoh::Session, creds: &Creds, player: u8, f
     let mut answered = 0;
     for tick in first..first + n {
         let msg = protocol::FrameInputMsg {
-            tick,
-            width: 320,
-            height: 240,
-            yuyv: [90u8, 128].repeat(320 * 240),
-            pose: protocol::Pose {
-                x: -1.0,
-                y: 0.5,
-                theta: 0.3,
-            },
-            spread: 0.1,
-            reflection_share: 0.0,
-            heading_spread: 0.05,
-            head_yaw: 0.0,
-            head_pitch: 0.1,
-            odometry_rotation: 0.0,
-            torso_roll: 0.0,
-            torso_pitch: 0.0,
             localization_reset: tick == 0,
-            fallen: false,
-            penalised: false,
-            occluders: Vec::new(),
-            ball: None,
+            ..protocol::FrameInputMsg::standing(
+                tick,
+                320,
+                240,
+                [90u8, 128].repeat(320 * 240),
+                protocol::Pose {
+                    x: -1.0,
+                    y: 0.5,
+                    theta: 0.3,
+                },
+                0.1,
+            )
         };
         let bytes = sealer
             .seal(&key, tick * 100, wall_ms(), Body::FrameInput(msg))
