@@ -13,6 +13,11 @@
 //! p99 ≤ 10 ms). Then the highest rate held per mode and their ratio, and the
 //! process's peak resident memory.
 //!
+//! Last, the same 30 Hz run without and then with camera frames: team 1's
+//! robots also publish a 640×480 frame and its result on their `input` and
+//! `output` keys every tick; the servers must receive the statuses and nothing
+//! else (they subscribe only to what they use).
+//!
 //! `cargo bench -p team_server --bench load` (targets: with everything on, at
 //! least 3000 messages/s with none lost and query p99 ≤ 10 ms; the secure
 //! server's highest rate at least half the insecure one's). `-- --seconds N`
@@ -25,7 +30,7 @@ use std::time::{Duration, Instant};
 use protocol::auth::{wall_ms, Credentials, MacKeys, Opener, Sealer, TeamKeys, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs};
-use protocol::{Body, Pose, RobotStatus};
+use protocol::{Body, FrameInputMsg, FrameResult, Pose, RobotStatus};
 use team_server::node::{run, ServerConfig};
 use team_server::store::{ModelStore, Provenance};
 
@@ -82,7 +87,7 @@ fn main() -> anyhow::Result<()> {
             let mut any = false;
             for secure in [false, true] {
                 let mode = if secure { "secure" } else { "insecure" };
-                let r = load(&dir, secure, hz, seconds).await?;
+                let r = load(&dir, secure, hz, seconds, false).await?;
                 println!(
                     "{mode:<9} {hz:>7.0} {:>9} {:>10.0} {:>6} {:>7.2}ms {:>7.2}ms  {}",
                     r.offered,
@@ -101,6 +106,25 @@ fn main() -> anyhow::Result<()> {
                 break;
             }
             hz *= 2.0;
+        }
+        // Frames flowing beside the team's messages must not reach the server:
+        // the same run at 30 Hz without and with team 1's five robots also
+        // publishing a 640×480 camera frame and its result every tick (as a
+        // robot's software and its agent do on the robot's keys).
+        for frames in [false, true] {
+            let r = load(&dir, false, 30.0, seconds, frames).await?;
+            println!(
+                "frames {:<5}: statuses offered {}, frames offered {}, the servers received {} messages ({})",
+                if frames { "on" } else { "off" },
+                r.offered,
+                r.frames,
+                r.received,
+                if r.received == r.offered {
+                    "the statuses, nothing else"
+                } else {
+                    "NOT the statuses alone"
+                }
+            );
         }
         let rate = |m: &str| highest.get(m).copied().unwrap_or(0.0);
         println!(
@@ -123,7 +147,11 @@ fn main() -> anyhow::Result<()> {
 
 struct Run {
     offered: u64,
+    /// Camera frames (and as many results) team 1's robots published.
+    frames: u64,
     handled: u64,
+    /// Every message the servers' loops saw, refused or not.
+    received: u64,
     seconds: f64,
     p50: f64,
     p99: f64,
@@ -139,8 +167,15 @@ async fn open(config: zenoh::Config) -> anyhow::Result<zenoh::Session> {
     protocol::net::open(config).await
 }
 
-/// One run: router, 20 servers, the robots' and the querier's sessions.
-async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> anyhow::Result<Run> {
+/// One run: router, 20 servers, the robots' and the querier's sessions; with
+/// `frames`, team 1's robots also publish a camera frame and a result every tick.
+async fn load(
+    dir: &std::path::Path,
+    secure: bool,
+    hz: f64,
+    seconds: f64,
+    frames: bool,
+) -> anyhow::Result<Run> {
     let port = free_loopback_port()?;
     let tls = dir.join("tls");
     let login = |folder: &str| -> anyhow::Result<Option<Login>> {
@@ -248,9 +283,44 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
             let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
             tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
             let mut offered = 0u64;
+            let mut frames_offered = 0u64;
+            let mut tick_no = 0u64;
             while Instant::now() < deadline {
                 tick.tick().await;
+                tick_no += 1;
                 for ((team, player), sealer) in &mut sealers {
+                    if frames && *team == 1 {
+                        let frame = FrameInputMsg::standing(
+                            tick_no,
+                            640,
+                            480,
+                            vec![128; 640 * 480 * 2],
+                            Pose {
+                                x: -2.0,
+                                y: 1.0,
+                                theta: 0.5,
+                            },
+                            0.3,
+                        );
+                        let result = FrameResult {
+                            tick: tick_no,
+                            confidence_current: 0.9,
+                            confidence_mirrored: 0.05,
+                            command: None,
+                            trained: true,
+                        };
+                        for (topic, body) in [
+                            (RobotTopic::Input, Body::FrameInput(frame)),
+                            (RobotTopic::Output, Body::FrameResult(result)),
+                        ] {
+                            let key = keys::robot(*team, *player, topic);
+                            if let Ok(bytes) = sealer.seal(&key, 0, wall_ms(), body) {
+                                if robots.put(key, bytes).await.is_ok() && topic == RobotTopic::Input {
+                                    frames_offered += 1;
+                                }
+                            }
+                        }
+                    }
                     let status = RobotStatus {
                         pose: Pose {
                             x: -2.0,
@@ -270,7 +340,7 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
                     }
                 }
             }
-            offered
+            (offered, frames_offered)
         })
     };
     // The querier: the merged model of team 1 every 20 ms, checked as an agent does.
@@ -301,15 +371,17 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    let offered = sender.await?;
+    let (offered, frames) = sender.await?;
     let elapsed = started.elapsed().as_secs_f64();
     tokio::time::sleep(Duration::from_millis(500)).await;
     for stop in stops {
         let _ = stop.send(());
     }
     let mut handled = 0u64;
+    let mut received = 0u64;
     for t in tasks {
         let c = t.await??;
+        received += c.received;
         handled +=
             c.received - c.dropped_invalid - c.dropped_unauthenticated - c.dropped_stale - c.dropped_replayed;
     }
@@ -319,7 +391,9 @@ async fn load(dir: &std::path::Path, secure: bool, hz: f64, seconds: f64) -> any
     let _ = router.close().await;
     Ok(Run {
         offered,
+        frames,
         handled,
+        received,
         seconds: elapsed,
         p50: percentile(&mut query_ms.clone(), 0.5),
         p99: percentile(&mut query_ms, 0.99),
