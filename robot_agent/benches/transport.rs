@@ -4,7 +4,9 @@
 //! software) to a robot agent in a child process over its own link
 //! (`--robot-listen`, Zenoh on loopback TCP), each answered before the next;
 //! the child's CPU time (user + system, from `/proc`) per frame, against the
-//! time of `RoomAwareness::update` on the same frame in this process.
+//! time of `RoomAwareness::update` on the same frame in this process, and of
+//! the agent's logic in this process (the sealed frame opened and decoded, then
+//! `Agent::input`), as a robot framework that links the library pays.
 //!
 //! Run: `cargo bench -p robot_agent --bench transport [-- --frames 450]`
 //! (uses the HTWK NAO frame of `../shared/data` when it is there, else a
@@ -52,6 +54,25 @@ fn frame() -> YuyvBuffer {
 }
 
 const POSE: (f64, f64, f64) = (-3.0, -2.0, 0.6);
+
+/// Frame `k` as the robot's software sends it.
+fn frame_msg(image: &YuyvBuffer, k: usize) -> FrameInputMsg {
+    FrameInputMsg {
+        localization_reset: k == 0,
+        ..FrameInputMsg::standing(
+            k as u64,
+            image.width,
+            image.height,
+            image.data.clone(),
+            Pose {
+                x: POSE.0 as f32,
+                y: POSE.1 as f32,
+                theta: POSE.2 as f32,
+            },
+            0.05,
+        )
+    }
+}
 
 /// CPU time of a process so far, seconds (utime + stime of `/proc/PID/stat`).
 fn cpu_s(pid: u32) -> f64 {
@@ -131,6 +152,43 @@ fn main() {
     }
     let update_ms = update.as_secs_f64() * 1e3 / (frames - 30) as f64;
 
+    // The agent in this process: the sealed frame's bytes opened and decoded
+    // as the node does, then `Agent::input` (what a robot framework that runs
+    // the agent's logic in its own process pays, without any transport).
+    let key = keys::robot(TEAM, PLAYER, RobotTopic::Input);
+    let mut agent =
+        robot_agent::agent::Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+    let mut opener = protocol::auth::Opener::insecure(TEAM, protocol::auth::DEFAULT_MAX_SKEW_MS);
+    let mut in_process_sealer = Sealer::insecure(TEAM, PLAYER);
+    let mut in_process = Duration::ZERO;
+    for k in 0..frames {
+        let bytes = in_process_sealer
+            .seal(
+                &key,
+                (k as u64) * 33,
+                wall_ms(),
+                Body::FrameInput(frame_msg(&image, k)),
+            )
+            .unwrap();
+        let start = Instant::now();
+        if let Ok(protocol::auth::Opened {
+            envelope:
+                protocol::Envelope {
+                    body: Body::FrameInput(msg),
+                    time_ms,
+                    ..
+                },
+            ..
+        }) = opener.open(&key, PLAYER, &bytes, wall_ms())
+        {
+            let _ = std::hint::black_box(agent.handle(robot_agent::agent::Event::Frame { msg, time_ms }));
+        }
+        if k >= 30 {
+            in_process += start.elapsed();
+        }
+    }
+    let in_process_ms = in_process.as_secs_f64() * 1e3 / (frames - 30) as f64;
+
     // The agent in a child process, fed as the robot's software feeds it.
     let endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port().unwrap());
     let mut child = std::process::Command::new(std::env::current_exe().unwrap())
@@ -167,21 +225,7 @@ fn main() {
                 cpu_from = cpu_s(pid);
                 wall_from = Instant::now();
             }
-            let msg = FrameInputMsg {
-                localization_reset: k == 0,
-                ..FrameInputMsg::standing(
-                    k as u64,
-                    image.width,
-                    image.height,
-                    image.data.clone(),
-                    Pose {
-                        x: POSE.0 as f32,
-                        y: POSE.1 as f32,
-                        theta: POSE.2 as f32,
-                    },
-                    0.05,
-                )
-            };
+            let msg = frame_msg(&image, k);
             let bytes = sealer
                 .seal(&key, (k as u64) * 33, wall_ms(), Body::FrameInput(msg))
                 .unwrap();
@@ -201,9 +245,10 @@ fn main() {
     let n = (frames - 30) as f64;
     let agent_ms = cpu * 1e3 / n;
     println!(
-        "640x480 frames at 30 Hz, {} measured: agent process {agent_ms:.3} ms of CPU per frame ({:.1} % of a core over {wall:.1} s); RoomAwareness::update in this process {update_ms:.3} ms; ratio {:.1}",
+        "640x480 frames at 30 Hz, {} measured: agent process {agent_ms:.3} ms of CPU per frame ({:.1} % of a core over {wall:.1} s); RoomAwareness::update in this process {update_ms:.3} ms; ratio {:.1}; the agent in this process (open, decode, Agent::input) {in_process_ms:.3} ms, ratio {:.1}",
         frames - 30,
         100.0 * cpu / wall,
-        agent_ms / update_ms
+        agent_ms / update_ms,
+        in_process_ms / update_ms
     );
 }

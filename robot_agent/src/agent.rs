@@ -1,13 +1,22 @@
 //! The robot agent's logic without I/O: what it does with each frame, each
-//! message of the team server and each GameController packet. [`crate::node`]
-//! feeds it from Zenoh and UDP; [`crate::record`] replays a recording through it,
-//! so a recorded run gives the same results again.
+//! message of the team server and each GameController packet. One call per
+//! event, [`Agent::handle`]: a decoded [`Event`] in, the [`Effect`]s out
+//! (messages to publish, the GameController's status packet, a query to make).
+//! [`crate::node`] only decodes what Zenoh and UDP bring, calls it and carries
+//! out the effects; [`crate::record`] replays a recording through the same
+//! call, so a recorded run gives the same results again.
+//!
+//! The agent's clock is the frames' clock: a frame carries its capture time on
+//! the robot's clock, and everything else happens at the time of the latest
+//! frame (a lock-step simulation faster than real time sees the same agent as a
+//! robot does).
 
 use std::time::Duration;
 
+use protocol::keys::RobotTopic;
 use protocol::{
-    decode, BallCheck, Body, CommandKind, Envelope, FrameInputMsg, FrameResult, ModelDelta, ModelSnapshot,
-    RobotStatus, TileUpdate, Verdict,
+    decode, BallCheck, Body, CommandKind, CommandRecord, Envelope, FrameInputMsg, FrameResult, ModelDelta,
+    ModelSnapshot, RobotStatus, TileUpdate, Verdict,
 };
 use tracing::{debug, info, warn};
 
@@ -204,6 +213,66 @@ fn fill_unseen(
     (model, unseen.len())
 }
 
+/// Something that happened to the agent, decoded (and, with credentials,
+/// authenticated) by the node.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event<'a> {
+    /// The agent starts (before anything else).
+    Start,
+    /// A camera frame with the robot's state from the robot's own software,
+    /// captured at `time_ms` on the robot's clock.
+    Frame { msg: FrameInputMsg, time_ms: u64 },
+    /// A message on the robot's input that was refused or is not a frame.
+    Unusable,
+    /// A reply to the query for the team's merged model (the envelope's bytes).
+    ModelReply(&'a [u8]),
+    /// The query for the merged model ended without a reply that was taken.
+    NoModel,
+    /// A merged-model delta of the team server (the envelope's bytes).
+    MergedDelta(&'a [u8]),
+    /// The team server's verdict on a robot of the team (the envelope's bytes).
+    Verdict(&'a [u8]),
+    /// The team server's liveliness token appeared (`true`) or went.
+    ServerPresence(bool),
+    /// A GameController control packet, from `from`.
+    GameController {
+        packet: &'a [u8],
+        from: Option<std::net::IpAddr>,
+    },
+    /// The status packet of an [`Effect::GameControllerReturn`] went out.
+    GameControllerReturnSent,
+}
+
+/// What the agent asks the node to do, in this order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Effect {
+    /// Publish `body` on this robot's `topic`: [`RobotTopic::Output`] to the
+    /// robot's own software, everything else to the team.
+    Publish { topic: RobotTopic, body: Body },
+    /// Send this status packet to the GameController.
+    GameControllerReturn {
+        to: std::net::SocketAddr,
+        packet: Vec<u8>,
+    },
+    /// Ask the team server for its merged model, and hand every reply in as an
+    /// [`Event::ModelReply`] until one gives [`Effect::ModelTaken`] (then
+    /// [`Event::NoModel`] if none did).
+    AskModel,
+    /// The reply just handed in was taken: the query is done.
+    ModelTaken,
+}
+
+/// The frame result among `effects` (what goes to the robot's software), if any.
+pub fn frame_result(effects: &[Effect]) -> Option<FrameResult> {
+    effects.iter().find_map(|e| match e {
+        Effect::Publish {
+            topic: RobotTopic::Output,
+            body: Body::FrameResult(r),
+        } => Some(*r),
+        _ => None,
+    })
+}
+
 /// What became of an input frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Processed {
@@ -274,16 +343,91 @@ impl Agent {
         self.gc_host
     }
 
-    pub fn set_gamecontroller_host(&mut self, host: std::net::IpAddr) {
-        self.gc_host = Some(host);
+    /// The result of the latest frame processed.
+    pub fn last_result(&self) -> Option<&FrameResult> {
+        self.last_result.as_ref()
     }
 
-    pub fn count_gamecontroller_return(&mut self) {
-        self.counters.gamecontroller_returns += 1;
+    /// Handles one event; what the node must do about it.
+    pub fn handle(&mut self, event: Event<'_>) -> Vec<Effect> {
+        let mut effects = Vec::new();
+        match event {
+            Event::Start => {}
+            Event::Frame { msg, time_ms } => self.on_frame(msg, time_ms, &mut effects),
+            Event::Unusable => self.counters.dropped_invalid += 1,
+            Event::ModelReply(payload) => {
+                if self.model_reply(payload) {
+                    effects.push(Effect::ModelTaken);
+                }
+            }
+            Event::NoModel => self.no_model(),
+            Event::MergedDelta(payload) => self.merged_delta(payload),
+            Event::Verdict(payload) => self.verdict(payload),
+            Event::ServerPresence(present) => self.server_presence(present),
+            Event::GameController { packet, from } => {
+                if self.gamecontroller(packet) {
+                    if let Some(host) = from {
+                        self.gc_host = Some(host);
+                    }
+                }
+            }
+            Event::GameControllerReturnSent => self.counters.gamecontroller_returns += 1,
+        }
+        // Without a model, after a fall or a penalty, or with a model the team
+        // found mirrored: the team's model, if any.
+        if std::mem::take(&mut self.needs_model) {
+            effects.push(Effect::AskModel);
+        }
+        effects
+    }
+
+    /// A frame: its result to the robot's software (and its command), then
+    /// whatever is due at its time.
+    fn on_frame(&mut self, msg: FrameInputMsg, time_ms: u64, effects: &mut Vec<Effect>) {
+        let publish = |topic, body| Effect::Publish { topic, body };
+        let result = match self.input(msg, time_ms) {
+            Processed::Repeated(last) => {
+                effects.push(publish(RobotTopic::Output, Body::FrameResult(last)));
+                return;
+            }
+            Processed::Invalid => return,
+            Processed::New(result) => result,
+        };
+        if let Some(command) = result.command {
+            effects.push(publish(
+                RobotTopic::Command,
+                Body::Command(CommandRecord {
+                    command,
+                    confidence_current: result.confidence_current,
+                    confidence_mirrored: result.confidence_mirrored,
+                }),
+            ));
+        }
+        effects.push(publish(RobotTopic::Output, Body::FrameResult(result)));
+        if self.status_due() {
+            if let Some(status) = self.status() {
+                effects.push(publish(RobotTopic::Status, Body::Status(status)));
+                if let Some(ball) = self.last_input.as_ref().and_then(|m| m.ball) {
+                    effects.push(publish(RobotTopic::Ball, Body::Ball(ball)));
+                }
+            }
+        }
+        // The GameController's status packet on its own timer (1 Hz by default).
+        if self.config.gamecontroller.is_some() {
+            if let Some((host, packet)) = self.gamecontroller_return_due() {
+                effects.push(Effect::GameControllerReturn {
+                    to: std::net::SocketAddr::new(host, self.config.gamecontroller_return_port),
+                    packet: packet.to_bytes().to_vec(),
+                });
+            }
+        }
+        if let Some(delta) = self.model_delta_due() {
+            effects.push(publish(RobotTopic::Model, Body::ModelDelta(delta)));
+        }
     }
 
     /// A frame captured at `time_ms` on the robot's clock.
-    pub fn input(&mut self, msg: FrameInputMsg, time_ms: u64) -> Processed {
+    fn input(&mut self, msg: FrameInputMsg, time_ms: u64) -> Processed {
         if let Some(last) = self.last_result.filter(|r| msg.tick != 0 && r.tick == msg.tick) {
             self.counters.repeated_frames += 1;
             return Processed::Repeated(last);
@@ -300,18 +444,8 @@ impl Agent {
         }
     }
 
-    /// A message the node could not use (another kind, or undecodable).
-    pub fn count_invalid(&mut self) {
-        self.counters.dropped_invalid += 1;
-    }
-
-    /// Whether the team's model should be asked for now (once per need).
-    pub fn take_model_request(&mut self) -> bool {
-        std::mem::take(&mut self.needs_model)
-    }
-
     /// Whether a status is due at the latest frame's time.
-    pub fn status_due(&mut self) -> bool {
+    fn status_due(&mut self) -> bool {
         due(
             &mut self.next_status_s,
             self.last_time_s,
@@ -321,7 +455,7 @@ impl Agent {
 
     /// The tiles learned since the last delta, if a delta is due at the latest
     /// frame's time.
-    pub fn model_delta_due(&mut self) -> Option<ModelDelta> {
+    fn model_delta_due(&mut self) -> Option<ModelDelta> {
         if due(
             &mut self.next_model_s,
             self.last_time_s,
@@ -335,7 +469,7 @@ impl Agent {
 
     /// A reply to the query for the merged model (the envelope's bytes); `true`
     /// if it was used.
-    pub fn model_reply(&mut self, payload: &[u8]) -> bool {
+    fn model_reply(&mut self, payload: &[u8]) -> bool {
         let team = self.config.team;
         let s = match decode(payload, team) {
             Ok(Envelope {
@@ -387,7 +521,7 @@ impl Agent {
     }
 
     /// The query for the merged model gave nothing usable.
-    pub fn no_model(&mut self) {
+    fn no_model(&mut self) {
         debug!("no merged model; learning alone");
         if self.model_mirrored {
             // The next verdict that says so asks again.
@@ -400,7 +534,7 @@ impl Agent {
     /// team's statistics fill the tiles this robot knows nothing of, with little
     /// weight (a tile looks a little different from every place on the field,
     /// and once the robot sees it, its own view should win quickly).
-    pub fn merged_delta(&mut self, payload: &[u8]) {
+    fn merged_delta(&mut self, payload: &[u8]) {
         let Ok(Envelope {
             body: Body::ModelDelta(d),
             ..
@@ -415,13 +549,17 @@ impl Agent {
         if filled == 0 {
             return;
         }
+        debug!(
+            player = self.config.player,
+            filled, "the team's tiles fill unseen ones"
+        );
         if self.ra.set_model(model).is_ok() {
             self.counters.merged_deltas_applied += 1;
         }
     }
 
     /// A verdict of the team server (the envelope's bytes).
-    pub fn verdict(&mut self, payload: &[u8]) {
+    fn verdict(&mut self, payload: &[u8]) {
         let Ok(Envelope {
             body: Body::Verdict(v),
             ..
@@ -453,7 +591,7 @@ impl Agent {
     }
 
     /// The team server's liveliness token appeared (`true`) or went.
-    pub fn server_presence(&mut self, present: bool) {
+    fn server_presence(&mut self, present: bool) {
         if present {
             // The server is (back) up: it gets the whole model again, and a robot
             // still without a model asks for the team's.
@@ -542,6 +680,31 @@ impl Agent {
             .set_training_enabled(!msg.penalised && !self.gc_penalised && self.gc_playing);
         let out = self.ra.update(&input);
         self.counters.frames += 1;
+        tracing::trace!(
+            player = self.config.player,
+            time_s,
+            current = out.confidences.current,
+            mirrored = out.confidences.mirrored,
+            x = msg.pose.x,
+            y = msg.pose.y,
+            theta = msg.pose.theta,
+            head_yaw = msg.head_yaw,
+            known = self.ra.model().known_tiles(),
+            "frame"
+        );
+        if let Some(command) = out.command {
+            debug!(
+                player = self.config.player,
+                time_s,
+                ?command,
+                current = out.confidences.current,
+                mirrored = out.confidences.mirrored,
+                team_mirrored_support = input.state.team_mirrored_support,
+                team_confirms_pose = input.state.team_confirms_pose,
+                heading_spread = msg.heading_spread,
+                "command"
+            );
+        }
         // Getting up, coming back from a penalty: ask the team.
         if (self.was_fallen && !msg.fallen) || (self.was_penalised && !msg.penalised) {
             self.needs_model = true;
@@ -562,7 +725,7 @@ impl Agent {
 
     /// A GameController control packet.
     /// A GameController control packet; `true` if it was used.
-    pub fn gamecontroller(&mut self, bytes: &[u8]) -> bool {
+    fn gamecontroller(&mut self, bytes: &[u8]) -> bool {
         let data = match protocol::gamecontroller::ControlData::parse(bytes) {
             Ok(d) => d,
             Err(e) => {
@@ -620,7 +783,7 @@ impl Agent {
     /// The status packet for the GameController, when one is due at the latest
     /// frame's time (every `gamecontroller_return_interval`, within 0.5 to
     /// 2 s) and the GameController's address is known.
-    pub fn gamecontroller_return_due(
+    fn gamecontroller_return_due(
         &mut self,
     ) -> Option<(std::net::IpAddr, protocol::gamecontroller::ReturnData)> {
         let host = self.gc_host?;
@@ -673,5 +836,194 @@ pub fn return_data(config: &AgentConfig, msg: &FrameInputMsg) -> protocol::gamec
         pose: [msg.pose.x * 1000.0, msg.pose.y * 1000.0, msg.pose.theta],
         ball_age,
         ball,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
+    use protocol::Pose;
+
+    const TEAM: u8 = 4;
+    const PLAYER: u8 = 2;
+
+    fn frame(tick: u64) -> FrameInputMsg {
+        let (w, h) = (64u32, 48u32);
+        let yuyv = (0..w * h * 2)
+            .map(|i| ((i as u64 * 7 + tick * 13) % 251) as u8)
+            .collect();
+        FrameInputMsg::standing(
+            tick,
+            w,
+            h,
+            yuyv,
+            Pose {
+                x: -1.0,
+                y: 0.5,
+                theta: 0.3,
+            },
+            0.3,
+        )
+    }
+
+    /// Frames at 30 Hz from tick 1 for `seconds`; every effect, with its frame's time.
+    fn play(agent: &mut Agent, from_tick: u64, seconds: f64) -> Vec<(u64, Effect)> {
+        let mut out = Vec::new();
+        let frames = (seconds * 30.0).round() as u64;
+        for tick in from_tick..from_tick + frames {
+            let time_ms = tick * 1000 / 30;
+            for e in agent.handle(Event::Frame {
+                msg: frame(tick),
+                time_ms,
+            }) {
+                out.push((time_ms, e));
+            }
+        }
+        out
+    }
+
+    fn published(effects: &[(u64, Effect)], topic: RobotTopic) -> usize {
+        effects
+            .iter()
+            .filter(|(_, e)| matches!(e, Effect::Publish { topic: t, .. } if *t == topic))
+            .count()
+    }
+
+    #[test]
+    fn an_agent_without_a_model_asks_the_team_for_one_at_start_and_only_once() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        assert_eq!(agent.handle(Event::Start), vec![Effect::AskModel]);
+        assert_eq!(agent.handle(Event::NoModel), vec![]);
+        assert!(!play(&mut agent, 1, 1.0)
+            .iter()
+            .any(|(_, e)| *e == Effect::AskModel));
+    }
+
+    #[test]
+    fn every_frame_is_answered_to_the_robots_software_and_the_status_goes_to_the_team_every_interval() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        let _ = agent.handle(Event::Start);
+        let effects = play(&mut agent, 1, 2.0);
+        assert_eq!(published(&effects, RobotTopic::Output), 60);
+        // Every 200 ms of frame time: 10 in 2 s (the first at the first frame).
+        assert_eq!(published(&effects, RobotTopic::Status), 10, "{effects:?}");
+        // No ball in these frames, so no ball message.
+        assert_eq!(published(&effects, RobotTopic::Ball), 0);
+        // No GameController configured: no status packet.
+        assert!(!effects
+            .iter()
+            .any(|(_, e)| matches!(e, Effect::GameControllerReturn { .. })));
+        assert_eq!(agent.counters().frames, 60);
+    }
+
+    #[test]
+    fn a_frame_sent_again_is_answered_again_and_not_processed_twice() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        let first = agent.handle(Event::Frame {
+            msg: frame(7),
+            time_ms: 233,
+        });
+        let again = agent.handle(Event::Frame {
+            msg: frame(7),
+            time_ms: 233,
+        });
+        assert_eq!(frame_result(&again), frame_result(&first));
+        assert!(frame_result(&again).is_some());
+        // Only the answer, nothing that is due by time.
+        assert_eq!(again.len(), 1, "{again:?}");
+        assert_eq!(agent.counters().frames, 1);
+        assert_eq!(agent.counters().repeated_frames, 1);
+    }
+
+    #[test]
+    fn the_gamecontroller_gets_the_status_packet_once_a_second_where_its_control_data_came_from() {
+        let mut config = AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default());
+        config.gamecontroller = Some(std::net::SocketAddr::from(([127, 0, 0, 1], 3838)));
+        let mut agent = Agent::new(config);
+        let mut teams = [TeamInfo::default(); 2];
+        teams[0].team_number = TEAM;
+        teams[1].team_number = 9;
+        let control = ControlData {
+            packet_number: 1,
+            players_per_team: 5,
+            competition_phase: 0,
+            competition_type: 0,
+            game_phase: 0,
+            state: GameState::Playing,
+            set_play: 0,
+            first_half: 1,
+            kicking_team: TEAM,
+            secs_remaining: 600,
+            secondary_time: 0,
+            teams,
+        };
+        let host = std::net::IpAddr::from([10, 0, 4, 1]);
+        let _ = agent.handle(Event::GameController {
+            packet: &control.to_bytes(),
+            from: Some(host),
+        });
+        assert_eq!(agent.counters().gamecontroller_packets, 1);
+        let effects = play(&mut agent, 1, 3.0);
+        let returns: Vec<&Effect> = effects
+            .iter()
+            .map(|(_, e)| e)
+            .filter(|e| matches!(e, Effect::GameControllerReturn { .. }))
+            .collect();
+        assert_eq!(returns.len(), 3, "{returns:?}");
+        for r in &returns {
+            let Effect::GameControllerReturn { to, packet } = r else {
+                unreachable!()
+            };
+            assert_eq!(
+                *to,
+                std::net::SocketAddr::new(host, protocol::gamecontroller::RETURN_PORT)
+            );
+            let data = protocol::gamecontroller::ReturnData::parse(packet).unwrap();
+            assert_eq!((data.team, data.player), (TEAM, PLAYER));
+        }
+        // Sent: counted by the event the node hands back.
+        let _ = agent.handle(Event::GameControllerReturnSent);
+        assert_eq!(agent.counters().gamecontroller_returns, 1);
+    }
+
+    #[test]
+    fn a_verdict_that_its_model_is_mirrored_makes_the_agent_ask_for_the_teams_model() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        let _ = agent.handle(Event::Start);
+        let _ = agent.handle(Event::NoModel);
+        let _ = play(&mut agent, 1, 0.5);
+        let verdict = |player| {
+            protocol::encode(&Envelope::new(
+                TEAM,
+                protocol::auth::SERVER,
+                500,
+                Body::Verdict(Verdict {
+                    player,
+                    ball: BallCheck::Unknown,
+                    model_mirrored: true,
+                    mirrored_support: 0.9,
+                    ball_time_ms: 400,
+                }),
+            ))
+            .unwrap()
+        };
+        // A verdict on a teammate is not about this robot.
+        assert_eq!(agent.handle(Event::Verdict(&verdict(PLAYER + 1))), vec![]);
+        assert_eq!(
+            agent.handle(Event::Verdict(&verdict(PLAYER))),
+            vec![Effect::AskModel]
+        );
+        assert_eq!(agent.counters().verdicts, 1);
+    }
+
+    #[test]
+    fn a_message_that_is_not_a_frame_is_counted_and_changes_nothing() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        let _ = agent.handle(Event::Start);
+        assert_eq!(agent.handle(Event::Unusable), vec![]);
+        assert_eq!(agent.handle(Event::MergedDelta(b"not an envelope")), vec![]);
+        assert_eq!(agent.counters().dropped_invalid, 1);
+        assert_eq!(agent.counters().frames, 0);
     }
 }

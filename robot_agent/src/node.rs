@@ -1,7 +1,8 @@
 //! The robot agent's Zenoh node: takes camera frames with the robot's state from
 //! the robot's own software (`robot/{player}/input`), runs the room awareness on
-//! them, and talks to the team server. It only wires data: what the agent does
-//! with each frame and message is [`crate::agent::Agent`] (no I/O), the algorithm
+//! them, and talks to the team server. It only decodes, calls and publishes:
+//! each frame and message is one [`Agent::handle`] call (no I/O) whose effects
+//! it carries out, the algorithm
 //! [`crate::pipeline::RoomAwareness`]; with `record`, everything it hands the
 //! agent goes to an MCAP file too ([`crate::record`]).
 //!
@@ -44,10 +45,10 @@ use std::time::Duration;
 
 use protocol::auth::{wall_ms, Opener, Sealer, SERVER};
 use protocol::keys::{self, RobotTopic};
-use protocol::{Body, CommandRecord, Envelope};
+use protocol::{Body, Envelope};
 use tracing::{debug, info, warn};
 
-use crate::agent::{Agent, Processed};
+use crate::agent::{Agent, Effect, Event};
 pub use crate::agent::{AgentConfig, AgentCounters};
 use crate::record::Recorder;
 
@@ -88,10 +89,15 @@ async fn publish(link: &mut Link, agent: &Agent, topic: RobotTopic, body: Body) 
 }
 
 /// Asks the team server for the merged model and hands the replies that are
-/// the server's to the agent until one is used (each recorded, if recording).
+/// the server's to the agent until one is taken (each recorded, if recording).
 /// Every queryable on the key is asked and every reply kept apart (no
 /// consolidation), so a forged one cannot displace the server's.
-async fn fetch_model(link: &mut Link, agent: &mut Agent, recorder: &mut Option<Recorder>) {
+async fn fetch_model(
+    link: &mut Link,
+    agent: &mut Agent,
+    recorder: &mut Option<Recorder>,
+    ask_again: &mut bool,
+) {
     let team = agent.config().team;
     let timeout = agent.config().query_timeout;
     let key = keys::server_model(team);
@@ -117,7 +123,9 @@ async fn fetch_model(link: &mut Link, agent: &mut Agent, recorder: &mut Option<R
             record(recorder, |r| {
                 r.team_message(crate::record::TeamEvent::ModelReply, inner)
             });
-            if agent.model_reply(inner) {
+            let effects = agent.handle(Event::ModelReply(inner));
+            *ask_again |= effects.contains(&Effect::AskModel);
+            if effects.contains(&Effect::ModelTaken) {
                 return;
             }
         }
@@ -125,7 +133,35 @@ async fn fetch_model(link: &mut Link, agent: &mut Agent, recorder: &mut Option<R
     record(recorder, |r| {
         r.team_message(crate::record::TeamEvent::NoModel, &[])
     });
-    agent.no_model();
+    let effects = agent.handle(Event::NoModel);
+    *ask_again |= effects.contains(&Effect::AskModel);
+}
+
+/// Carries out what the agent asked for; a query for the model is noted in
+/// `ask_model` (made at the top of the loop).
+async fn carry_out(
+    link: &mut Link,
+    agent: &mut Agent,
+    gc_socket: &Option<tokio::net::UdpSocket>,
+    effects: Vec<Effect>,
+    ask_model: &mut bool,
+) {
+    for effect in effects {
+        match effect {
+            Effect::Publish { topic, body } => publish(link, agent, topic, body).await,
+            Effect::GameControllerReturn { to, packet } => {
+                let Some(socket) = gc_socket else { continue };
+                match socket.send_to(&packet, to).await {
+                    Ok(_) => {
+                        let _ = agent.handle(Event::GameControllerReturnSent);
+                    }
+                    Err(e) => debug!(error = %e, "cannot send the GameController status"),
+                }
+            }
+            Effect::AskModel => *ask_model = true,
+            Effect::ModelTaken => {}
+        }
+    }
 }
 
 /// Writes to the recording, if any; a recording that fails is closed with a
@@ -208,13 +244,14 @@ pub async fn run_with_robot_link(
     let mut gc_buf = [0u8; 512];
     tokio::pin!(shutdown);
     info!(team, player, "robot agent running");
+    let mut ask_model = false;
+    let start = agent.handle(Event::Start);
+    carry_out(&mut link, &mut agent, &gc_socket, start, &mut ask_model).await;
     loop {
-        if agent.take_model_request() {
-            // Without a model, after a fall or a penalty, or with a model the team
-            // found mirrored: the team's model, if any.
-            fetch_model(&mut link, &mut agent, &mut recorder).await;
+        if std::mem::take(&mut ask_model) {
+            fetch_model(&mut link, &mut agent, &mut recorder, &mut ask_model).await;
         }
-        tokio::select! {
+        let effects = tokio::select! {
             _ = &mut shutdown => break,
             received = async {
                 match &gc_socket {
@@ -225,61 +262,36 @@ pub async fn run_with_robot_link(
                 match received {
                     Ok((n, from)) => {
                         record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::GameController, &gc_buf[..n]));
-                        if agent.gamecontroller(&gc_buf[..n]) {
-                            agent.set_gamecontroller_host(from.ip());
-                        }
+                        agent.handle(Event::GameController { packet: &gc_buf[..n], from: Some(from.ip()) })
                     }
-                    Err(e) => debug!(error = %e, "GameController socket"),
+                    Err(e) => {
+                        debug!(error = %e, "GameController socket");
+                        continue;
+                    }
                 }
             }
             sample = inputs.recv_async() => {
                 let Ok(sample) = sample else { break };
                 let payload = sample.payload().to_bytes();
                 let opened = link.opener.open(sample.key_expr().as_str(), player, &payload, wall_ms());
-                let Ok(protocol::auth::Opened { envelope: Envelope { body: Body::FrameInput(msg), time_ms, .. }, .. }) = opened else {
-                    if let Err(e) = opened {
-                        debug!(error = %e, "camera frame refused");
-                    }
-                    agent.count_invalid();
-                    continue;
-                };
-                record(&mut recorder, |r| r.input(&msg, time_ms));
-                let result = match agent.input(msg, time_ms) {
-                    Processed::Repeated(last) => {
-                        publish(&mut link, &agent, RobotTopic::Output, Body::FrameResult(last)).await;
-                        continue;
-                    }
-                    Processed::Invalid => continue,
-                    Processed::New(result) => result,
-                };
-                record(&mut recorder, |r| r.result(&result, time_ms, agent.last_output(), agent.room_awareness()));
-                if let Some(c) = result.command {
-                    let record = CommandRecord {
-                        command: c,
-                        confidence_current: result.confidence_current,
-                        confidence_mirrored: result.confidence_mirrored,
-                    };
-                    publish(&mut link, &agent, RobotTopic::Command, Body::Command(record)).await;
-                }
-                publish(&mut link, &agent, RobotTopic::Output, Body::FrameResult(result)).await;
-                if agent.status_due() {
-                    if let Some(s) = agent.status() {
-                        publish(&mut link, &agent, RobotTopic::Status, Body::Status(s)).await;
-                        if let Some(ball) = agent.last_input().and_then(|m| m.ball) {
-                            publish(&mut link, &agent, RobotTopic::Ball, Body::Ball(ball)).await;
+                match opened {
+                    Ok(protocol::auth::Opened { envelope: Envelope { body: Body::FrameInput(msg), time_ms, .. }, .. }) => {
+                        record(&mut recorder, |r| r.input(&msg, time_ms));
+                        let frames = agent.counters().frames;
+                        let effects = agent.handle(Event::Frame { msg, time_ms });
+                        if agent.counters().frames > frames {
+                            if let Some(result) = agent.last_result().copied() {
+                                record(&mut recorder, |r| r.result(&result, time_ms, agent.last_output(), agent.room_awareness()));
+                            }
                         }
+                        effects
                     }
-                }
-                // The GameController's status packet on its own timer (1 Hz by default).
-                if let (Some(socket), Some((host, ret))) = (&gc_socket, agent.gamecontroller_return_due()) {
-                    let to = std::net::SocketAddr::new(host, config.gamecontroller_return_port);
-                    match socket.send_to(&ret.to_bytes(), to).await {
-                        Ok(_) => agent.count_gamecontroller_return(),
-                        Err(e) => debug!(error = %e, "cannot send the GameController status"),
+                    other => {
+                        if let Err(e) = other {
+                            debug!(error = %e, "camera frame refused");
+                        }
+                        agent.handle(Event::Unusable)
                     }
-                }
-                if let Some(delta) = agent.model_delta_due() {
-                    publish(&mut link, &agent, RobotTopic::Model, Body::ModelDelta(delta)).await;
                 }
             }
             sample = merged.recv_async() => {
@@ -288,9 +300,12 @@ pub async fn run_with_robot_link(
                 match link.opener.open(sample.key_expr().as_str(), SERVER, &payload, wall_ms()) {
                     Ok(opened) => {
                         record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::MergedDelta, opened.inner));
-                        agent.merged_delta(opened.inner);
+                        agent.handle(Event::MergedDelta(opened.inner))
                     }
-                    Err(e) => debug!(error = %e, "merged delta refused"),
+                    Err(e) => {
+                        debug!(error = %e, "merged delta refused");
+                        continue;
+                    }
                 }
             }
             token = server_alive.recv_async() => {
@@ -298,7 +313,7 @@ pub async fn run_with_robot_link(
                 let present = token.kind() == zenoh::sample::SampleKind::Put;
                 let event = if present { crate::record::TeamEvent::ServerPresent } else { crate::record::TeamEvent::ServerAbsent };
                 record(&mut recorder, |r| r.team_message(event, &[]));
-                agent.server_presence(present);
+                agent.handle(Event::ServerPresence(present))
             }
             sample = verdicts.recv_async() => {
                 let Ok(sample) = sample else { break };
@@ -306,12 +321,16 @@ pub async fn run_with_robot_link(
                 match link.opener.open(sample.key_expr().as_str(), SERVER, &payload, wall_ms()) {
                     Ok(opened) => {
                         record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::Verdict, opened.inner));
-                        agent.verdict(opened.inner);
+                        agent.handle(Event::Verdict(opened.inner))
                     }
-                    Err(e) => warn!(error = %e, "verdict refused"),
+                    Err(e) => {
+                        warn!(error = %e, "verdict refused");
+                        continue;
+                    }
                 }
             }
-        }
+        };
+        carry_out(&mut link, &mut agent, &gc_socket, effects, &mut ask_model).await;
     }
     if let Some(r) = recorder.take() {
         match r.finish(agent.room_awareness()) {

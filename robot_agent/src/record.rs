@@ -31,7 +31,7 @@ use protocol::{BallObservation, CommandKind, FrameInputMsg, FrameResult, Pose, R
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::agent::{Agent, AgentConfig, Processed};
+use crate::agent::{Agent, AgentConfig, Event};
 use crate::params::RoomAwarenessParams;
 use crate::pipeline::{FrameOutput, RoomAwareness};
 
@@ -647,10 +647,18 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                 let image = camera
                     .take()
                     .ok_or_else(|| anyhow!("an input without its camera image"))?;
-                if let Processed::New(r) = agent.input(input.message(image), time_ms) {
-                    // Status and deltas are due as in the run (they change no result).
-                    let _ = agent.status_due();
-                    let _ = agent.model_delta_due();
+                let frames = agent.counters().frames;
+                // The same call as in the run: its effects (messages, packets)
+                // go nowhere here.
+                let _ = agent.handle(Event::Frame {
+                    msg: input.message(image),
+                    time_ms,
+                });
+                if let Some(r) = agent
+                    .last_result()
+                    .copied()
+                    .filter(|_| agent.counters().frames > frames)
+                {
                     report.frames += 1;
                     if r.command.is_some() {
                         report.replayed_commands += 1;
@@ -675,19 +683,19 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                 let t: TeamRecord = serde_json::from_slice(data).context("a team record")?;
                 let payload = B64.decode(&t.data).context("a team record's data")?;
                 report.team_events += 1;
-                match t.event {
-                    TeamEvent::ModelReply => {
-                        let _ = agent.model_reply(&payload);
-                    }
-                    TeamEvent::NoModel => agent.no_model(),
-                    TeamEvent::MergedDelta => agent.merged_delta(&payload),
-                    TeamEvent::Verdict => agent.verdict(&payload),
-                    TeamEvent::ServerPresent => agent.server_presence(true),
-                    TeamEvent::ServerAbsent => agent.server_presence(false),
-                    TeamEvent::GameController => {
-                        let _ = agent.gamecontroller(&payload);
-                    }
-                }
+                let event = match t.event {
+                    TeamEvent::ModelReply => Event::ModelReply(&payload),
+                    TeamEvent::NoModel => Event::NoModel,
+                    TeamEvent::MergedDelta => Event::MergedDelta(&payload),
+                    TeamEvent::Verdict => Event::Verdict(&payload),
+                    TeamEvent::ServerPresent => Event::ServerPresence(true),
+                    TeamEvent::ServerAbsent => Event::ServerPresence(false),
+                    TeamEvent::GameController => Event::GameController {
+                        packet: &payload,
+                        from: None,
+                    },
+                };
+                let _ = agent.handle(event);
             }
             _ => {}
         }
@@ -756,7 +764,7 @@ mod tests {
             let msg = frame(k);
             let time_ms = 1000 + k * 100;
             recorder.input(&msg, time_ms).unwrap();
-            if let Processed::New(r) = agent.input(msg, time_ms) {
+            if let Some(r) = crate::agent::frame_result(&agent.handle(Event::Frame { msg, time_ms })) {
                 recorder
                     .result(&r, time_ms, agent.last_output(), agent.room_awareness())
                     .unwrap();
@@ -777,7 +785,7 @@ mod tests {
                 );
                 let bytes = protocol::encode(&verdict).unwrap();
                 recorder.team_message(TeamEvent::Verdict, &bytes).unwrap();
-                agent.verdict(&bytes);
+                let _ = agent.handle(Event::Verdict(&bytes));
             }
         }
         recorder.finish(agent.room_awareness()).unwrap();

@@ -4,7 +4,12 @@
 //!
 //! * *flip pose* when the mirrored pose has held a clear lead for `hold_s` (or the
 //!   team says the robot is mirrored and it is not sure itself), unless the team
-//!   confirms its pose;
+//!   confirms its pose; for `confirmed_hold_s` instead when the room has
+//!   confirmed the current pose since the last event that can mirror a robot (a
+//!   fall, a penalty, a reset or jump of the self-localization, a flip, a model
+//!   replaced): a self-localization that has been tracking a confirmed pose all
+//!   along does not turn by half a circle, so a short contrary view (a wall seen
+//!   from close by, unlike where it was learned) is not taken for a mirror;
 //! * *purge reflection* when the current pose has held a clear lead and the
 //!   self-localization still keeps particles in the reflection;
 //! * *reset orientation* when the robot gets up after a fall.
@@ -112,6 +117,12 @@ pub struct ControllerParams {
     /// The team's support for a mirror that stands for a lead of the mirrored pose
     /// while the robot's own confidence in its pose is below `flip_confidence`.
     pub team_flip_support: f64,
+    /// How long the mirrored pose's own lead must hold for a flip once the room
+    /// has confirmed the current pose (its confidence at `purge_confidence` with
+    /// a lead of `min_lead` for `hold_s`) and nothing happened since that can
+    /// mirror a robot, seconds; at most `hold_s` turns it off (the paper has no
+    /// such rule).
+    pub confirmed_hold_s: f64,
 }
 
 impl Default for ControllerParams {
@@ -130,6 +141,7 @@ impl Default for ControllerParams {
             post_fall_pause_s: 20.0,
             max_command_heading_spread_rad: 0.35,
             team_flip_support: 0.8,
+            confirmed_hold_s: 3.0,
         }
     }
 }
@@ -152,6 +164,7 @@ impl ControllerParams {
         }
         for (n, v) in [
             ("hold_s", self.hold_s),
+            ("confirmed_hold_s", self.confirmed_hold_s),
             ("cooldown_s", self.cooldown_s),
             ("max_train_spread_m", self.max_train_spread_m),
             ("post_fall_pause_s", self.post_fall_pause_s),
@@ -190,6 +203,11 @@ pub struct BehaviourController {
     got_up_at: Option<f64>,
     /// Learning suspended at this time until the pose is confirmed again.
     suspended_at: Option<f64>,
+    /// Since when the room has confirmed the current pose (without a break).
+    confirm_since: Option<f64>,
+    /// The room confirmed the current pose since the last event that can mirror
+    /// a robot (see [`ControllerParams::confirmed_hold_s`]).
+    confirmed: bool,
 }
 
 impl BehaviourController {
@@ -202,6 +220,8 @@ impl BehaviourController {
             was_fallen: false,
             got_up_at: None,
             suspended_at: None,
+            confirm_since: None,
+            confirmed: false,
         }
     }
 
@@ -220,10 +240,26 @@ impl BehaviourController {
     pub fn pose_jumped(&mut self) {
         self.flip_since = None;
         self.purge_since = None;
+        self.forget_confirmation();
+    }
+
+    /// Whether the room has confirmed the current pose since the last event
+    /// that can mirror a robot.
+    pub fn pose_confirmed(&self) -> bool {
+        self.confirmed
+    }
+
+    /// Something happened that can leave the robot mirrored: a confirmation
+    /// given before no longer counts.
+    fn forget_confirmation(&mut self) {
+        self.confirm_since = None;
+        self.confirmed = false;
     }
 
     pub fn suspend_training(&mut self, now: f64) {
         self.suspended_at = Some(now);
+        // The model it was confirmed with is gone.
+        self.forget_confirmation();
     }
 
     /// One cycle at time `now` (seconds).
@@ -234,6 +270,9 @@ impl BehaviourController {
         frame: FrameMargin,
         state: &RobotState,
     ) -> Decision {
+        if state.fallen || state.penalised || state.localization_reset {
+            self.forget_confirmation();
+        }
         let p = &self.params;
         if state.fallen {
             self.was_fallen = true;
@@ -261,10 +300,24 @@ impl BehaviourController {
             && !state.team_confirms_pose
             && ((conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead)
                 || team_says_mirrored);
-        let current_leads = settled
-            && conf.current >= p.purge_confidence
-            && conf.current - conf.mirrored >= p.min_lead
-            && state.reflection_share >= p.purge_min_reflection_share;
+        let current_confirmed =
+            settled && conf.current >= p.purge_confidence && conf.current - conf.mirrored >= p.min_lead;
+        let current_leads = current_confirmed && state.reflection_share >= p.purge_min_reflection_share;
+        self.confirm_since = if current_confirmed {
+            self.confirm_since.or(Some(now))
+        } else {
+            None
+        };
+        if self.confirm_since.is_some_and(|t| now - t >= p.hold_s) {
+            self.confirmed = true;
+        }
+        // The team's word needs no more than the usual hold; the room's own lead
+        // against a pose it confirmed needs a longer one.
+        let flip_hold_s = if self.confirmed && !team_says_mirrored {
+            p.confirmed_hold_s.max(p.hold_s)
+        } else {
+            p.hold_s
+        };
         self.flip_since = if mirrored_leads {
             self.flip_since.or(Some(now))
         } else {
@@ -277,7 +330,7 @@ impl BehaviourController {
         };
         let mut command = None;
         if now >= self.cooldown_until {
-            if self.flip_since.is_some_and(|t| now - t >= p.hold_s) {
+            if self.flip_since.is_some_and(|t| now - t >= flip_hold_s) {
                 command = Some(Command::FlipPose);
             } else if self.purge_since.is_some_and(|t| now - t >= p.hold_s) {
                 command = Some(Command::PurgeReflection);
@@ -287,6 +340,10 @@ impl BehaviourController {
             self.cooldown_until = now + p.cooldown_s;
             self.flip_since = None;
             self.purge_since = None;
+        }
+        if command == Some(Command::FlipPose) {
+            self.confirm_since = None;
+            self.confirmed = false;
         }
         if let Some(t) = self.got_up_at {
             let confirmed = conf.current >= p.post_fall_confidence && conf.current > conf.mirrored;
@@ -359,6 +416,56 @@ mod tests {
             Some(Command::FlipPose),
             "{later:?}"
         );
+    }
+
+    #[test]
+    fn a_short_contrary_view_does_not_flip_a_pose_the_room_confirmed_but_a_lasting_one_does() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let state = RobotState::default();
+        assert!(run(&mut c, 0.0, 1.0, CORRECT, state).is_empty());
+        assert!(c.pose_confirmed());
+        // 2 s of a mirrored lead: more than the usual hold, less than the confirmed one.
+        assert!(run(&mut c, 1.0, 3.0, MIRRORED, state).is_empty());
+        assert!(run(&mut c, 3.0, 4.0, CORRECT, state).is_empty());
+        let lasting = run(&mut c, 4.0, 8.0, MIRRORED, state);
+        assert_eq!(lasting.len(), 1, "{lasting:?}");
+        assert!(lasting[0].0 >= 7.0 - 1e-9, "{lasting:?}");
+        // After its flip nothing is confirmed: the next lead needs the usual hold.
+        assert!(!c.pose_confirmed());
+    }
+
+    #[test]
+    fn after_a_fall_a_penalty_or_a_reset_a_confirmed_pose_flips_after_the_usual_hold() {
+        for event in [
+            RobotState {
+                fallen: true,
+                ..RobotState::default()
+            },
+            RobotState {
+                penalised: true,
+                ..RobotState::default()
+            },
+            RobotState {
+                localization_reset: true,
+                ..RobotState::default()
+            },
+        ] {
+            let mut c = BehaviourController::new(&ControllerParams::default());
+            assert!(run(&mut c, 0.0, 1.0, CORRECT, RobotState::default()).is_empty());
+            assert!(c.pose_confirmed());
+            let _ = c.update(1.0, CORRECT, None, &event);
+            assert!(!c.pose_confirmed(), "{event:?}");
+            let cmds: Vec<Command> = run(&mut c, 1.1, 2.0, MIRRORED, RobotState::default())
+                .into_iter()
+                .map(|(_, c)| c)
+                .filter(|c| *c == Command::FlipPose)
+                .collect();
+            assert_eq!(cmds, vec![Command::FlipPose], "{event:?}");
+        }
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 1.0, CORRECT, RobotState::default()).is_empty());
+        c.suspend_training(1.0);
+        assert!(!c.pose_confirmed(), "a replaced model");
     }
 
     #[test]
@@ -505,6 +612,7 @@ mod tests {
             purge_confidence: 0.0,
             purge_min_reflection_share: 0.0,
             hold_s: 0.0,
+            confirmed_hold_s: 0.0,
             cooldown_s: 0.0,
             ..ControllerParams::default()
         };

@@ -185,6 +185,7 @@ mod tests {
         // A circular standard deviation is at most sqrt(-2 ln 1e-12) < 7.5.
         assert!(c.max_command_heading_spread_rad > 7.5);
         assert!(c.purge_min_reflection_share <= 0.01);
+        assert!(c.confirmed_hold_s <= c.hold_s);
         // Where the paper is silent, this project's values.
         assert_eq!(
             (paper.tiles, paper.histogram, paper.camera),

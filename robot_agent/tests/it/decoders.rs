@@ -95,7 +95,7 @@ fn the_image_file_decoder_returns_an_image_or_an_error_for_any_bytes() {
 
 /// A short valid recording (two frames of a tiny image).
 fn small_recording() -> Vec<u8> {
-    use robot_agent::agent::{Agent, AgentConfig, Processed};
+    use robot_agent::agent::{frame_result, Agent, AgentConfig, Event};
     use robot_agent::record::Recorder;
     let path = std::env::temp_dir().join(format!("ra-fuzz-recording-{}.mcap", std::process::id()));
     let config = AgentConfig::new(2, 3, RoomAwarenessParams::default());
@@ -123,7 +123,10 @@ fn small_recording() -> Vec<u8> {
             ball: None,
         };
         recorder.input(&msg, 100 * k).expect("the recording");
-        if let Processed::New(r) = agent.input(msg, 100 * k) {
+        if let Some(r) = frame_result(&agent.handle(Event::Frame {
+            msg,
+            time_ms: 100 * k,
+        })) {
             recorder
                 .result(&r, 100 * k, agent.last_output(), agent.room_awareness())
                 .expect("the recording");
