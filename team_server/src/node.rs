@@ -1,29 +1,24 @@
-//! The team server's Zenoh node: wires messages into the [`Merger`] and the
-//! [`CrossCheck`] and publishes what they say. One `select!` loop, as Zenoh's
+//! The team server's Zenoh node. One `select!` loop, as Zenoh's
 //! `z_storage` example: a subscriber for each robot key it uses (status, ball,
 //! model, command; never the camera frames), a queryable answering the full
 //! merged model, a liveliness subscriber for presence, and timers for
 //! publishing and for writing the model file.
 //!
-//! Every message it takes passes its [`Opener`] (with credentials: signed by
-//! that player's key on the roster; always: fresh and not seen before), and
-//! comes from a robot that is present (its liveliness token is up): one
-//! identity, one vote. Everything it sends is sealed with its own identity.
+//! What it does with each of them is [`TeamService`] (no I/O): this node only
+//! receives, calls it with its clock, and publishes what it returns.
 
-use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use protocol::auth::{wall_ms, Credentials, Opener, Refused, Sealer, DEFAULT_MAX_SKEW_MS, SERVER};
+use protocol::auth::{wall_ms, Credentials, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::keys::{self, RobotTopic};
-use protocol::model_wire::{snapshot, DeltaTracker};
-use protocol::{Body, ProtocolError};
 use room_awareness::tiles::TileParams;
-use tracing::{debug, info, warn};
+use tracing::{info, warn};
 use zenoh::sample::SampleKind;
 
-use crate::crosscheck::{CrossCheck, CrossCheckParams};
-use crate::merge::{MergeParams, Merger, Outcome};
+use crate::crosscheck::CrossCheckParams;
+use crate::merge::{MergeParams, Merger};
+use crate::service::TeamService;
 use crate::store::{Loaded, ModelStore, Provenance};
 
 /// Settings of the server.
@@ -110,150 +105,6 @@ pub struct Counters {
 /// How many received messages wait for the loop at most.
 pub const QUEUE: usize = 4096;
 
-/// The server's state between messages.
-struct State {
-    config: ServerConfig,
-    merger: Merger,
-    crosscheck: CrossCheck,
-    deltas: DeltaTracker,
-    present: BTreeSet<u8>,
-    playing: crate::playing::Playing,
-    opener: Opener,
-    sealer: Sealer,
-    started: Instant,
-    counters: Counters,
-    store: Option<ModelStore>,
-    saved_version: u32,
-}
-
-impl State {
-    fn now_ms(&self) -> u64 {
-        self.started.elapsed().as_millis() as u64
-    }
-
-    /// The wire bytes of a message on `key`.
-    fn seal(&mut self, key: &str, body: Body) -> Result<Vec<u8>, ProtocolError> {
-        let now = self.now_ms();
-        self.sealer.seal(key, now, wall_ms(), body)
-    }
-
-    fn handle(&mut self, key: &str, bytes: &[u8], now_wall_ms: u64) {
-        self.counters.received += 1;
-        let Some((team, player, topic)) = keys::parse_robot(key) else {
-            self.counters.dropped_foreign += 1;
-            return;
-        };
-        if team != self.config.team {
-            self.counters.dropped_foreign += 1;
-            return;
-        }
-        let envelope = match self.opener.open(key, player, bytes, now_wall_ms) {
-            Ok(o) => o.envelope,
-            Err(Refused::Invalid(ProtocolError::UnsupportedVersion { found })) => {
-                self.counters.dropped_version += 1;
-                debug!(key, found, "message of another format version dropped");
-                return;
-            }
-            Err(Refused::Invalid(ProtocolError::WrongTeam { .. })) => {
-                self.counters.dropped_foreign += 1;
-                return;
-            }
-            Err(Refused::Invalid(e)) => {
-                self.counters.dropped_invalid += 1;
-                debug!(key, error = %e, "invalid message dropped");
-                return;
-            }
-            Err(e @ (Refused::NotOnRoster(_) | Refused::BadSignature(_) | Refused::WrongSpeaker { .. })) => {
-                self.counters.dropped_unauthenticated += 1;
-                debug!(key, error = %e, "unauthenticated message dropped");
-                return;
-            }
-            Err(e @ Refused::Stale { .. }) => {
-                self.counters.dropped_stale += 1;
-                debug!(key, error = %e, "stale message dropped");
-                return;
-            }
-            Err(e @ Refused::Replayed(_)) => {
-                self.counters.dropped_replayed += 1;
-                debug!(key, error = %e, "replayed message dropped");
-                return;
-            }
-        };
-        if !self.present.contains(&player) {
-            // One identity, one vote: only robots that are here.
-            self.counters.dropped_absent += 1;
-            debug!(
-                key,
-                player, "message of a robot without a liveliness token dropped"
-            );
-            return;
-        }
-        let now = self.now_ms();
-        if !self.playing.allows(player, now) {
-            self.counters.dropped_not_playing += 1;
-            debug!(
-                key,
-                player, "message of a robot the GameController lists as a substitute dropped"
-            );
-            return;
-        }
-        match (topic, envelope.body) {
-            (RobotTopic::Status, Body::Status(s)) => self.crosscheck.status(player, s),
-            (RobotTopic::Ball, Body::Ball(b)) => self.crosscheck.ball(player, b, now, envelope.time_ms),
-            (RobotTopic::Model, Body::ModelDelta(d)) => {
-                let status = self.crosscheck.latest_status(player).copied();
-                match self.merger.contribute(player, &d, status.as_ref()) {
-                    Outcome::Accepted(_) => self.counters.contributions_accepted += 1,
-                    Outcome::Mirrored => {
-                        self.counters.contributions_rejected_mirrored += 1;
-                        warn!(
-                            player,
-                            "model contribution matches its teammates' turned by half a circle: rejected, robot flagged"
-                        );
-                    }
-                    Outcome::NotConfident => {}
-                    Outcome::Undecided => {
-                        debug!(
-                            player,
-                            "model contribution disagrees with the one other robot: held back"
-                        )
-                    }
-                    Outcome::WrongGeometry => {
-                        self.counters.dropped_invalid += 1;
-                        warn!(player, "model contribution on another tile geometry dropped");
-                    }
-                }
-            }
-            (RobotTopic::Command, Body::Command(c)) => info!(player, command = ?c.command, "robot command"),
-            (RobotTopic::Input | RobotTopic::Output, _) => {}
-            _ => self.counters.dropped_invalid += 1,
-        }
-    }
-
-    fn save(&mut self) {
-        let Some(store) = &self.store else { return };
-        if self.merger.version() == self.saved_version {
-            return;
-        }
-        let provenance = Provenance::of(
-            self.config.team,
-            &self.merger.contributors(),
-            self.merger.flagged(),
-            self.opener.roster(),
-        );
-        match store.save(self.merger.merged(), &provenance) {
-            Ok(()) => {
-                self.saved_version = self.merger.version();
-                self.counters.snapshots_written += 1;
-            }
-            Err(e) => {
-                self.counters.snapshot_failures += 1;
-                warn!(error = %e, "cannot write the merged model; serving it from memory");
-            }
-        }
-    }
-}
-
 /// Runs the server on an open session until `shutdown` completes; then writes the
 /// model and returns the counters.
 pub async fn run(
@@ -305,21 +156,9 @@ pub async fn run(
             }
         }
     }
-    let saved_version = merger.version();
-    let mut state = State {
-        crosscheck: CrossCheck::new(&config.crosscheck),
-        merger,
-        deltas: DeltaTracker::new(),
-        present: BTreeSet::new(),
-        playing: Default::default(),
-        opener: Opener::new(team, config.credentials.as_ref(), config.max_skew_ms),
-        sealer: Sealer::new(team, SERVER, config.credentials.as_ref()),
-        started: Instant::now(),
-        counters: Counters::default(),
-        store,
-        saved_version,
-        config: config.clone(),
-    };
+    let mut state = TeamService::new(config.clone(), merger, store);
+    let started = Instant::now();
+    let now_ms = move || started.elapsed().as_millis() as u64;
     let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
     // What it uses, never the camera frames (`input`) or their results.
     let (tx, mut robots) = tokio::sync::mpsc::channel::<(String, Vec<u8>)>(QUEUE);
@@ -390,29 +229,19 @@ pub async fn run(
                 }
             } => {
                 if let Ok((n, _)) = received {
-                    let now = state.now_ms();
-                    let used = protocol::gamecontroller::ControlData::parse(&gc_buf[..n])
-                        .is_ok_and(|d| state.playing.control(team, &d, now));
-                    if used {
-                        state.counters.gamecontroller_packets += 1;
-                    } else {
-                        state.counters.gamecontroller_ignored += 1;
-                    }
+                    state.gamecontroller(now_ms(), &gc_buf[..n]);
                 }
             }
             message = robots.recv() => {
                 let Some((key, bytes)) = message else { break };
-                state.handle(&key, &bytes, wall_ms());
+                state.handle(now_ms(), &key, &bytes, wall_ms());
             }
             query = queryable.recv_async() => {
                 let Ok(query) = query else { break };
-                let snap = snapshot(state.merger.merged(), state.merger.version());
-                match state.seal(&keys::server_model(team), Body::ModelSnapshot(snap)) {
+                match state.answer_query(now_ms(), wall_ms()) {
                     Ok(bytes) => {
                         if let Err(e) = query.reply(keys::server_model(team), bytes).await {
                             warn!(error = %e, "cannot answer a model query");
-                        } else {
-                            state.counters.queries_answered += 1;
                         }
                     }
                     Err(e) => warn!(error = %e, "cannot encode the merged model"),
@@ -424,35 +253,25 @@ pub async fn run(
                 let Ok(token) = token else { break };
                 if let Some((t, player)) = keys::parse_alive(token.key_expr().as_str()) {
                     if t == team {
-                        match token.kind() {
-                            SampleKind::Put => {
-                                if state.present.insert(player) {
-                                    state.counters.robots_present += 1;
-                                    info!(player, "robot present");
-                                }
-                            }
-                            SampleKind::Delete => {
-                                if state.present.remove(&player) {
-                                    state.counters.robots_absent += 1;
-                                }
-                                state.crosscheck.remove(player);
-                                info!(player, "robot absent");
-                            }
-                        }
+                        state.presence(player, token.kind() == SampleKind::Put);
                     }
                 }
             }
             _ = publish.tick() => {
-                publish_all(&session, &mut state).await;
+                for (key, bytes) in state.tick(now_ms(), wall_ms()) {
+                    if let Err(e) = session.put(&key, bytes).await {
+                        warn!(key, error = %e, "cannot publish");
+                    }
+                }
             }
             _ = snapshot_timer.tick() => state.save(),
             _ = status_timer.tick() => {
-                state.counters.dropped_queue_full = overflow.load(std::sync::atomic::Ordering::Relaxed);
-                let c = &state.counters;
+                state.set_dropped_queue_full(overflow.load(std::sync::atomic::Ordering::Relaxed));
+                let c = state.counters();
                 info!(
-                    present = ?state.present,
-                    flagged = ?state.merger.flagged(),
-                    merged_tiles = state.merger.merged().known_tiles(),
+                    present = ?state.present(),
+                    flagged = ?state.merger().flagged(),
+                    merged_tiles = state.merger().merged().known_tiles(),
                     received = c.received,
                     dropped_invalid = c.dropped_invalid,
                     dropped_version = c.dropped_version,
@@ -472,36 +291,8 @@ pub async fn run(
         }
     }
     state.save();
-    state.counters.dropped_queue_full = overflow.load(std::sync::atomic::Ordering::Relaxed);
-    info!(counters = ?state.counters, "team server stopped");
-    Ok(state.counters)
-}
-
-async fn publish_all(session: &zenoh::Session, state: &mut State) {
-    let team = state.config.team;
-    let mut out: Vec<(String, Body)> = Vec::new();
-    if let Some(mut delta) = state.deltas.delta(state.merger.merged()) {
-        delta.version = state.merger.version();
-        out.push((keys::server_model(team), Body::ModelDelta(delta)));
-    }
-    let now = state.now_ms();
-    if let Some(ball) = state.crosscheck.team_ball(now, None) {
-        out.push((keys::server_ball(team), Body::TeamBall(ball)));
-    }
-    let flagged = state.merger.flagged().clone();
-    let players: BTreeMap<u8, ()> = state.present.iter().map(|p| (*p, ())).collect();
-    for &player in players.keys() {
-        let v = state.crosscheck.verdict(player, now, flagged.contains(&player));
-        out.push((keys::crosscheck(team, player), Body::Verdict(v)));
-    }
-    for (key, body) in out {
-        match state.seal(&key, body) {
-            Ok(bytes) => {
-                if let Err(e) = session.put(&key, bytes).await {
-                    warn!(key, error = %e, "cannot publish");
-                }
-            }
-            Err(e) => warn!(key, error = %e, "cannot encode"),
-        }
-    }
+    state.set_dropped_queue_full(overflow.load(std::sync::atomic::Ordering::Relaxed));
+    let counters = state.counters().clone();
+    info!(counters = ?counters, "team server stopped");
+    Ok(counters)
 }
