@@ -673,6 +673,12 @@ impl Agent {
             },
             ..FrameInput::new(time_s, image, pose, head)
         };
+        // A control packet heard before the first frame counts as heard at the
+        // first frame (the agent's clock starts with the frames): a restarted
+        // agent must not take the GameController for silent since time 0.
+        if self.counters.frames == 0 && self.gc_heard_s.is_some() {
+            self.gc_heard_s = Some(time_s);
+        }
         self.last_time_s = time_s;
         self.check_gamecontroller_silence();
         // No learning while penalised or while the game is not being played.
@@ -982,6 +988,8 @@ mod tests {
             let data = protocol::gamecontroller::ReturnData::parse(packet).unwrap();
             assert_eq!((data.team, data.player), (TEAM, PLAYER));
         }
+        // Heard before the first frame, then at every frame's time: never silent.
+        assert_eq!(agent.counters().gamecontroller_timeouts, 0);
         // Sent: counted by the event the node hands back.
         let _ = agent.handle(Event::GameControllerReturnSent);
         assert_eq!(agent.counters().gamecontroller_returns, 1);

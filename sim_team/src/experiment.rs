@@ -243,6 +243,28 @@ pub fn run_trial(
     }
 }
 
+/// Runs trial `index` of `trials` with the room awareness in a robot agent
+/// alone (no team server), as `options` set it up ([`Mode::Paper`] and
+/// [`Mode::Solo`]): the code a robot runs, on the simulated clock.
+pub fn run_agent_trial(
+    test: Test,
+    protocol: &Protocol,
+    venue: &Venue,
+    options: &TeamOptions,
+    index: usize,
+    trials: usize,
+) -> anyhow::Result<TrialOutcome> {
+    let (mut world, start) = single_robot_world(&protocol.world, venue, index, trials, Awareness::Remote);
+    let options = TeamOptions {
+        servers: false,
+        ..options.clone()
+    };
+    let mut link = TeamLink::start(options, &[0], &[(0, 1)])?;
+    let outcome = score_trial(test, protocol, &mut world, start, &mut |w| link.step(w))?;
+    link.stop()?;
+    Ok(outcome)
+}
+
 /// Runs trial `index` of `trials` of [`Mode::Team`]: the robot under test (player
 /// 2, learning on its loop first) and four teammates standing at their kick-off
 /// positions, all learning, each with its room awareness in a robot agent, a

@@ -53,7 +53,9 @@ fn robot_key(team: u8, player: u8) -> String {
 
 /// The simulated GameController.
 pub struct SimGameController {
-    socket: UdpSocket,
+    /// `None`: in memory ([`SimGameController::in_memory`]): the packets are
+    /// handed over by the caller.
+    socket: Option<UdpSocket>,
     team_numbers: [u8; 2],
     /// Each robot's control port, by (team number, player).
     targets: BTreeMap<(u8, u8), SocketAddr>,
@@ -79,7 +81,7 @@ impl SimGameController {
             .set_nonblocking(true)
             .context("cannot make the GameController's socket non-blocking")?;
         Ok(Self {
-            socket,
+            socket: Some(socket),
             team_numbers,
             targets: BTreeMap::new(),
             packet_number: 0,
@@ -90,10 +92,27 @@ impl SimGameController {
         })
     }
 
+    /// Without sockets: [`SimGameController::due`] gives the packet to hand to
+    /// every robot, [`SimGameController::returned`] takes their status packets.
+    pub fn in_memory(team_numbers: [u8; 2], game_length_s: f64) -> Self {
+        Self {
+            socket: None,
+            team_numbers,
+            targets: BTreeMap::new(),
+            packet_number: 0,
+            next_send_s: f64::NEG_INFINITY,
+            last_penalties: Vec::new(),
+            game_length_s,
+            report: GameControllerReport::default(),
+        }
+    }
+
     /// The port the agents send their status packets to.
     pub fn return_port(&self) -> anyhow::Result<u16> {
         Ok(self
             .socket
+            .as_ref()
+            .context("an in-memory GameController has no port")?
             .local_addr()
             .context("the GameController's socket")?
             .port())
@@ -178,6 +197,16 @@ impl SimGameController {
     /// simulated time, and at once when a penalty begins or ends); then the
     /// status packets that came in.
     pub fn tick(&mut self, world: &World, state: GameState) -> anyhow::Result<()> {
+        if let Some(bytes) = self.due(world, state) {
+            self.send(&bytes)?;
+        }
+        self.receive();
+        Ok(())
+    }
+
+    /// The control data if a packet is due now (every half second, and at once
+    /// when a penalty changes), counted as sent to every robot.
+    pub fn due(&mut self, world: &World, state: GameState) -> Option<[u8; CONTROL_BYTES]> {
         let penalties = Self::penalties(world);
         let t = world.time();
         // (With a little slack: the simulated clock adds up tenths.)
@@ -185,42 +214,50 @@ impl SimGameController {
             || t + SEND_INTERVAL_S < self.next_send_s
             || penalties != self.last_penalties
         {
-            self.send(world, state)?;
+            let bytes = self.control_data(world, state).to_bytes();
             self.next_send_s = t + SEND_INTERVAL_S;
             self.last_penalties = penalties;
+            self.packet_number = self.packet_number.wrapping_add(1);
+            self.report.packets_sent += self.targets.len() as u64;
+            Some(bytes)
+        } else {
+            None
         }
-        self.receive();
-        Ok(())
     }
 
-    /// Sends the control data now.
-    pub fn send(&mut self, world: &World, state: GameState) -> anyhow::Result<()> {
-        let bytes: [u8; CONTROL_BYTES] = self.control_data(world, state).to_bytes();
+    /// Sends control data to every robot's port.
+    fn send(&mut self, bytes: &[u8]) -> anyhow::Result<()> {
+        let Some(socket) = &self.socket else {
+            return Ok(());
+        };
         for addr in self.targets.values() {
-            self.socket
-                .send_to(&bytes, addr)
+            socket
+                .send_to(bytes, addr)
                 .with_context(|| format!("cannot send the control data to {addr}"))?;
-            self.report.packets_sent += 1;
         }
-        self.packet_number = self.packet_number.wrapping_add(1);
         Ok(())
     }
 
     /// Takes the status packets waiting on the return port.
     pub fn receive(&mut self) {
         let mut buf = [0u8; 256];
-        while let Ok((n, _)) = self.socket.recv_from(&mut buf) {
-            match ReturnData::parse(&buf[..n]) {
-                Ok(r) if self.targets.contains_key(&(r.team, r.player)) => {
-                    *self
-                        .report
-                        .returns
-                        .entry(robot_key(r.team, r.player))
-                        .or_default() += 1;
-                    self.report.last.insert((r.team, r.player), r);
-                }
-                _ => self.report.returns_refused += 1,
+        while let Some(Ok((n, _))) = self.socket.as_ref().map(|s| s.recv_from(&mut buf)) {
+            self.returned(&buf[..n]);
+        }
+    }
+
+    /// A robot's status packet.
+    pub fn returned(&mut self, bytes: &[u8]) {
+        match ReturnData::parse(bytes) {
+            Ok(r) if self.targets.contains_key(&(r.team, r.player)) => {
+                *self
+                    .report
+                    .returns
+                    .entry(robot_key(r.team, r.player))
+                    .or_default() += 1;
+                self.report.last.insert((r.team, r.player), r);
             }
+            _ => self.report.returns_refused += 1,
         }
     }
 

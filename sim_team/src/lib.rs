@@ -8,6 +8,7 @@
 //! drives `robot_agent` on the rendered images, [`experiment`] runs the paper's
 //! protocol and [`game`] plays a match.
 
+pub mod bus;
 pub mod experiment;
 pub mod field;
 pub mod figures;

@@ -8,7 +8,9 @@ use clap::{Parser, Subcommand};
 use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, TorsoTilt};
 use robot_agent::frames::RobotPose;
 use robot_agent::yuyv::YuyvBuffer;
-use sim_team::experiment::{run_team_trial, run_trial, run_trials, summarize, Mode, Protocol, Summary, Test};
+use sim_team::experiment::{
+    run_agent_trial, run_team_trial, run_trial, run_trials, summarize, Mode, Protocol, Summary, Test,
+};
 use sim_team::game::{play, play_team, GameSettings};
 use sim_team::render::{Effects, Renderer};
 use sim_team::scenario::{self, Scenario, ScenarioSettings, ScenarioSummary};
@@ -145,11 +147,18 @@ enum Cmd {
         /// real GameController does at a competition.
         #[arg(long)]
         no_gamecontroller: bool,
-        /// Team mode: no credentials. By default the run issues throwaway team
+        /// Team mode: the team over Zenoh on an embedded router (the agents'
+        /// and servers' nodes as on robots: sessions, signatures and access
+        /// rules, the GameController over UDP). By default the same agent and
+        /// server code runs on an in-memory bus on the simulated clock, and a
+        /// run repeats bit for bit.
+        #[arg(long)]
+        zenoh: bool,
+        /// Team mode over Zenoh: no credentials. By default the run issues throwaway team
         /// credentials (as `team_server init-team`), the router admits only their
         /// users, and every message is signed and checked; this leaves all of
         /// that out, to compare.
-        #[arg(long)]
+        #[arg(long, requires = "zenoh")]
         insecure: bool,
         /// Team mode: every robot agent records its run to an MCAP file in this
         /// folder (`team{t}_player{p}.mcap`; Foxglove opens them, `robot_agent
@@ -202,6 +211,13 @@ enum Cmd {
         /// Worker threads (trials run in parallel; results do not depend on it).
         #[arg(long, default_value_t = default_jobs())]
         jobs: usize,
+        /// Team mode: the team over Zenoh on an embedded router (the agents'
+        /// and servers' nodes as on robots: sessions, signatures and access
+        /// rules, the GameController over UDP). By default the same agent and
+        /// server code runs on an in-memory bus on the simulated clock, and a
+        /// run repeats bit for bit.
+        #[arg(long)]
+        zenoh: bool,
         #[command(flatten)]
         world: WorldArgs,
     },
@@ -235,9 +251,17 @@ enum Cmd {
         #[arg(long)]
         json: bool,
         /// Worker threads (embedded trials run in parallel; results do not depend
-        /// on it beyond the timing of the servers' publications).
+        /// on it, but over Zenoh on the timing of the servers' publications).
         #[arg(long, default_value_t = default_jobs())]
         jobs: usize,
+        /// Embedded: the team over Zenoh on an embedded router (the agents'
+        /// and servers' nodes as on robots: sessions, signatures and access
+        /// rules, the GameController over UDP). By default the same agent and
+        /// server code runs on an in-memory bus on the simulated clock, and a
+        /// run repeats bit for bit.
+        #[arg(long)]
+        zenoh: bool,
+
         /// SPL team number of the simulated team (and of the external agents).
         #[arg(long, default_value_t = 1)]
         team: u8,
@@ -430,6 +454,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             real_time,
             pace,
             no_gamecontroller,
+            zenoh,
             insecure,
             record,
             mirrored_starts,
@@ -468,13 +493,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let bar = progress_bar(duration_s.round() as u64, "game, simulated s");
             let started = std::time::Instant::now();
             let mut on_second = |t: f64| bar.set_position(t.round() as u64);
-            let (report, team) = if mode == Mode::Team {
+            let (report, team) = if mode != Mode::SlOnly {
                 if let Some(dir) = &record {
                     anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
                         format!("cannot create {}", dir.display())
                     })?;
                 }
                 let options = TeamOptions {
+                    network: if zenoh {
+                        Network::Embedded
+                    } else {
+                        Network::InMemory
+                    },
+                    params: mode.awareness()?.unwrap_or_default(),
+                    // Paper and solo: every robot's agent alone.
+                    servers: mode == Mode::Team,
                     record: record.clone(),
                     gamecontroller: !no_gamecontroller,
                     insecure,
@@ -485,10 +518,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 (report, Some(team))
             } else {
                 if pace.is_some() {
-                    anyhow::bail!("--real-time and --pace need --mode team");
+                    anyhow::bail!("--real-time and --pace need a mode with robot agents (not sl-only)");
                 }
                 if record.is_some() {
-                    anyhow::bail!("--record needs --mode team (the robot agents record)");
+                    anyhow::bail!("--record needs a mode with robot agents (not sl-only)");
                 }
                 (play(&settings, world.venue()?, &mut on_second), None)
             };
@@ -554,7 +587,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     let ignored: u64 = team.agents.values().map(|a| a.gamecontroller_ignored).sum();
                     let returns: u64 = gc.returns.values().sum();
                     println!(
-                        "GameController (simulated, loopback UDP): {} control packets sent, {used} used and {ignored} ignored by the agents; {returns} status packets from {} robots, {} refused",
+                        "GameController (simulated): {} control packets sent, {used} used and {ignored} ignored by the agents; {returns} status packets from {} robots, {} refused",
                         gc.packets_sent,
                         gc.returns.len(),
                         gc.returns_refused
@@ -574,6 +607,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             test,
             json,
             jobs,
+            zenoh,
             world,
         } => {
             let modes = if mode.is_empty() { Mode::ALL.to_vec() } else { mode };
@@ -599,14 +633,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 for &m in &modes {
                     let awareness = m.awareness()?;
-                    let options = TeamOptions::default();
+                    let options = TeamOptions {
+                        network: if zenoh {
+                            Network::Embedded
+                        } else {
+                            Network::InMemory
+                        },
+                        params: awareness.clone().unwrap_or_default(),
+                        ..TeamOptions::default()
+                    };
                     let bar = progress_bar(n as u64, &format!("{} {}, trials", m.name(), t.name()));
                     let on_done = |_: usize| bar.inc(1);
                     let trial = |i: usize| {
-                        if m == Mode::Team {
-                            run_team_trial(t, &protocol, &venue, &options, i, n)
-                        } else {
-                            Ok(run_trial(t, awareness.as_ref(), &protocol, &venue, i, n))
+                        match m {
+                            Mode::Team => run_team_trial(t, &protocol, &venue, &options, i, n),
+                            // The agent a robot runs, alone.
+                            Mode::Paper | Mode::Solo => run_agent_trial(t, &protocol, &venue, &options, i, n),
+                            Mode::SlOnly => Ok(run_trial(t, None, &protocol, &venue, i, n)),
                         }
                     };
                     let outcomes = run_trials(n, jobs, &trial, &on_done)?;
@@ -635,6 +678,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             trials,
             json,
             jobs,
+            zenoh,
             team,
             team_credentials,
             gamecontroller_base_port,
@@ -685,8 +729,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 external_gamecontroller_base_port: gamecontroller_base_port,
                 network: if external {
                     Network::External(network)
-                } else {
+                } else if zenoh {
                     Network::Embedded
+                } else {
+                    Network::InMemory
                 },
                 team_numbers: [team, team.wrapping_add(1).max(1)],
                 ..TeamOptions::default()

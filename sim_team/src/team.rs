@@ -43,6 +43,7 @@ use tokio::time::timeout;
 use tracing::{debug, info};
 use zenoh::pubsub::Subscriber;
 
+use crate::bus::InMemoryTeam;
 use crate::gamecontroller::{GameControllerReport, SimGameController};
 use crate::world::{RemoteAnswer, SensorFrame, World};
 use protocol::gamecontroller::GameState;
@@ -50,7 +51,12 @@ use protocol::gamecontroller::GameState;
 /// How the world reaches the team.
 #[derive(Clone, Debug)]
 pub enum Network {
-    /// Router, servers and agents in this process, on loopback.
+    /// Servers and agents in this process on an in-memory bus, on the
+    /// simulated clock ([`crate::bus`]): the same code as on robots without
+    /// its Zenoh nodes; runs repeat bit for bit.
+    InMemory,
+    /// Router, servers and agents in this process over Zenoh on loopback (the
+    /// nodes as on robots: sessions, signatures, the GameController over UDP).
     Embedded,
     /// Router, servers and agents elsewhere; the world's session uses these
     /// options (client mode unless they say otherwise).
@@ -65,6 +71,9 @@ pub struct TeamOptions {
     pub team_numbers: [u8; 2],
     /// Room-awareness parameters of the embedded agents.
     pub params: RoomAwarenessParams,
+    /// Embedded: a team server for each team (`false`: every agent alone, as
+    /// a robot without a sideline computer).
+    pub servers: bool,
     /// Frame time between an agent's status messages, and between model deltas.
     pub status_interval: Duration,
     pub model_interval: Duration,
@@ -99,9 +108,10 @@ pub struct TeamOptions {
 impl Default for TeamOptions {
     fn default() -> Self {
         Self {
-            network: Network::Embedded,
+            network: Network::InMemory,
             team_numbers: [1, 2],
             params: RoomAwarenessParams::default(),
+            servers: true,
             status_interval: Duration::from_millis(200),
             model_interval: Duration::from_millis(500),
             publish_interval: Duration::from_millis(100),
@@ -218,8 +228,62 @@ pub struct TeamReport {
     pub gamecontroller: Option<GameControllerReport>,
 }
 
-/// The world's link to the team: sessions, tasks and the runtime they run on.
-pub struct TeamLink {
+/// The world's link to the team: in memory, or over Zenoh.
+#[allow(clippy::large_enum_variant)]
+pub enum TeamLink {
+    InMemory(InMemoryTeam),
+    Zenoh(ZenohTeam),
+}
+
+impl TeamLink {
+    /// Starts the team the options' [`Network`] says: a service for each world
+    /// team in `teams` and an agent for each robot in `robots` (world team 0 or
+    /// 1, player), or with [`Network::External`] waits until the agents of
+    /// `robots` are alive.
+    pub fn start(options: TeamOptions, teams: &[u8], robots: &[(u8, u8)]) -> anyhow::Result<Self> {
+        let teams = if options.servers { teams } else { &[] };
+        Ok(match options.network {
+            Network::InMemory => Self::InMemory(InMemoryTeam::start(options, teams, robots)?),
+            _ => Self::Zenoh(ZenohTeam::start(options, teams, robots)?),
+        })
+    }
+
+    /// Starts the agent of one robot; until then the robot's frames are not sent.
+    pub fn start_agent(&mut self, world_team: u8, player: u8) -> anyhow::Result<()> {
+        match self {
+            Self::InMemory(t) => t.start_agent(world_team, player),
+            Self::Zenoh(t) => t.start_agent(world_team, player),
+        }
+    }
+
+    /// Stops the agent of one robot; what it counted.
+    pub fn stop_agent(&mut self, world_team: u8, player: u8) -> anyhow::Result<Option<AgentCounters>> {
+        match self {
+            Self::InMemory(t) => t.stop_agent(world_team, player),
+            Self::Zenoh(t) => t.stop_agent(world_team, player),
+        }
+    }
+
+    /// One tick in lock-step.
+    pub fn step(&mut self, world: &mut World) -> anyhow::Result<()> {
+        match self {
+            Self::InMemory(t) => t.step(world),
+            Self::Zenoh(t) => t.step(world),
+        }
+    }
+
+    /// Stops everything; what the servers and agents counted.
+    pub fn stop(self) -> anyhow::Result<TeamReport> {
+        match self {
+            Self::InMemory(t) => t.stop(),
+            Self::Zenoh(t) => t.stop(),
+        }
+    }
+}
+
+/// The world's link to the team over Zenoh: sessions, tasks and the runtime
+/// they run on.
+pub struct ZenohTeam {
     runtime: tokio::runtime::Runtime,
     options: TeamOptions,
     /// Where embedded agents connect.
@@ -292,7 +356,8 @@ fn z(e: zenoh::Error) -> anyhow::Error {
     anyhow!("zenoh: {e}")
 }
 
-fn command(kind: CommandKind) -> Command {
+/// The world's command for a command of the wire format.
+pub fn to_command(kind: CommandKind) -> Command {
     match kind {
         CommandKind::FlipPose => Command::FlipPose,
         CommandKind::PurgeReflection => Command::PurgeReflection,
@@ -339,7 +404,7 @@ pub fn frame_message(f: &SensorFrame) -> FrameInputMsg {
     }
 }
 
-impl TeamLink {
+impl ZenohTeam {
     /// Starts the team: with [`Network::Embedded`] a router, a server for each
     /// team number in `teams` and an agent for each robot in `robots` (world team
     /// 0 or 1, player); with [`Network::External`] waits until the agents of
@@ -361,7 +426,7 @@ impl TeamLink {
         let (router, endpoint, sim, outputs) = runtime.block_on(async {
             let (router, endpoint, sim_config) =
                 match &options.network {
-                    Network::Embedded => {
+                    Network::Embedded | Network::InMemory => {
                         let port = free_loopback_port().context("no free loopback port")?;
                         let endpoint = format!("tcp/127.0.0.1:{port}");
                         let access = keys.as_ref().map(RunKeys::access);
@@ -387,7 +452,7 @@ impl TeamLink {
             anyhow::Ok((router, endpoint, sim, (tx, outputs, subscriber)))
         })?;
         let (output_tx, outputs, subscriber) = outputs;
-        let mut link = TeamLink {
+        let mut link = ZenohTeam {
             runtime,
             options: options.clone(),
             endpoint,
@@ -684,7 +749,7 @@ impl TeamLink {
                         waiting.remove(&(team, player));
                         answers.push(RemoteAnswer {
                             robot,
-                            command: r.command.map(command),
+                            command: r.command.map(to_command),
                             confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
                         });
                     }

@@ -320,7 +320,7 @@ async fn an_agent_works_alone_while_the_server_is_down_and_catches_up_when_it_co
 mod in_the_world {
     use sim_team::experiment::{run_team_trial, Protocol, Test};
     use sim_team::scenario::{self, Scenario, ScenarioSettings};
-    use sim_team::team::TeamOptions;
+    use sim_team::team::{Network, TeamOptions};
     use sim_team::venue::Venue;
     use sim_team::world::{Disturbances, WorldParams};
 
@@ -435,7 +435,12 @@ mod in_the_world {
             })
             .collect();
         let mut world = World::new(&world(3), Venue::procedural(3), &setups);
-        let mut link = TeamLink::start(TeamOptions::default(), &[0], &[(0, 1), (0, 2)]).expect("starts");
+        // Over Zenoh: the control data and status packets go over loopback UDP.
+        let options = TeamOptions {
+            network: Network::Embedded,
+            ..TeamOptions::default()
+        };
+        let mut link = TeamLink::start(options, &[0], &[(0, 1), (0, 2)]).expect("starts");
         for k in 0..60 {
             if k == 20 {
                 world.bench(1, world.time() + 2.0);
@@ -494,7 +499,9 @@ mod in_the_world {
             })
             .collect();
         let mut world = World::new(&world(11), Venue::procedural(11), &setups);
+        // The agents' Zenoh nodes record.
         let options = TeamOptions {
+            network: Network::Embedded,
             record: Some(dir.clone()),
             ..TeamOptions::default()
         };
@@ -525,6 +532,57 @@ mod in_the_world {
             "the mirrored robot was flipped"
         );
         std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
+    fn a_team_game_in_memory_is_the_same_bit_for_bit_run_after_run_and_in_its_replay() {
+        use sim_team::game::{play_team, GameSettings};
+        let settings = GameSettings {
+            warm_up_s: 4.0,
+            duration_s: 8.0,
+            robots_per_team: 3,
+            world: WorldParams {
+                falls_per_minute: 6.0,
+                penalties_per_minute: 3.0,
+                penalty_s: 3.0,
+                ..world(6)
+            },
+            ..GameSettings::default()
+        };
+        let root = std::env::temp_dir().join(format!("sim-team-determinism-{}", std::process::id()));
+        let run = |name: &str| {
+            let dir = root.join(name);
+            std::fs::create_dir_all(&dir).unwrap();
+            let options = TeamOptions {
+                record: Some(dir.clone()),
+                game_length_s: 12.0,
+                ..TeamOptions::default()
+            };
+            let (game, team) = play_team(&settings, Venue::procedural(6), &options, None, &mut |_| {})
+                .expect("the game runs");
+            (serde_json::to_string(&game).unwrap(), team, dir)
+        };
+        let (game_a, team_a, dir_a) = run("a");
+        let (game_b, team_b, dir_b) = run("b");
+        assert_eq!(game_a, game_b, "the world");
+        assert_eq!(
+            team_a, team_b,
+            "what the servers, agents and GameController counted"
+        );
+        assert!(team_a.agents.values().all(|a| a.frames == 120), "{team_a:?}");
+        assert!(
+            team_a.servers.values().all(|s| s.contributions_accepted > 0),
+            "{team_a:?}"
+        );
+        for (team, player) in team_a.agents.keys() {
+            let file = format!("team{team}_player{player}.mcap");
+            let a = robot_agent::record::replay(&dir_a.join(&file), None).expect("replays");
+            let b = robot_agent::record::replay(&dir_b.join(&file), None).expect("replays");
+            assert_eq!((a.identical, a.different), (a.frames, 0), "{file}: {a:?}");
+            assert_eq!(a.results, b.results, "{file}");
+            assert!(a.team_events > 0, "{file}: {a:?}");
+        }
+        std::fs::remove_dir_all(root).ok();
     }
 
     #[test]
