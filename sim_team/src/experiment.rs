@@ -268,7 +268,7 @@ pub fn run_agent_trial(
 /// Runs trial `index` of `trials` of [`Mode::Team`]: the robot under test (player
 /// 2, learning on its loop first) and four teammates standing at their kick-off
 /// positions, all learning, each with its room awareness in a robot agent, a
-/// team server, over Zenoh in lock-step. The ball lies in the half of the robot
+/// team server, in lock-step over `options.network`. The ball lies in the half of the robot
 /// under test, away from the centre, where most teammates see it. Only the robot
 /// under test is put down mislocalised.
 pub fn run_team_trial(

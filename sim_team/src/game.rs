@@ -108,7 +108,7 @@ pub fn play(settings: &GameSettings, venue: Venue, on_second: &mut dyn FnMut(f64
 }
 
 /// Plays a game with every robot's room awareness in a robot agent and a team
-/// server per team, over Zenoh in lock-step (`settings.awareness` is taken as
+/// server per team, in lock-step over `options.network` (`settings.awareness` is taken as
 /// [`Awareness::Remote`]). With `pace` the ticks are paced to at most that many
 /// simulated seconds per wall second (1: the wall clock, as on robots);
 /// otherwise the game runs as fast as the agents answer.

@@ -118,10 +118,13 @@ enum Cmd {
     /// heading) and are penalised (and put back at a touchline).
     ///
     /// With `--mode team` (the default) every robot's room awareness runs in a
-    /// robot agent and each team has a team server, over Zenoh: an embedded router
-    /// on a free loopback port, nothing to install. The world runs in lock-step
-    /// with the agents; `--real-time` paces it to the wall clock (`--pace`
-    /// to a multiple of it).
+    /// robot agent and each team has a team server: the agents' and servers' own
+    /// logic on an in-memory bus on the simulated clock (a run repeats bit for
+    /// bit), or with `--zenoh` over Zenoh on an embedded router on a free
+    /// loopback port, with throwaway credentials, nothing to install. `--mode
+    /// solo` and `--mode paper` run every robot's agent alone. The world runs in
+    /// lock-step with the agents; `--real-time` paces it to the wall clock
+    /// (`--pace` to a multiple of it).
     ///
     /// Example: sim_team game --duration-s 180 --mode sl-only
     Game {
@@ -222,7 +225,8 @@ enum Cmd {
         world: WorldArgs,
     },
     /// Runs team scenarios: five robots with their room awareness in robot agents
-    /// and a team server, over Zenoh in lock-step, against five opponents.
+    /// and a team server, in lock-step (on the in-memory bus, or over Zenoh with
+    /// `--zenoh` or `--connect`), against five opponents.
     ///
     /// fallen: a field player is knocked down and gets up with an unknown heading;
     /// measured: time from getting up until its heading is within 15 deg of the
@@ -232,8 +236,8 @@ enum Cmd {
     /// from the start and learns; measured: time until its pose is correct for
     /// good (60 s of play), rejections of its contributions, wrong flips.
     ///
-    /// Without --connect or --listen everything runs in this process on an
-    /// embedded router. With them the router, `team_server --team N` and
+    /// Without --connect or --listen everything runs in this process (on the
+    /// in-memory bus, or with --zenoh on an embedded router). With them the router, `team_server --team N` and
     /// `robot_agent run --team N --player P` (players 1 to 5) run elsewhere; the
     /// simulator waits for the agents' liveliness and drives them (with `--mode
     /// peer --listen ENDPOINT` the agents connect to the simulator directly, as to

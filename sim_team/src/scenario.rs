@@ -1,5 +1,5 @@
 //! Team scenarios: five robots of team 0 with their room awareness in robot
-//! agents and a team server, over Zenoh in lock-step ([`TeamLink`]), against five
+//! agents and a team server, in lock-step (in memory or over Zenoh) ([`TeamLink`]), against five
 //! opponents (bodies that play, without room awareness). Every scenario starts
 //! with a warm-up in which the robots stand at their kick-off positions and learn
 //! the hall, then they play.

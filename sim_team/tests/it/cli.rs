@@ -80,7 +80,7 @@ fn a_pace_that_is_not_a_positive_factor_is_refused_before_anything_runs() {
         }
     }
     // A game paced without agents to pace is refused too.
-    let out = sim_team(&["game", "--mode", "solo", "--pace", "2"]);
+    let out = sim_team(&["game", "--mode", "sl-only", "--pace", "2"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--mode team"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not sl-only"));
 }
