@@ -19,7 +19,7 @@ use robot_agent::{FrameInput, RoomAwareness, RoomAwarenessParams};
 
 fn frame() -> Option<YuyvBuffer> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/htwk/image.yuv422");
-    match robot_agent::io::load_yuyv_file(&path, 640, 480) {
+    match robot_agent::image_files::load_yuyv_file(&path, 640, 480) {
         Ok(f) => Some(f),
         Err(e) => {
             eprintln!("skipped: {e} (the benchmark needs the real NAO frame beside the project)");

@@ -32,7 +32,7 @@ const CHILD: &str = "RA_TRANSPORT_AGENT_ENDPOINT";
 
 fn frame() -> YuyvBuffer {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/htwk/image.yuv422");
-    robot_agent::io::load_yuyv_file(&path, 640, 480).unwrap_or_else(|_| {
+    robot_agent::image_files::load_yuyv_file(&path, 640, 480).unwrap_or_else(|_| {
         eprintln!("(no {}: a synthetic frame)", path.display());
         let mut data = Vec::with_capacity(640 * 480 * 2);
         for i in 0..640 * 480 {

@@ -86,7 +86,7 @@ pub fn load_posed_images(dir: &Path, poses: &[ImagePose]) -> anyhow::Result<Vec<
         .iter()
         .map(|p| {
             let path = dir.join(&p.name).join("imagetop.jpg");
-            let image = crate::io::load_image_file(&path)?;
+            let image = crate::image_files::load_image_file(&path)?;
             Ok(PosedImage {
                 pose: p.clone(),
                 image,

@@ -17,7 +17,7 @@
 
 pub mod agent;
 pub mod evaluate;
-pub mod io;
+pub mod image_files;
 pub mod node;
 pub mod pictures;
 pub mod record;

@@ -74,7 +74,7 @@ pub fn save<P: Picture>(picture: &P, stem: &Path, svg: bool) -> anyhow::Result<V
     let mut rgb = vec![255u8; w as usize * h as usize * 3];
     render_rgb(picture, &mut rgb)?;
     let png = stem.with_extension("png");
-    crate::io::save_png(&png, w, h, rgb).with_context(|| format!("writing {}", png.display()))?;
+    crate::image_files::save_png(&png, w, h, rgb).with_context(|| format!("writing {}", png.display()))?;
     let mut written = vec![png];
     if svg {
         let path = stem.with_extension("svg");
@@ -568,7 +568,7 @@ impl CameraOverlay<'_> {
             }
         }
         render_rgb(self, &mut rgb)?;
-        crate::io::save_png(path, w, h, rgb).with_context(|| format!("writing {}", path.display()))
+        crate::image_files::save_png(path, w, h, rgb).with_context(|| format!("writing {}", path.display()))
     }
 }
 

@@ -15,9 +15,10 @@
 //! * test 2, [`Test::Walking`]: it walks from one penalty position to the other and
 //!   back on its own localization.
 //!
-//! Modes run side by side: [`Mode::SlOnly`] (no room awareness), [`Mode::Paper`]
-//! (the room awareness as published) and [`Mode::Solo`] (this project's room
-//! awareness on one robot).
+//! Methods run side by side (the CLI's `--mode`): [`Method::SlOnly`] (no room
+//! awareness), [`Method::Paper`] (the room awareness as published) and
+//! [`Method::Solo`] (this project's room awareness on one robot), each robot's
+//! room awareness in its agent, and [`Method::Team`].
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -31,47 +32,47 @@ use crate::team::{TeamLink, TeamOptions};
 use crate::venue::Venue;
 use crate::world::{Awareness, EventKind, Plan, RobotSetup, World, WorldParams};
 
-/// What runs on the robot.
+/// What runs on the robot (the CLI's `--mode`; not a Zenoh mode).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
-pub enum Mode {
+pub enum Method {
     /// Self-localization only, no room awareness.
     SlOnly,
     /// Room awareness as published (`room_awareness/config/paper.toml`).
     Paper,
     /// This project's room awareness on one robot (the default configuration).
     Solo,
-    /// This project's room awareness in a five-robot team over Zenoh: robot agents
-    /// and a team server (shared model, shared ball, cross-checks).
+    /// This project's room awareness in a five-robot team: robot agents and a
+    /// team server (shared model, shared ball, cross-checks).
     Team,
 }
 
-impl Mode {
-    pub const ALL: [Mode; 4] = [Mode::SlOnly, Mode::Paper, Mode::Solo, Mode::Team];
+impl Method {
+    pub const ALL: [Method; 4] = [Method::SlOnly, Method::Paper, Method::Solo, Method::Team];
 
     pub fn name(self) -> &'static str {
         match self {
-            Mode::SlOnly => "sl-only",
-            Mode::Paper => "paper",
-            Mode::Solo => "solo",
-            Mode::Team => "team",
+            Method::SlOnly => "sl-only",
+            Method::Paper => "paper",
+            Method::Solo => "solo",
+            Method::Team => "team",
         }
     }
 
     /// The room-awareness parameters of the mode (of its agents, for
-    /// [`Mode::Team`]); `None` for self-localization only.
+    /// [`Method::Team`]); `None` for self-localization only.
     pub fn awareness(self) -> Result<Option<RoomAwarenessParams>, ParamError> {
         Ok(match self {
-            Mode::SlOnly => None,
-            Mode::Paper => Some(RoomAwarenessParams::paper()?),
-            Mode::Solo | Mode::Team => Some(RoomAwarenessParams::default()),
+            Method::SlOnly => None,
+            Method::Paper => Some(RoomAwarenessParams::paper()?),
+            Method::Solo | Method::Team => Some(RoomAwarenessParams::default()),
         })
     }
 
     /// Where the mode's room awareness runs in the world.
     pub fn world_awareness(self) -> Result<Awareness, ParamError> {
         Ok(match self {
-            Mode::Team => Awareness::Remote,
+            Method::Team => Awareness::Remote,
             m => m.awareness()?.into(),
         })
     }
@@ -244,8 +245,8 @@ pub fn run_trial(
 }
 
 /// Runs trial `index` of `trials` with the room awareness in a robot agent
-/// alone (no team server), as `options` set it up ([`Mode::Paper`] and
-/// [`Mode::Solo`]): the code a robot runs, on the simulated clock.
+/// alone (no team server), as `options` set it up ([`Method::Paper`] and
+/// [`Method::Solo`]): the code a robot runs, on the simulated clock.
 pub fn run_agent_trial(
     test: Test,
     protocol: &Protocol,
@@ -265,7 +266,7 @@ pub fn run_agent_trial(
     Ok(outcome)
 }
 
-/// Runs trial `index` of `trials` of [`Mode::Team`]: the robot under test (player
+/// Runs trial `index` of `trials` of [`Method::Team`]: the robot under test (player
 /// 2, learning on its loop first) and four teammates standing at their kick-off
 /// positions, all learning, each with its room awareness in a robot agent, a
 /// team server, in lock-step over `options.network`. The ball lies in the half of the robot
@@ -411,7 +412,7 @@ fn score_trial<E>(
 /// The summary of one mode and test, as in the paper's Table 1 and beyond.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
-    pub mode: Mode,
+    pub mode: Method,
     pub test: Test,
     pub trials: usize,
     /// Trials that ended with the correct pose.
@@ -445,7 +446,7 @@ pub fn percentile(values: &[Option<f64>], q: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-pub fn summarize(mode: Mode, test: Test, outcomes: &[TrialOutcome]) -> Summary {
+pub fn summarize(mode: Method, test: Test, outcomes: &[TrialOutcome]) -> Summary {
     let correct_times: Vec<Option<f64>> = outcomes.iter().map(|o| o.correct_s).collect();
     let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     let flip = outcomes

@@ -9,7 +9,7 @@ use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, Intrinsics, Tor
 use robot_agent::frames::RobotPose;
 use robot_agent::yuyv::YuyvBuffer;
 use sim_team::experiment::{
-    run_agent_trial, run_team_trial, run_trial, run_trials, summarize, Mode, Protocol, Summary, Test,
+    run_agent_trial, run_team_trial, run_trial, run_trials, summarize, Method, Protocol, Summary, Test,
 };
 use sim_team::game::{play, play_team, GameSettings};
 use sim_team::render::{Effects, Renderer};
@@ -135,8 +135,8 @@ enum Cmd {
         #[arg(long, default_value_t = 20.0)]
         warm_up_s: f64,
         /// What runs on every robot.
-        #[arg(long, value_enum, default_value_t = Mode::Team)]
-        mode: Mode,
+        #[arg(long, value_enum, default_value_t = Method::Team)]
+        mode: Method,
         /// Pace the simulation to the wall clock (team mode): `--pace 1`.
         #[arg(long, conflicts_with = "pace")]
         real_time: bool,
@@ -204,7 +204,7 @@ enum Cmd {
         walking_trials: usize,
         /// Modes to run (repeat the option); all when not given.
         #[arg(long, value_enum)]
-        mode: Vec<Mode>,
+        mode: Vec<Method>,
         /// Tests to run (repeat the option); both when not given.
         #[arg(long, value_enum)]
         test: Vec<Test>,
@@ -497,7 +497,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let bar = progress_bar(duration_s.round() as u64, "game, simulated s");
             let started = std::time::Instant::now();
             let mut on_second = |t: f64| bar.set_position(t.round() as u64);
-            let (report, team) = if mode != Mode::SlOnly {
+            let (report, team) = if mode != Method::SlOnly {
                 if let Some(dir) = &record {
                     anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
                         format!("cannot create {}", dir.display())
@@ -511,7 +511,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     },
                     params: mode.awareness()?.unwrap_or_default(),
                     // Paper and solo: every robot's agent alone.
-                    servers: mode == Mode::Team,
+                    servers: mode == Method::Team,
                     record: record.clone(),
                     gamecontroller: !no_gamecontroller,
                     insecure,
@@ -614,7 +614,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             zenoh,
             world,
         } => {
-            let modes = if mode.is_empty() { Mode::ALL.to_vec() } else { mode };
+            let modes = if mode.is_empty() {
+                Method::ALL.to_vec()
+            } else {
+                mode
+            };
             let tests = if test.is_empty() {
                 vec![Test::HeadOnly, Test::Walking]
             } else {
@@ -650,10 +654,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     let on_done = |_: usize| bar.inc(1);
                     let trial = |i: usize| {
                         match m {
-                            Mode::Team => run_team_trial(t, &protocol, &venue, &options, i, n),
+                            Method::Team => run_team_trial(t, &protocol, &venue, &options, i, n),
                             // The agent a robot runs, alone.
-                            Mode::Paper | Mode::Solo => run_agent_trial(t, &protocol, &venue, &options, i, n),
-                            Mode::SlOnly => Ok(run_trial(t, None, &protocol, &venue, i, n)),
+                            Method::Paper | Method::Solo => {
+                                run_agent_trial(t, &protocol, &venue, &options, i, n)
+                            }
+                            Method::SlOnly => Ok(run_trial(t, None, &protocol, &venue, i, n)),
                         }
                     };
                     let outcomes = run_trials(n, jobs, &trial, &on_done)?;
@@ -811,7 +817,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
             let mut img = YuyvBuffer::filled(width, height, [0, 128, 128])?;
             renderer.render(&venue, &cam, &[], &Effects::default(), &mut img);
-            robot_agent::io::save_png(&out, width, height, img.to_rgb())?;
+            robot_agent::image_files::save_png(&out, width, height, img.to_rgb())?;
             println!("wrote {}", out.display());
             Ok(())
         }

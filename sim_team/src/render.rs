@@ -11,7 +11,7 @@ use crate::venue::Venue;
 /// Something standing on the field: a robot (an upright cylinder, or a low one
 /// lying down) or the ball.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Body {
+pub enum SceneObject {
     Robot {
         x: f64,
         y: f64,
@@ -228,7 +228,7 @@ impl Renderer {
         &mut self,
         venue: &Venue,
         camera: &CameraToField,
-        bodies: &[Body],
+        bodies: &[SceneObject],
         fx: &Effects,
         out: &mut YuyvBuffer,
     ) {
@@ -290,7 +290,7 @@ impl Renderer {
         }
         for b in bodies {
             match *b {
-                Body::Robot { x, y, colour, fallen } => {
+                SceneObject::Robot { x, y, colour, fallen } => {
                     let (radius, height) = if fallen {
                         (0.25, 0.2)
                     } else {
@@ -308,7 +308,7 @@ impl Renderer {
                         [x + radius, y + radius, height],
                     );
                 }
-                Body::Ball { x, y } => add(
+                SceneObject::Ball { x, y } => add(
                     Shape::Ball { x, y },
                     [x - BALL_RADIUS, y - BALL_RADIUS, 0.0],
                     [x + BALL_RADIUS, y + BALL_RADIUS, 2.0 * BALL_RADIUS],
@@ -1251,7 +1251,7 @@ mod tests {
     use robot_agent::camera::{camera_pose, CameraParams, HeadAngles, TorsoTilt};
     use robot_agent::frames::RobotPose;
 
-    fn render(pose: RobotPose, head: HeadAngles, bodies: &[Body]) -> YuyvBuffer {
+    fn render(pose: RobotPose, head: HeadAngles, bodies: &[SceneObject]) -> YuyvBuffer {
         let params = CameraParams::default();
         let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
         let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
@@ -1356,7 +1356,7 @@ mod tests {
         let blocked = render(
             pose,
             head,
-            &[Body::Robot {
+            &[SceneObject::Robot {
                 x: 1.0,
                 y: 0.0,
                 colour: red,
@@ -1419,7 +1419,7 @@ mod tests {
     /// the field, low, looking up or down), robots standing or lying near it
     /// (also overlapping it), the ball, spectators, lighting, noise and motion
     /// blur.
-    fn scene() -> impl Strategy<Value = (RobotPose, HeadAngles, Vec<Body>, Effects)> {
+    fn scene() -> impl Strategy<Value = (RobotPose, HeadAngles, Vec<SceneObject>, Effects)> {
         let body = (-1.5f64..1.5, -1.5f64..1.5, any::<bool>(), 0u8..3)
             .prop_map(|(dx, dy, fallen, kind)| (dx, dy, fallen, kind));
         (
@@ -1447,8 +1447,8 @@ mod tests {
                     let bodies = bodies
                         .into_iter()
                         .map(|(dx, dy, fallen, kind)| match kind {
-                            0 => Body::Ball { x: x + dx, y: y + dy },
-                            _ => Body::Robot {
+                            0 => SceneObject::Ball { x: x + dx, y: y + dy },
+                            _ => SceneObject::Robot {
                                 x: x + dx,
                                 y: y + dy,
                                 colour: rgb_to_ycbcr_u8([200, 30, 30]),
@@ -1500,13 +1500,13 @@ mod tests {
         let venue = Venue::procedural(1);
         let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
         let bodies = [
-            Body::Robot {
+            SceneObject::Robot {
                 x: 4.0,
                 y: 0.4,
                 colour: rgb_to_ycbcr_u8([30, 30, 200]),
                 fallen: false,
             },
-            Body::Ball { x: 3.7, y: -0.2 },
+            SceneObject::Ball { x: 3.7, y: -0.2 },
         ];
         for yaw in [-1.6, -0.8, 0.0, 0.8, 1.6] {
             let cam = camera_pose(

@@ -59,7 +59,7 @@ pub enum VenueError {
     Image {
         path: String,
         #[source]
-        source: robot_agent::io::ImageFileError,
+        source: robot_agent::image_files::ImageFileError,
     },
 }
 
@@ -263,7 +263,7 @@ pub fn parse(text: &str, origin: &str, dir: &Path) -> Result<Venue, VenueError> 
 
 /// Reads an image as a texture (YCbCr texels, row 0 at the top), cropped.
 fn texture(path: &Path, crop: Option<[u32; 4]>, what: &str, origin: &str) -> Result<Texture, VenueError> {
-    let img = robot_agent::io::load_image_file(path).map_err(|source| VenueError::Image {
+    let img = robot_agent::image_files::load_image_file(path).map_err(|source| VenueError::Image {
         path: origin.to_string(),
         source,
     })?;
@@ -298,7 +298,7 @@ mod tests {
 
     fn write_png(dir: &Path, name: &str, w: u32, h: u32, rgb: [u8; 3]) {
         let data: Vec<u8> = (0..w * h).flat_map(|_| rgb).collect();
-        robot_agent::io::save_png(&dir.join(name), w, h, data).unwrap();
+        robot_agent::image_files::save_png(&dir.join(name), w, h, data).unwrap();
     }
 
     fn temp_dir(name: &str) -> PathBuf {

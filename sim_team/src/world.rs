@@ -27,7 +27,7 @@ use robot_agent::{
 use crate::field::dims;
 use crate::localization::{LocalizationParams, MonteCarloLocalization, Percept};
 use crate::perception::{perceive, PerceptionParams};
-use crate::render::{Body, Effects, Renderer, BALL_RADIUS, NAO_HEIGHT, NAO_RADIUS};
+use crate::render::{Effects, Renderer, SceneObject, BALL_RADIUS, NAO_HEIGHT, NAO_RADIUS};
 use crate::venue::Venue;
 
 /// Disturbances of the images, each with a strength (0: off).
@@ -463,8 +463,8 @@ pub struct World {
     events: Vec<Event>,
     image: YuyvBuffer,
     percepts: Vec<Percept>,
-    bodies: Vec<(usize, Body)>,
-    visible: Vec<Body>,
+    bodies: Vec<(usize, SceneObject)>,
+    visible: Vec<SceneObject>,
     occluders: Vec<PixelRect>,
     obstacles: Vec<Point2<Field>>,
 }
@@ -658,7 +658,7 @@ impl World {
                 let p = r.world_pose();
                 self.bodies.push((
                     i,
-                    Body::Robot {
+                    SceneObject::Robot {
                         x: p.x(),
                         y: p.y(),
                         colour: JERSEYS[usize::from(r.team.min(1))],
@@ -918,7 +918,7 @@ impl World {
         if !fallen {
             self.obstacles.clear();
             for (j, b) in &self.bodies {
-                if let (true, Body::Robot { x, y, .. }) = (*j != i, b) {
+                if let (true, SceneObject::Robot { x, y, .. }) = (*j != i, b) {
                     let q = point_to_team(r.team, [*x, *y]);
                     self.obstacles.push(Point2::new(q[0], q[1]));
                 }
@@ -1204,8 +1204,8 @@ fn see_ball(r: &mut SimRobot, ball: [f64; 2], hfov: f64, belief: &RobotPose) -> 
 struct View<'a> {
     renderer: &'a mut Renderer,
     venue: &'a Venue,
-    bodies: &'a [(usize, Body)],
-    visible: &'a mut Vec<Body>,
+    bodies: &'a [(usize, SceneObject)],
+    visible: &'a mut Vec<SceneObject>,
     occluders: &'a mut Vec<PixelRect>,
 }
 
@@ -1226,7 +1226,7 @@ impl View<'_> {
         self.visible.clear();
         self.visible
             .extend(self.bodies.iter().filter(|(j, _)| *j != i).map(|(_, b)| *b));
-        self.visible.push(Body::Ball {
+        self.visible.push(SceneObject::Ball {
             x: ball_world[0],
             y: ball_world[1],
         });
@@ -1252,16 +1252,16 @@ impl View<'_> {
 }
 
 /// The image rectangle a body covers, if in view.
-fn occluder(intrinsics: &Intrinsics, camera: &CameraToField, body: &Body) -> Option<PixelRect> {
+fn occluder(intrinsics: &Intrinsics, camera: &CameraToField, body: &SceneObject) -> Option<PixelRect> {
     let (x, y, radius, height) = match *body {
-        Body::Robot { x, y, fallen, .. } => {
+        SceneObject::Robot { x, y, fallen, .. } => {
             if fallen {
                 (x, y, 0.25, 0.2)
             } else {
                 (x, y, NAO_RADIUS, NAO_HEIGHT)
             }
         }
-        Body::Ball { x, y } => (x, y, BALL_RADIUS, 2.0 * BALL_RADIUS),
+        SceneObject::Ball { x, y } => (x, y, BALL_RADIUS, 2.0 * BALL_RADIUS),
     };
     let o = camera.translation();
     let (dx, dy) = (x - o.x, y - o.y);

@@ -86,7 +86,7 @@ fn the_image_file_decoder_returns_an_image_or_an_error_for_any_bytes() {
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .expect("encodes");
     fuzz("image file", mutations(png, 512), |bytes| {
-        if let Ok(img) = robot_agent::io::decode_image(&bytes, "fuzz.png") {
+        if let Ok(img) = robot_agent::image_files::decode_image(&bytes, "fuzz.png") {
             prop_assert_eq!(img.data.len(), img.width as usize * img.height as usize * 2);
         }
         Ok(())

@@ -63,7 +63,7 @@ fn evaluate_images_draws_each_real_image_with_its_tiles_and_the_tiles_it_used_in
 #[test]
 fn the_raw_competition_frame_yields_normalised_histograms_of_the_hall() {
     let Some(data) = shared_data() else { return };
-    let img = robot_agent::io::load_yuyv_file(&data.join("htwk/image.yuv422"), 640, 480).unwrap();
+    let img = robot_agent::image_files::load_yuyv_file(&data.join("htwk/image.yuv422"), 640, 480).unwrap();
     let params = RoomAwarenessParams::default();
     let mut ex = HistogramExtractor::new(&params.histogram, &params.tiles);
     let cam = camera_pose(
@@ -83,5 +83,5 @@ fn the_raw_competition_frame_yields_normalised_histograms_of_the_hall() {
         assert!(p.pixels >= params.histogram.min_pixels);
     }
     // A raw file of the wrong size is refused.
-    assert!(robot_agent::io::load_yuyv_file(&data.join("htwk/image.yuv422"), 640, 479).is_err());
+    assert!(robot_agent::image_files::load_yuyv_file(&data.join("htwk/image.yuv422"), 640, 479).is_err());
 }

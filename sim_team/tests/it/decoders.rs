@@ -8,7 +8,7 @@ fn the_venue_file_decoder_returns_a_venue_or_an_error_for_any_text() {
     let dir = std::env::temp_dir().join(format!("sim_team_venue_fuzz_{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let rgb: Vec<u8> = (0..8 * 4).flat_map(|i| [i as u8 * 7, 90, 200]).collect();
-    robot_agent::io::save_png(&dir.join("a.png"), 8, 4, rgb).expect("png");
+    robot_agent::image_files::save_png(&dir.join("a.png"), 8, 4, rgb).expect("png");
     let valid = br#"
 [[wall]]
 image = "a.png"
