@@ -13,9 +13,12 @@ use robot_agent::RoomAwarenessParams;
 #[derive(Parser, Debug)]
 #[command(version, about, long_about = None)]
 struct Cli {
-    /// Configuration file (TOML); unset fields keep their defaults.
-    #[arg(long, global = true, env = "ROBOT_AGENT_CONFIG")]
-    config: Option<PathBuf>,
+    /// Configuration file (TOML); unset fields keep their defaults. Repeat it
+    /// for layers, each over the one before, field by field: the venue's file,
+    /// then the robot's (`--config venue.toml --config robot2.toml`; in the
+    /// environment separated by commas).
+    #[arg(long, global = true, env = "ROBOT_AGENT_CONFIG", value_delimiter = ',')]
+    config: Vec<PathBuf>,
     #[command(subcommand)]
     command: Cmd,
 }
@@ -144,11 +147,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn load_params(path: &Option<PathBuf>) -> anyhow::Result<RoomAwarenessParams> {
-    Ok(match path {
-        Some(p) => RoomAwarenessParams::load(p)?,
-        None => RoomAwarenessParams::shipped_default()?,
-    })
+fn load_params(layers: &[PathBuf]) -> anyhow::Result<RoomAwarenessParams> {
+    Ok(RoomAwarenessParams::load_layers(layers)?)
 }
 
 fn seconds(name: &str, v: f64) -> anyhow::Result<std::time::Duration> {
@@ -270,7 +270,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Cmd::Replay { files, json } => {
             // The recorded parameters unless a configuration file is given.
-            let params = cli.config.as_ref().map(|_| params);
+            let params = (!cli.config.is_empty()).then_some(params);
             let mut differs = false;
             if !json {
                 println!(

@@ -40,6 +40,18 @@ pub const DEFAULT_CONFIG_TOML: &str = include_str!("../config/default.toml");
 /// baseline this project is measured against.
 pub const PAPER_CONFIG_TOML: &str = include_str!("../config/paper.toml");
 
+/// `layer`'s fields over `into`'s, tables merged field by field.
+fn merge_tables(into: &mut toml::Table, layer: toml::Table) {
+    for (key, value) in layer {
+        match (into.get_mut(&key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(more)) => merge_tables(inner, more),
+            (_, value) => {
+                into.insert(key, value);
+            }
+        }
+    }
+}
+
 /// Parameters of every stage.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -64,6 +76,58 @@ impl RoomAwarenessParams {
         })?;
         params.validate()?;
         Ok(params)
+    }
+
+    /// Layered configuration: `base`, then each layer's tables and fields over
+    /// it in order (e.g. the venue's file, then the robot's), field by field; a
+    /// layer names what it changes and nothing else. Each layer is checked on
+    /// its own first, so an unknown field or a wrong type names its file; the
+    /// result is validated as a whole.
+    pub fn layered(base: &Self, layers: &[(&str, &str)]) -> Result<Self, ParamError> {
+        let parse = |text: &str, origin: &str| -> Result<toml::Table, ParamError> {
+            let table: toml::Table = toml::from_str(text).map_err(|e| ParamError::Parse {
+                path: origin.to_string(),
+                message: e.to_string(),
+            })?;
+            // Alone over the defaults: unknown fields and wrong types, named.
+            let _: Self = toml::Value::Table(table.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| ParamError::Parse {
+                    path: origin.to_string(),
+                    message: e.to_string(),
+                })?;
+            Ok(table)
+        };
+        let mut merged = toml::Table::try_from(base).map_err(|e| ParamError::Invalid(e.to_string()))?;
+        for (text, origin) in layers {
+            merge_tables(&mut merged, parse(text, origin)?);
+        }
+        let params: Self = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::Invalid(e.to_string()))?;
+        params.validate().map_err(|e| match e {
+            ParamError::Invalid(message) => {
+                let origins: Vec<&str> = layers.iter().map(|(_, o)| *o).collect();
+                ParamError::Invalid(format!("{message} (from {})", origins.join(" over ")))
+            }
+            other => other,
+        })?;
+        Ok(params)
+    }
+
+    /// [`RoomAwarenessParams::layered`] over the defaults, from files.
+    #[cfg(feature = "files")]
+    pub fn load_layers(paths: &[std::path::PathBuf]) -> Result<Self, ParamError> {
+        let mut texts = Vec::with_capacity(paths.len());
+        for path in paths {
+            let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+                path: path.display().to_string(),
+                source,
+            })?;
+            texts.push((text, path.display().to_string()));
+        }
+        let layers: Vec<(&str, &str)> = texts.iter().map(|(t, o)| (t.as_str(), o.as_str())).collect();
+        Self::layered(&Self::shipped_default()?, &layers)
     }
 
     /// Loads and validates a TOML file.
@@ -166,6 +230,34 @@ mod tests {
             RoomAwarenessParams::shipped_default().unwrap(),
             RoomAwarenessParams::default()
         );
+    }
+
+    #[test]
+    fn later_layers_change_only_the_fields_they_name_and_a_bad_field_names_its_file() {
+        let venue = "[photometric]\nenabled = false\n[controller]\nhold_s = 0.8\n";
+        let robot = "[camera]\nmount_pitch_deg = 1.5\n[controller]\nhold_s = 0.6\n";
+        let base = RoomAwarenessParams::default();
+        let p =
+            RoomAwarenessParams::layered(&base, &[(venue, "venue.toml"), (robot, "robot2.toml")]).unwrap();
+        assert!(!p.photometric.enabled, "the venue's");
+        assert_eq!(p.camera.mount_pitch_deg, 1.5, "the robot's");
+        assert_eq!(p.controller.hold_s, 0.6, "the robot's over the venue's");
+        assert_eq!(
+            p.controller.cooldown_s, base.controller.cooldown_s,
+            "the default's"
+        );
+        assert_eq!(p.tiles, base.tiles);
+        let typo = "[controller]\nhold = 0.6\n";
+        let e =
+            RoomAwarenessParams::layered(&base, &[(venue, "venue.toml"), (typo, "robot2.toml")]).unwrap_err();
+        assert!(
+            e.to_string().contains("robot2.toml") && e.to_string().contains("hold"),
+            "{e}"
+        );
+        let out_of_range = "[controller]\nmin_lead = 2.0\n";
+        let e = RoomAwarenessParams::layered(&base, &[(venue, "venue.toml"), (out_of_range, "robot2.toml")])
+            .unwrap_err();
+        assert!(e.to_string().contains("venue.toml over robot2.toml"), "{e}");
     }
 
     #[test]

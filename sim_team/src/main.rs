@@ -91,6 +91,23 @@ impl WorldArgs {
 }
 
 /// `--pace`: a positive, finite factor.
+/// `base` with the configuration files' layers over it.
+fn layered(
+    base: robot_agent::RoomAwarenessParams,
+    files: &[PathBuf],
+) -> anyhow::Result<robot_agent::RoomAwarenessParams> {
+    if files.is_empty() {
+        return Ok(base);
+    }
+    let mut texts = Vec::with_capacity(files.len());
+    for path in files {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        texts.push((text, path.display().to_string()));
+    }
+    let layers: Vec<(&str, &str)> = texts.iter().map(|(t, o)| (t.as_str(), o.as_str())).collect();
+    Ok(robot_agent::RoomAwarenessParams::layered(&base, &layers)?)
+}
+
 fn check_pace(pace: Option<f64>) -> anyhow::Result<Option<f64>> {
     match pace {
         Some(p) if !(p.is_finite() && p > 0.0) => {
@@ -181,6 +198,12 @@ enum Cmd {
         /// Print the report as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// Room-awareness configuration of the simulated robots' agents (TOML,
+        /// repeat for layers, each over the one before: a venue's file, then a
+        /// robot's), over the mode's own (this project's defaults, or
+        /// `room_awareness/config/paper.toml` for `--mode paper`).
+        #[arg(long, value_name = "FILE")]
+        config: Vec<PathBuf>,
         #[command(flatten)]
         world: WorldArgs,
     },
@@ -221,6 +244,12 @@ enum Cmd {
         /// run repeats bit for bit.
         #[arg(long)]
         zenoh: bool,
+        /// Room-awareness configuration of the simulated robots' agents (TOML,
+        /// repeat for layers, each over the one before: a venue's file, then a
+        /// robot's), over the mode's own (this project's defaults, or
+        /// `room_awareness/config/paper.toml` for `--mode paper`).
+        #[arg(long, value_name = "FILE")]
+        config: Vec<PathBuf>,
         #[command(flatten)]
         world: WorldArgs,
     },
@@ -292,6 +321,12 @@ enum Cmd {
         /// world runs in lock-step as fast as the agents answer.
         #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
         pace: Option<f64>,
+        /// Room-awareness configuration of the simulated robots' agents (TOML,
+        /// repeat for layers, each over the one before: a venue's file, then a
+        /// robot's), over the mode's own (this project's defaults, or
+        /// `room_awareness/config/paper.toml` for `--mode paper`).
+        #[arg(long, value_name = "FILE")]
+        config: Vec<PathBuf>,
         #[command(flatten)]
         world: WorldArgs,
         #[command(flatten)]
@@ -465,6 +500,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             falls_per_minute,
             penalties_per_minute,
             json,
+            config,
             world,
         } => {
             for (name, v, max) in [
@@ -509,7 +545,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     } else {
                         Network::InMemory
                     },
-                    params: mode.awareness()?.unwrap_or_default(),
+                    params: layered(mode.awareness()?.unwrap_or_default(), &config)?,
                     // Paper and solo: every robot's agent alone.
                     servers: mode == Method::Team,
                     record: record.clone(),
@@ -612,6 +648,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             jobs,
             zenoh,
+            config,
             world,
         } => {
             let modes = if mode.is_empty() {
@@ -647,7 +684,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         } else {
                             Network::InMemory
                         },
-                        params: awareness.clone().unwrap_or_default(),
+                        params: layered(awareness.clone().unwrap_or_default(), &config)?,
                         ..TeamOptions::default()
                     };
                     let bar = progress_bar(n as u64, &format!("{} {}, trials", m.name(), t.name()));
@@ -695,6 +732,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             warm_up_s,
             limit_s,
             pace,
+            config,
             world,
             network,
         } => {
@@ -745,6 +783,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     Network::InMemory
                 },
                 team_numbers: [team, team.wrapping_add(1).max(1)],
+                params: layered(robot_agent::RoomAwarenessParams::default(), &config)?,
                 ..TeamOptions::default()
             };
             // External agents are the same processes for every trial: one at a time.

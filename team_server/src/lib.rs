@@ -6,6 +6,7 @@
 //! clock; [`store`] writes the model file atomically; [`node`] wires the service
 //! to Zenoh and UDP; [`init`] issues the team's credentials.
 
+pub mod config;
 pub mod crosscheck;
 pub mod init;
 pub mod merge;

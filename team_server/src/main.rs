@@ -10,6 +10,7 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 use protocol::net::{Mode, NetworkArgs};
+use team_server::config::ServiceParams;
 use team_server::init::{init_team, parse_players, InitTeam};
 use team_server::node::{run, ServerConfig};
 
@@ -57,6 +58,12 @@ struct Cli {
     /// not vote (robots of the last game, test robots).
     #[arg(long, value_name = "ADDR")]
     gamecontroller: Option<std::net::SocketAddr>,
+    /// Configuration file (TOML): `[tiles]` as the robots' files set it (the
+    /// geometry the merged model is learned on; a contribution on another one
+    /// is dropped, naming both), `[merge]` and `[crosscheck]`; unset fields keep
+    /// their defaults, unknown fields are refused.
+    #[arg(long, value_name = "FILE", env = "TEAM_SERVER_CONFIG")]
+    config: Option<PathBuf>,
     #[command(flatten)]
     network: NetworkArgs,
 }
@@ -158,8 +165,15 @@ async fn serve(cli: Cli) -> anyhow::Result<()> {
         );
     }
     let credentials = cli.network.credentials()?;
+    let service = match &cli.config {
+        Some(path) => ServiceParams::load(path)?,
+        None => ServiceParams::default(),
+    };
     let config = ServerConfig {
         team: cli.team,
+        tiles: service.tiles,
+        merge: service.merge,
+        crosscheck: service.crosscheck,
         model_path: cli.model,
         publish_interval: seconds("--publish-s", cli.publish_s)?,
         snapshot_interval: seconds("--snapshot-s", cli.snapshot_s)?,

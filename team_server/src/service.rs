@@ -212,7 +212,14 @@ impl TeamService {
                     }
                     Outcome::WrongGeometry => {
                         self.counters.dropped_invalid += 1;
-                        warn!(player, "model contribution on another tile geometry dropped");
+                        let t = &self.config.tiles;
+                        warn!(
+                            player,
+                            "model contribution dropped: learned on tiles of radius {} m, {} to {} m high, {} rows x {} columns; \
+                             this server's [tiles] are radius {} m, {} to {} m, {} x {} (give team_server --config the robots' [tiles])",
+                            d.geometry.radius, d.geometry.bottom, d.geometry.top, d.geometry.rows, d.geometry.columns,
+                            t.radius, t.bottom, t.top, t.rows, t.columns
+                        );
                     }
                 }
             }

@@ -45,3 +45,20 @@ fn init_team_writes_a_folder_per_machine_and_never_overwrites_one() {
     assert!(!String::from_utf8_lossy(&again.stderr).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_configuration_file_with_an_unknown_field_stops_the_server_before_it_listens() {
+    let dir = std::env::temp_dir().join(format!("team_server_cfg_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("server.toml");
+    std::fs::write(&cfg, "[tiles]\ncolums = 36\n").unwrap();
+    let out = team_server()
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .expect("team_server runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("server.toml") && err.contains("colums"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}

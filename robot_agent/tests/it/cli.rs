@@ -83,3 +83,25 @@ fn replay_of_a_file_that_is_not_a_recording_says_which_file_and_exits_with_two()
     assert!(err.contains("not-mcap") && err.contains("MCAP"), "{err}");
     std::fs::remove_file(path).ok();
 }
+
+#[test]
+fn config_files_given_twice_are_layers_the_robots_over_the_venues() {
+    let dir = std::env::temp_dir().join(format!("ra-cli-layers-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let venue = dir.join("venue.toml");
+    let robot = dir.join("robot2.toml");
+    std::fs::write(&venue, "[controller]\nhold_s = 0.8\ncooldown_s = 4.0\n").unwrap();
+    std::fs::write(&robot, "[controller]\nhold_s = 0.6\n").unwrap();
+    let out = agent()
+        .arg("--config")
+        .arg(&venue)
+        .arg("--config")
+        .arg(&robot)
+        .arg("print-config")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let p = RoomAwarenessParams::from_toml(&String::from_utf8_lossy(&out.stdout), "printed").unwrap();
+    assert_eq!((p.controller.hold_s, p.controller.cooldown_s), (0.6, 4.0));
+    std::fs::remove_dir_all(dir).ok();
+}

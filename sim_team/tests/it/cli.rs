@@ -84,3 +84,21 @@ fn a_pace_that_is_not_a_positive_factor_is_refused_before_anything_runs() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("not sl-only"));
 }
+
+#[test]
+fn a_configuration_layer_for_the_simulated_robots_with_an_unknown_field_is_refused_naming_it() {
+    let dir = std::env::temp_dir().join(format!("sim-team-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("robot2.toml");
+    std::fs::write(&cfg, "[controller]\nhold = 1.0\n").unwrap();
+    for command in ["game", "paper", "scenario"] {
+        let out = sim_team(&[command, "--config", cfg.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{command}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("robot2.toml") && err.contains("hold"),
+            "{command}: {err}"
+        );
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
