@@ -181,7 +181,6 @@ async fn serve(cli: Cli) -> anyhow::Result<()> {
         credentials,
         max_skew_ms: (cli.max_clock_skew_s * 1000.0) as u64,
         gamecontroller: cli.gamecontroller,
-        ..ServerConfig::default()
     };
     if config.credentials.is_none() {
         tracing::warn!(
