@@ -169,6 +169,27 @@ pub enum CommandKind {
     ResetOrientation,
 }
 
+impl From<room_awareness::controller::Command> for CommandKind {
+    fn from(c: room_awareness::controller::Command) -> Self {
+        use room_awareness::controller::Command;
+        match c {
+            Command::FlipPose => Self::FlipPose,
+            Command::PurgeReflection => Self::PurgeReflection,
+            Command::ResetOrientation => Self::ResetOrientation,
+        }
+    }
+}
+
+impl From<CommandKind> for room_awareness::controller::Command {
+    fn from(c: CommandKind) -> Self {
+        match c {
+            CommandKind::FlipPose => Self::FlipPose,
+            CommandKind::PurgeReflection => Self::PurgeReflection,
+            CommandKind::ResetOrientation => Self::ResetOrientation,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CommandRecord {
     pub command: CommandKind,
@@ -184,6 +205,28 @@ pub struct Rect {
     pub v0: u32,
     pub u1: u32,
     pub v1: u32,
+}
+
+impl From<room_awareness::histogram::PixelRect> for Rect {
+    fn from(r: room_awareness::histogram::PixelRect) -> Self {
+        Self {
+            u0: r.u0,
+            v0: r.v0,
+            u1: r.u1,
+            v1: r.v1,
+        }
+    }
+}
+
+impl From<Rect> for room_awareness::histogram::PixelRect {
+    fn from(r: Rect) -> Self {
+        Self {
+            u0: r.u0,
+            v0: r.v0,
+            u1: r.u1,
+            v1: r.v1,
+        }
+    }
 }
 
 /// One camera frame with what the robot's own software knows at its time: the

@@ -21,7 +21,7 @@ use protocol::{
 use tracing::{debug, info, warn};
 
 use crate::camera::{HeadAngles, TorsoTilt};
-use crate::controller::{Command, RobotState};
+use crate::controller::RobotState;
 use crate::frames::RobotPose;
 use crate::histogram::PixelRect;
 use crate::params::RoomAwarenessParams;
@@ -119,14 +119,6 @@ pub struct AgentCounters {
     /// What the node's checks of received messages counted (opened, and
     /// refused by reason: forged, stale, replayed, ...).
     pub opened: protocol::auth::OpenerCounters,
-}
-
-pub(crate) fn kind(c: Command) -> CommandKind {
-    match c {
-        Command::FlipPose => CommandKind::FlipPose,
-        Command::PurgeReflection => CommandKind::PurgeReflection,
-        Command::ResetOrientation => CommandKind::ResetOrientation,
-    }
 }
 
 /// One robot's agent: its room awareness and what it knows of the team.
@@ -622,16 +614,7 @@ impl Agent {
             self.counters.dropped_invalid += 1;
             return None;
         };
-        let occluders: Vec<PixelRect> = msg
-            .occluders
-            .iter()
-            .map(|r| PixelRect {
-                u0: r.u0,
-                v0: r.v0,
-                u1: r.u1,
-                v1: r.v1,
-            })
-            .collect();
+        let occluders: Vec<PixelRect> = msg.occluders.iter().map(|&r| r.into()).collect();
         let pose = RobotPose::new(
             f64::from(msg.pose.x),
             f64::from(msg.pose.y),
@@ -722,7 +705,7 @@ impl Agent {
             tick: msg.tick,
             confidence_current: out.confidences.current.clamp(0.0, 1.0) as f32,
             confidence_mirrored: out.confidences.mirrored.clamp(0.0, 1.0) as f32,
-            command: out.command.map(kind),
+            command: out.command.map(CommandKind::from),
             trained: out.trained,
         };
         self.last_input = Some(msg);

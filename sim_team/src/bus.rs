@@ -36,7 +36,7 @@ use team_server::node::ServerConfig;
 use team_server::service::TeamService;
 
 use crate::gamecontroller::SimGameController;
-use crate::team::{frame_message, to_command, TeamOptions, TeamReport};
+use crate::team::{frame_message, TeamOptions, TeamReport};
 use crate::world::{RemoteAnswer, World};
 
 /// The wall clock the bus's messages carry: the simulated time from this epoch
@@ -332,7 +332,7 @@ impl InMemoryTeam {
                         body: Body::FrameResult(r),
                     } => answers.push(RemoteAnswer {
                         robot,
-                        command: r.command.map(to_command),
+                        command: r.command.map(robot_agent::Command::from),
                         confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
                     }),
                     Effect::Publish { topic, body } => {

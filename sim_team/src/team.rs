@@ -33,7 +33,7 @@ use anyhow::{anyhow, bail, Context};
 use protocol::auth::{wall_ms, Credentials, Opener, Sealer, DEFAULT_MAX_SKEW_MS};
 use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs, RouterAccess};
-use protocol::{BallObservation, Body, CommandKind, Envelope, FrameInputMsg, Pose, Rect};
+use protocol::{BallObservation, Body, Envelope, FrameInputMsg, Pose, Rect};
 use robot_agent::node::{run as run_agent, AgentConfig, AgentCounters};
 use robot_agent::{Command, RoomAwarenessParams};
 use team_server::node::{run as run_server, Counters, ServerConfig};
@@ -356,23 +356,8 @@ fn z(e: zenoh::Error) -> anyhow::Error {
     anyhow!("zenoh: {e}")
 }
 
-/// The world's command for a command of the wire format.
-pub fn to_command(kind: CommandKind) -> Command {
-    match kind {
-        CommandKind::FlipPose => Command::FlipPose,
-        CommandKind::PurgeReflection => Command::PurgeReflection,
-        CommandKind::ResetOrientation => Command::ResetOrientation,
-    }
-}
-
 /// The message the robot's own software sends for a frame.
 pub fn frame_message(f: &SensorFrame) -> FrameInputMsg {
-    let rect = |r: &robot_agent::histogram::PixelRect| Rect {
-        u0: r.u0,
-        v0: r.v0,
-        u1: r.u1,
-        v1: r.v1,
-    };
     FrameInputMsg {
         tick: f.tick,
         width: f.image.width,
@@ -394,7 +379,7 @@ pub fn frame_message(f: &SensorFrame) -> FrameInputMsg {
         localization_reset: f.localization_reset,
         fallen: f.fallen,
         penalised: f.penalised,
-        occluders: f.occluders.iter().take(64).map(rect).collect(),
+        occluders: f.occluders.iter().take(64).map(|&r| Rect::from(r)).collect(),
         ball: f.ball.map(|b| BallObservation {
             relative: [b.relative[0] as f32, b.relative[1] as f32],
             field: [b.field[0] as f32, b.field[1] as f32],
@@ -749,7 +734,7 @@ impl ZenohTeam {
                         waiting.remove(&(team, player));
                         answers.push(RemoteAnswer {
                             robot,
-                            command: r.command.map(to_command),
+                            command: r.command.map(Command::from),
                             confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
                         });
                     }
