@@ -1,5 +1,6 @@
 //! How much faster than real time the simulator runs a five-robot team with
-//! rendering and room awareness, on one thread. Prints the ratio of simulated to
+//! rendering and room awareness (each robot's agent and the team's server on
+//! the in-memory bus, as `sim_team game` runs them), on one thread. Prints the ratio of simulated to
 //! wall-clock time at the experiments' settings (320x240, 10 Hz) and at the NAO's
 //! full 640x480 at 30 Hz, and the cost of one rendered frame.
 //!
@@ -14,13 +15,14 @@ use robot_agent::frames::RobotPose;
 use robot_agent::yuyv::YuyvBuffer;
 use sim_team::game::{setups, GameSettings, HOMES};
 use sim_team::render::{Effects, Renderer};
+use sim_team::team::{TeamLink, TeamOptions};
 use sim_team::venue::Venue;
 use sim_team::world::{Awareness, Disturbances, Plan, World, WorldParams};
 
 fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (Vec<f64>, Vec<f64>) {
     let settings = GameSettings {
         robots_per_team: 5,
-        awareness: Awareness::Local(Box::default()),
+        awareness: Awareness::Remote,
         world: WorldParams {
             width,
             height,
@@ -35,6 +37,8 @@ fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (Vec<f64>,
     // One team of five on the field (the opponents' robots are not simulated here).
     let team: Vec<_> = setups(&settings).into_iter().filter(|s| s.team == 0).collect();
     let mut world = World::new(&settings.world, Venue::procedural(1), &team);
+    let robots: Vec<(u8, u8)> = team.iter().map(|s| (s.team, s.player)).collect();
+    let mut link = TeamLink::start(TeamOptions::default(), &[0], &robots).expect("the team starts");
     for (i, home) in HOMES.iter().enumerate() {
         if let Some(r) = world.robot_mut(i) {
             r.plan = Plan::Play {
@@ -46,7 +50,7 @@ fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (Vec<f64>,
     }
     // Warm up caches and the model.
     for _ in 0..(2.0 * rate_hz) as usize {
-        world.step();
+        link.step(&mut world).expect("a tick");
     }
     // The run in chunks, each timed on its own: this machine's speed varies from
     // minute to minute (it is shared), and the spread of the chunks shows by how
@@ -57,7 +61,7 @@ fn team_ratio(width: u32, height: u32, rate_hz: f64, seconds: f64) -> (Vec<f64>,
     for _ in 0..CHUNKS {
         let start = Instant::now();
         for _ in 0..steps {
-            world.step();
+            link.step(&mut world).expect("a tick");
         }
         let wall = start.elapsed().as_secs_f64();
         ratios.push(steps as f64 / rate_hz / wall);
