@@ -82,13 +82,7 @@ impl SimGameController {
             .context("cannot make the GameController's socket non-blocking")?;
         Ok(Self {
             socket: Some(socket),
-            team_numbers,
-            targets: BTreeMap::new(),
-            packet_number: 0,
-            next_send_s: f64::NEG_INFINITY,
-            last_penalties: Vec::new(),
-            game_length_s,
-            report: GameControllerReport::default(),
+            ..Self::in_memory(team_numbers, game_length_s)
         })
     }
 
