@@ -240,12 +240,22 @@ fn main() {
         let _ = software.close().await;
         (cpu, wall)
     });
+    // Its peak resident memory, before it stops.
+    let peak_mib = std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|k| k.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kib| kib / 1024.0);
     drop(child.stdin.take());
     let _ = child.wait();
     let n = (frames - 30) as f64;
     let agent_ms = cpu * 1e3 / n;
     println!(
-        "640x480 frames at 30 Hz, {} measured: agent process {agent_ms:.3} ms of CPU per frame ({:.1} % of a core over {wall:.1} s); RoomAwareness::update in this process {update_ms:.3} ms; ratio {:.1}; the agent in this process (open, decode, Agent::input) {in_process_ms:.3} ms, ratio {:.1}",
+        "640x480 frames at 30 Hz, {} measured: agent process {agent_ms:.3} ms of CPU per frame ({:.1} % of a core over {wall:.1} s, peak resident memory {peak_mib:.1} MiB); RoomAwareness::update in this process {update_ms:.3} ms; ratio {:.1}; the agent in this process (open, decode, Agent::handle) {in_process_ms:.3} ms, ratio {:.1}",
         frames - 30,
         100.0 * cpu / wall,
         agent_ms / update_ms,

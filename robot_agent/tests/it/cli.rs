@@ -105,3 +105,43 @@ fn config_files_given_twice_are_layers_the_robots_over_the_venues() {
     assert_eq!((p.controller.hold_s, p.controller.cooldown_s), (0.6, 4.0));
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn the_shipped_service_file_starts_the_agent_with_flags_and_values_it_accepts() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let service = std::fs::read_to_string(root.join("deploy/robot_agent.service")).unwrap();
+    let env = std::fs::read_to_string(root.join("deploy/robot_agent.env")).unwrap();
+    let vars: Vec<(String, String)> = env
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter_map(|l| l.split_once('='))
+        .map(|(k, v)| (format!("${{{k}}}"), v.to_string()))
+        .collect();
+    let exec = service
+        .lines()
+        .find_map(|l| l.strip_prefix("ExecStart="))
+        .expect("an ExecStart line");
+    let args: Vec<String> = exec
+        .split_whitespace()
+        .skip(1)
+        .map(|a| {
+            let mut a = a.replace("%h", "/home/nao");
+            for (k, v) in &vars {
+                a = a.replace(k, v);
+            }
+            a
+        })
+        .collect();
+    assert!(
+        !args.iter().any(|a| a.contains('$') || a.contains('%')),
+        "{args:?}"
+    );
+    // Every flag and value is parsed before --help answers.
+    let out = agent().args(&args).arg("--help").output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("--robot-listen"));
+}
