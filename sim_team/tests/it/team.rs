@@ -586,6 +586,93 @@ mod in_the_world {
     }
 
     #[test]
+    fn the_shipped_foxglove_layout_shows_topics_and_fields_a_game_recording_has() {
+        use robot_agent::frames::RobotPose;
+        use sim_team::team::TeamLink;
+        use sim_team::world::{Awareness, Plan, RobotSetup, World};
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let layout: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(root.join("deploy/foxglove-layout.json")).unwrap())
+                .expect("the layout is JSON");
+        // Team 1's player 2, as `sim_team game --record DIR` names it.
+        let dir = std::env::temp_dir().join(format!("sim-team-layout-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let setups: Vec<RobotSetup> = (1..=2u8)
+            .map(|player| {
+                let pose = RobotPose::new(-2.0, f64::from(player) - 1.5, 0.3);
+                RobotSetup {
+                    team: 0,
+                    player,
+                    start: pose,
+                    believed_start: pose,
+                    plan: Plan::Stand,
+                    awareness: Awareness::Remote,
+                    accidents: false,
+                }
+            })
+            .collect();
+        let mut world = World::new(&world(12), Venue::procedural(12), &setups);
+        let options = TeamOptions {
+            record: Some(dir.clone()),
+            ..TeamOptions::default()
+        };
+        let mut link = TeamLink::start(options, &[0], &[(0, 1), (0, 2)]).expect("starts");
+        for _ in 0..20 {
+            link.step(&mut world).expect("a tick");
+        }
+        link.stop().expect("stops");
+        let bytes = std::fs::read(dir.join("team1_player2.mcap")).expect("the recording");
+        let mut messages: std::collections::BTreeMap<String, serde_json::Value> = Default::default();
+        robot_agent::record::for_each_message(&bytes, |topic, data| {
+            if let Ok(v) = serde_json::from_slice(data) {
+                messages.entry(topic.to_string()).or_insert(v);
+            }
+            Ok(())
+        })
+        .expect("reads");
+        // Every topic the layout names, and every field it plots, is in the recording.
+        let panels = layout["configById"].as_object().expect("panels");
+        let mut topics = Vec::new();
+        let mut fields = Vec::new();
+        for (id, config) in panels {
+            assert!(
+                layout["layout"].to_string().contains(id.as_str()),
+                "{id} is not placed"
+            );
+            for key in ["imageTopic", "topicPath"] {
+                if let Some(t) = config[key].as_str() {
+                    topics.push(t.to_string());
+                }
+            }
+            if let Some(map) = config["topics"].as_object() {
+                topics.extend(map.keys().cloned());
+            }
+            for path in config["paths"].as_array().into_iter().flatten() {
+                let value = path["value"].as_str().expect("a path");
+                let (topic, field) = value.split_once('.').expect("topic.field");
+                topics.push(topic.to_string());
+                fields.push((topic.to_string(), field.to_string()));
+            }
+        }
+        assert!(topics.len() >= 4, "{topics:?}");
+        for t in &topics {
+            assert!(
+                messages.contains_key(t),
+                "{t} not in the recording: {:?}",
+                messages.keys()
+            );
+        }
+        for (t, f) in &fields {
+            assert!(
+                messages[t].get(f).is_some_and(|v| v.is_number()),
+                "{t}.{f}: {}",
+                messages[t]
+            );
+        }
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
     fn a_mirrored_teammate_is_outvoted_takes_the_teams_model_and_nobody_is_flipped_wrongly() {
         let o = scenario::run(
             Scenario::MirroredTeammate,
