@@ -275,8 +275,11 @@ pub async fn run_with_robot_link(
                 let payload = sample.payload().to_bytes();
                 let opened = link.opener.open(sample.key_expr().as_str(), player, &payload, wall_ms());
                 match opened {
-                    Ok(protocol::auth::Opened { envelope: Envelope { body: Body::FrameInput(msg), time_ms, .. }, .. }) => {
-                        record(&mut recorder, |r| r.input(&msg, time_ms));
+                    Ok(protocol::auth::Opened { envelope: Envelope { body: Body::FrameInput(msg), time_ms, wall_ms, .. }, .. }) => {
+                        record(&mut recorder, |r| {
+                            r.set_wall_clock(time_ms, wall_ms);
+                            r.input(&msg, time_ms)
+                        });
                         let frames = agent.counters().frames;
                         let effects = agent.handle(Event::Frame { msg, time_ms });
                         if agent.counters().frames > frames {

@@ -249,7 +249,11 @@ impl InMemoryTeam {
             let time_ms = (f.time * 1000.0).round() as u64;
             let member = self.member(team, f.player)?;
             let msg = frame_message(f);
-            member.record(|r| r.input(&msg, time_ms))?;
+            let wall = EPOCH_MS + time_ms;
+            member.record(|r| {
+                r.set_wall_clock(time_ms, wall);
+                r.input(&msg, time_ms)
+            })?;
             let frames = member.agent.counters().frames;
             let effects = member.agent.handle(Event::Frame { msg, time_ms });
             if member.agent.counters().frames > frames {

@@ -17,8 +17,9 @@
 //! | `/spl/team/t/robot/p/team` | `room_awareness.TeamEvent` | a message from the team server or the GameController, as received |
 //! | `/spl/team/t/robot/p/model` | `room_awareness.Model` | the background model, every 10 s of frame time and at the end |
 //!
-//! Log times are the frames' clock (the robot's time at capture), in
-//! nanoseconds; a team event carries the time of the latest frame.
+//! Log times are each frame's capture time on the robot's wall clock
+//! ([`Recorder::set_wall_clock`]), in nanoseconds; a team event carries the
+//! time of the latest frame; records keep their `time_ms` on the frames' clock.
 //!
 //! The parts: [`records`] (what each channel holds), [`schemas`] (their JSON
 //! Schemas), [`writer`] ([`Recorder`]), [`reader`] (a bounded MCAP reader) and

@@ -216,3 +216,36 @@ fn every_channels_schema_is_one_foxglove_parses_and_every_message_has_its_requir
     assert!(checked > 100, "{checked} messages");
     std::fs::remove_file(path).ok();
 }
+
+#[test]
+fn log_times_are_dates_on_the_robots_wall_clock_once_it_is_known_and_keep_the_frames_spacing() {
+    let path = std::env::temp_dir().join(format!("ra-record-wall-{}.mcap", std::process::id()));
+    let config = AgentConfig::new(3, 4, RoomAwarenessParams::default());
+    let mut recorder = Recorder::create(&path, &config).unwrap();
+    // 2027-01-15 on the robot's wall clock at frame time 1 s.
+    let wall_at_first = 1_800_000_001_000u64;
+    for k in 0..3u64 {
+        let time_ms = 1000 + 100 * k;
+        recorder.set_wall_clock(time_ms, wall_at_first + 100 * k + 7 * k);
+        recorder.input(&frame(k), time_ms).unwrap();
+    }
+    recorder
+        .finish(&crate::pipeline::RoomAwareness::new(&config.params))
+        .unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let inputs: Vec<(u64, serde_json::Value)> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic.ends_with("/input"))
+        .map(|m| (m.log_time, serde_json::from_slice(&m.data).unwrap()))
+        .collect();
+    assert_eq!(inputs.len(), 3);
+    for (k, (log_time, record)) in inputs.iter().enumerate() {
+        // The first call fixes the offset; later wall clocks (a clock that
+        // drifted) do not move the frames apart.
+        assert_eq!(*log_time, (wall_at_first + 100 * k as u64) * 1_000_000);
+        // The record itself stays on the frames' clock (replay uses it).
+        assert_eq!(record["time_ms"], 1000 + 100 * k as u64);
+    }
+}

@@ -37,6 +37,9 @@ pub struct Recorder {
     sequence: u32,
     time_ms: u64,
     next_model_s: f64,
+    /// The robot's wall clock minus its frames' clock, ms, once known
+    /// ([`Recorder::set_wall_clock`]): log times are then dates.
+    wall_offset_ms: Option<u64>,
 }
 
 fn ns(time_ms: u64) -> u64 {
@@ -86,6 +89,7 @@ impl Recorder {
             sequence: 0,
             time_ms: 0,
             next_model_s: f64::NEG_INFINITY,
+            wall_offset_ms: None,
         };
         let c = ConfigRecord {
             team: t,
@@ -96,6 +100,22 @@ impl Recorder {
         };
         r.write(Channel::Config, 0, &serde_json::to_vec(&c)?)?;
         Ok(r)
+    }
+
+    /// The robot's wall clock (`wall_ms`, as its messages carry it) at frame
+    /// time `time_ms`: from the first call on, every log time is the frame's
+    /// time on the robot's wall clock (a date in Foxglove, not 1970), shifted
+    /// by the same offset so that they keep the frames' order and spacing. The
+    /// records' own `time_ms` stay on the frames' clock.
+    pub fn set_wall_clock(&mut self, time_ms: u64, wall_ms: u64) {
+        if self.wall_offset_ms.is_none() && wall_ms >= time_ms {
+            self.wall_offset_ms = Some(wall_ms - time_ms);
+        }
+    }
+
+    /// A frame time as a log time, ns.
+    fn log_ns(&self, time_ms: u64) -> u64 {
+        ns(time_ms.saturating_add(self.wall_offset_ms.unwrap_or(0)))
     }
 
     fn write(&mut self, channel: Channel, time_ms: u64, data: &[u8]) -> anyhow::Result<()> {
@@ -114,13 +134,14 @@ impl Recorder {
             .copied()
             .ok_or_else(|| anyhow!("no channel {key}"))?;
         self.sequence = self.sequence.wrapping_add(1);
+        let log_time = self.log_ns(time_ms);
         self.writer
             .write_to_known_channel(
                 &mcap::records::MessageHeader {
                     channel_id,
                     sequence: self.sequence,
-                    log_time: ns(time_ms),
-                    publish_time: ns(time_ms),
+                    log_time,
+                    publish_time: log_time,
                 },
                 data,
             )
@@ -131,7 +152,8 @@ impl Recorder {
     /// input channel, the believed pose.
     pub fn input(&mut self, msg: &FrameInputMsg, time_ms: u64) -> anyhow::Result<()> {
         self.time_ms = time_ms;
-        let stamp = json!({"sec": time_ms / 1000, "nsec": (time_ms % 1000) * 1_000_000});
+        let at = self.log_ns(time_ms);
+        let stamp = json!({"sec": at / 1_000_000_000, "nsec": at % 1_000_000_000});
         let camera = json!({
             "timestamp": stamp, "frame_id": "camera_top", "width": msg.width, "height": msg.height,
             "encoding": "yuyv", "step": msg.width * 2, "data": B64.encode(&msg.yuyv),
