@@ -66,6 +66,8 @@ pub struct AgentConfig {
     pub gamecontroller_timeout: Duration,
     /// Record the run to this MCAP file ([`crate::record`]).
     pub record: Option<std::path::PathBuf>,
+    /// What the recording keeps of the camera and how it is compressed.
+    pub record_options: crate::record::RecordOptions,
     /// This robot's identity and the team's roster: what it sends is signed,
     /// what it takes must be signed by the server (or, for camera frames, by
     /// this robot's own software). `None`: nothing is signed or checked
@@ -89,6 +91,7 @@ impl AgentConfig {
             gamecontroller_return_interval: Duration::from_secs(1),
             gamecontroller_timeout: Duration::from_secs(4),
             record: None,
+            record_options: crate::record::RecordOptions::default(),
             credentials: None,
             max_skew_ms: protocol::auth::DEFAULT_MAX_SKEW_MS,
         }

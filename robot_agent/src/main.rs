@@ -107,6 +107,8 @@ enum Cmd {
         /// it; `robot_agent replay` runs it again).
         #[arg(long, value_name = "FILE")]
         record: Option<PathBuf>,
+        #[command(flatten)]
+        recording: robot_agent::record::RecordArgs,
         /// How far the server's (and the frames' sender's) wall clock may be
         /// from this robot's, seconds: messages beyond are dropped as stale.
         #[arg(long, default_value_t = 10.0)]
@@ -117,7 +119,10 @@ enum Cmd {
     /// Replays recordings (`run --record`, `sim_team game --record`) through the
     /// agent's logic, with the recorded parameters or those of `--config`, and
     /// compares each frame's result with the recorded one. Exit code 1 if a
-    /// result differs while replaying with the recorded parameters.
+    /// result differs while replaying raw pixels with the recorded parameters.
+    /// A recording without an image for every frame (`--record-images none`,
+    /// `--record-image-every N`) feeds the team's and the GameController's
+    /// messages again and reports the recorded results.
     ///
     /// Example: robot_agent --config tuned.toml replay game/team1_player2.mcap
     Replay {
@@ -172,6 +177,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             model_s,
             gamecontroller,
             record,
+            recording,
             max_clock_skew_s,
             network,
         } => {
@@ -200,6 +206,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 gamecontroller_return_port,
                 gamecontroller,
                 record,
+                record_options: recording.options(),
                 credentials,
                 max_skew_ms: (max_clock_skew_s * 1000.0) as u64,
                 ..robot_agent::node::AgentConfig::new(team, player, params)
@@ -280,24 +287,44 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             for file in &files {
                 let r = robot_agent::record::replay(file, params.as_ref())?;
-                differs |= r.different > 0;
+                // Only exact pixels must give the recorded results again.
+                differs |= r.different > 0 && r.images == robot_agent::record::ImageFormat::Raw;
                 if json {
                     println!("{}", serde_json::to_string(&r)?);
                     continue;
                 }
+                let replayed = |n: u64| if r.recomputed { n.to_string() } else { "-".into() };
                 println!(
                     "{:<40} {:>4} {:>6} {:>7} {:>9} {:>9} {:>4} -> {:<4} {:>4} -> {:<4}",
                     file.display(),
                     r.team,
                     r.player,
-                    r.frames,
-                    r.identical,
-                    r.different,
+                    r.recorded_frames,
+                    replayed(r.identical),
+                    replayed(r.different),
                     r.recorded_commands,
-                    r.replayed_commands,
+                    replayed(r.replayed_commands),
                     r.recorded_flips,
-                    r.replayed_flips
+                    replayed(r.replayed_flips)
                 );
+                if !r.recomputed {
+                    let kept = match (r.images, r.image_every) {
+                        (robot_agent::record::ImageFormat::None, _) => "no images".to_string(),
+                        (images, n) => format!("{} images of every {n}th frame only", images.name()),
+                    };
+                    println!(
+                        "  results not recomputed: the recording keeps {kept}; {} team and GameController \
+                         messages fed again ({} GameController packets used, {} ignored)",
+                        r.team_events, r.gamecontroller_packets, r.gamecontroller_ignored
+                    );
+                } else if r.images == robot_agent::record::ImageFormat::Jpeg {
+                    println!("  recomputed on JPEG pixels: results may differ from the recorded ones");
+                }
+                match r.final_model_identical {
+                    Some(true) => println!("  the model learned again is the recorded one, byte for byte"),
+                    Some(false) => println!("  the model learned again differs from the recorded one"),
+                    None => {}
+                }
                 if let Some(tick) = r.first_different_tick {
                     println!("  first different result at tick {tick}");
                 }

@@ -150,6 +150,7 @@ impl InMemoryTeam {
         let mut config = AgentConfig {
             status_interval: self.options.status_interval,
             model_interval: self.options.model_interval,
+            record_options: self.options.record_options,
             ..AgentConfig::new(team, player, self.options.params.clone())
         };
         if let Some(gc) = &mut self.gamecontroller {

@@ -180,12 +180,14 @@ enum Cmd {
         /// that out, to compare.
         #[arg(long, requires = "zenoh")]
         insecure: bool,
-        /// Team mode: every robot agent records its run to an MCAP file in this
-        /// folder (`team{t}_player{p}.mcap`; Foxglove opens them, `robot_agent
-        /// replay` runs them again). About 1.1 MB per robot and simulated second
-        /// at 320x240.
+        /// Every robot agent records its run to an MCAP file in this folder
+        /// (`team{t}_player{p}.mcap`; Foxglove opens them with
+        /// deploy/foxglove-layout.json, `robot_agent replay` runs them again);
+        /// what they keep: the --record-* flags, sizes in docs/recording.md.
         #[arg(long, value_name = "DIR")]
         record: Option<PathBuf>,
+        #[command(flatten)]
+        recording: robot_agent::record::RecordArgs,
         /// Field players of each team put down mirrored at kick-off.
         #[arg(long, default_value_t = 1)]
         mirrored_starts: usize,
@@ -496,6 +498,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             zenoh,
             insecure,
             record,
+            recording,
             mirrored_starts,
             falls_per_minute,
             penalties_per_minute,
@@ -549,6 +552,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     // Paper and solo: every robot's agent alone.
                     servers: mode == Method::Team,
                     record: record.clone(),
+                    record_options: recording.options(),
                     gamecontroller: !no_gamecontroller,
                     insecure,
                     game_length_s: warm_up_s + duration_s,

@@ -95,6 +95,8 @@ pub struct TeamOptions {
     /// Embedded: every agent records its run to an MCAP file in this folder
     /// (`team{t}_player{p}.mcap`; `_2`, `_3`, ... for a restarted agent).
     pub record: Option<std::path::PathBuf>,
+    /// What those recordings keep of the camera, how they are compressed.
+    pub record_options: robot_agent::record::RecordOptions,
     /// Embedded: no credentials; nothing signed or checked, every Zenoh user
     /// admitted (the set-up of a lab on loopback, to compare with).
     pub insecure: bool,
@@ -120,6 +122,7 @@ impl Default for TeamOptions {
             game_length_s: 600.0,
             external_gamecontroller_base_port: None,
             record: None,
+            record_options: robot_agent::record::RecordOptions::default(),
             insecure: false,
             credentials: None,
         }
@@ -508,6 +511,7 @@ impl ZenohTeam {
             let mut config = AgentConfig {
                 status_interval: self.options.status_interval,
                 model_interval: self.options.model_interval,
+                record_options: self.options.record_options,
                 ..AgentConfig::new(team, player, self.options.params.clone())
             };
             let starts = self.starts.entry((team, player)).or_default();

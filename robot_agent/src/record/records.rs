@@ -30,6 +30,21 @@ pub struct ConfigRecord {
     pub params_toml: String,
     pub status_interval_ms: u64,
     pub model_interval_ms: u64,
+    /// What the camera channel holds: `raw`, `jpeg` or `none` (recordings
+    /// before this field: `raw`).
+    #[serde(default = "raw_images")]
+    pub images: super::ImageFormat,
+    /// The image of every n-th frame only (1: every frame).
+    #[serde(default = "every_frame")]
+    pub image_every: u32,
+}
+
+fn raw_images() -> super::ImageFormat {
+    super::ImageFormat::Raw
+}
+
+fn every_frame() -> u32 {
+    1
 }
 
 /// `room_awareness.FrameInput`: a frame's input without the image (on the camera

@@ -7,16 +7,28 @@ use base64::Engine;
 use protocol::{CommandKind, FrameResult};
 
 use super::records::*;
-use super::{for_each_message, B64};
+use super::{for_each_message, ImageFormat, B64};
 use crate::agent::{Agent, AgentConfig, Event};
 use crate::params::RoomAwarenessParams;
 
 /// What a replay gave, compared with the recording.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ReplayReport {
     pub team: u8,
     pub player: u8,
-    /// Frames replayed.
+    /// What the recording kept of the camera (`raw`, `jpeg`, `none`) and of
+    /// which frames (every n-th).
+    pub images: ImageFormat,
+    pub image_every: u32,
+    /// Whether the results were recomputed: only with an image for every
+    /// frame. On JPEG pixels they are recomputed on lossy images and need not
+    /// be identical; without images (or with every n-th) the team's and the
+    /// GameController's messages are fed again and the recorded results
+    /// reported.
+    pub recomputed: bool,
+    /// Frames in the recording.
+    pub recorded_frames: u64,
+    /// Frames replayed through the room awareness.
     pub frames: u64,
     /// Results equal to the recorded ones (confidences bit for bit, command,
     /// trained), and different.
@@ -24,6 +36,9 @@ pub struct ReplayReport {
     pub different: u64,
     /// The tick of the first different result.
     pub first_different_tick: Option<u64>,
+    /// Whether the model the replay learned is the recording's last model
+    /// snapshot, byte for byte (`None`: not recomputed, or no snapshot).
+    pub final_model_identical: Option<bool>,
     /// Commands in the recording and in the replay.
     pub recorded_commands: u64,
     pub replayed_commands: u64,
@@ -31,6 +46,9 @@ pub struct ReplayReport {
     pub replayed_flips: u64,
     /// Team and GameController messages fed.
     pub team_events: u64,
+    /// GameController packets the agent used and ignored in the replay.
+    pub gamecontroller_packets: u64,
+    pub gamecontroller_ignored: u64,
     /// The replayed results, in order.
     #[serde(skip)]
     pub results: Vec<FrameResult>,
@@ -51,8 +69,29 @@ pub fn replay(path: &Path, params: Option<&RoomAwarenessParams>) -> anyhow::Resu
 pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyhow::Result<ReplayReport> {
     let mut agent: Option<Agent> = None;
     let mut camera: Option<Vec<u8>> = None;
-    let mut report = ReplayReport::default();
+    let mut report = ReplayReport {
+        team: 0,
+        player: 0,
+        images: ImageFormat::Raw,
+        image_every: 1,
+        recomputed: true,
+        recorded_frames: 0,
+        frames: 0,
+        identical: 0,
+        different: 0,
+        first_different_tick: None,
+        final_model_identical: None,
+        recorded_commands: 0,
+        replayed_commands: 0,
+        recorded_flips: 0,
+        replayed_flips: 0,
+        team_events: 0,
+        gamecontroller_packets: 0,
+        gamecontroller_ignored: 0,
+        results: Vec::new(),
+    };
     let mut recorded: Vec<FrameResult> = Vec::new();
+    let mut last_model: Option<String> = None;
     for_each_message(bytes, |topic, data| {
         let kind = topic_kind(topic);
         if kind == "config" {
@@ -66,6 +105,9 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
             config.model_interval = std::time::Duration::from_millis(c.model_interval_ms.max(1));
             report.team = c.team;
             report.player = c.player;
+            report.images = c.images;
+            report.image_every = c.image_every.max(1);
+            report.recomputed = c.images != ImageFormat::None && c.image_every <= 1;
             agent = Some(Agent::new(config));
             return Ok(());
         }
@@ -79,10 +121,24 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                     .get("data")
                     .and_then(|d| d.as_str())
                     .ok_or_else(|| anyhow!("a camera record without data"))?;
-                camera = Some(B64.decode(b64).context("a camera record's data")?);
+                let bytes = B64.decode(b64).context("a camera record's data")?;
+                camera = Some(match v.get("format").and_then(|f| f.as_str()) {
+                    None => bytes,
+                    Some("jpeg") => {
+                        crate::image_files::decode_image(&bytes, "a camera record's JPEG")
+                            .context("a camera record")?
+                            .data
+                    }
+                    Some(other) => bail!("a camera record in format {other:?}"),
+                });
             }
             "input" => {
                 let input: InputRecord = serde_json::from_slice(data).context("an input record")?;
+                report.recorded_frames += 1;
+                if !report.recomputed {
+                    camera = None;
+                    return Ok(());
+                }
                 let time_ms = input.time_ms;
                 let image = camera
                     .take()
@@ -119,6 +175,10 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                 }
                 recorded.push(r.result());
             }
+            "model" => {
+                let m: ModelRecord = serde_json::from_slice(data).context("a model record")?;
+                last_model = Some(m.model);
+            }
             "team" => {
                 let t: TeamRecord = serde_json::from_slice(data).context("a team record")?;
                 let payload = B64.decode(&t.data).context("a team record's data")?;
@@ -136,11 +196,20 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                     },
                 };
                 let _ = agent.handle(event);
+                report.gamecontroller_packets = agent.counters().gamecontroller_packets;
+                report.gamecontroller_ignored = agent.counters().gamecontroller_ignored;
             }
             _ => {}
         }
         Ok(())
     })?;
+    if !report.recomputed {
+        report.results = recorded;
+        return Ok(report);
+    }
+    if let (Some(agent), Some(model)) = (agent.as_ref(), last_model) {
+        report.final_model_identical = Some(B64.encode(agent.room_awareness().model().to_bytes()) == model);
+    }
     for (i, r) in report.results.iter().enumerate() {
         if recorded.get(i) == Some(r) {
             report.identical += 1;

@@ -31,6 +31,11 @@ fn timestamp() -> serde_json::Value {
     json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}})
 }
 
+fn colour() -> serde_json::Value {
+    json!({"type": "object", "properties": {
+        "r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}})
+}
+
 /// The JSON Schema of each channel, by schema name.
 pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
     let pose = json!({"type": "object", "properties": {
@@ -46,7 +51,11 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                 json!({
                     "team": {"type": "integer"}, "player": {"type": "integer"},
                     "params_toml": {"type": "string", "description": "robot_agent print-config format"},
-                    "status_interval_ms": {"type": "integer"}, "model_interval_ms": {"type": "integer"}}),
+                    "status_interval_ms": {"type": "integer"}, "model_interval_ms": {"type": "integer"},
+                    "images": {"type": "string", "enum": ["raw", "jpeg", "none"],
+                        "description": "what the camera channel holds"},
+                    "image_every": {"type": "integer", "minimum": 1,
+                        "description": "the image of every n-th frame only"}}),
             ),
         ),
         (
@@ -59,6 +68,36 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                     "width": {"type": "integer"}, "height": {"type": "integer"},
                     "encoding": {"type": "string"}, "step": {"type": "integer"},
                     "data": {"type": "string", "contentEncoding": "base64"}}),
+            ),
+        ),
+        (
+            "foxglove.CompressedImage",
+            object(
+                "foxglove.CompressedImage",
+                "The top camera's image, JPEG",
+                json!({
+                    "timestamp": timestamp(), "frame_id": {"type": "string"},
+                    "data": {"type": "string", "contentEncoding": "base64"},
+                    "format": {"type": "string", "description": "jpeg"}}),
+            ),
+        ),
+        (
+            "foxglove.ImageAnnotations",
+            object(
+                "foxglove.ImageAnnotations",
+                "The tiles in view on the camera image: green with a histogram this frame, grey without",
+                json!({
+                    "circles": {"type": "array", "items": {"type": "object", "properties": {}}},
+                    "points": {"type": "array", "items": {"type": "object", "properties": {
+                        "timestamp": timestamp(),
+                        "type": {"type": "integer", "description": "2: LINE_LOOP"},
+                        "points": {"type": "array", "items": {"type": "object", "properties": {
+                            "x": {"type": "number"}, "y": {"type": "number"}}}},
+                        "outline_color": colour(),
+                        "outline_colors": {"type": "array", "items": colour()},
+                        "fill_color": colour(),
+                        "thickness": {"type": "number"}}}},
+                    "texts": {"type": "array", "items": {"type": "object", "properties": {}}}}),
             ),
         ),
         (

@@ -623,13 +623,29 @@ mod in_the_world {
         link.stop().expect("stops");
         let bytes = std::fs::read(dir.join("team1_player2.mcap")).expect("the recording");
         let mut messages: std::collections::BTreeMap<String, serde_json::Value> = Default::default();
+        // The tiles drawn on the camera image: as many green outlines as the
+        // frames had percepts.
+        let (mut green, mut percepts) = (0u64, 0u64);
         robot_agent::record::for_each_message(&bytes, |topic, data| {
-            if let Ok(v) = serde_json::from_slice(data) {
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(data) {
+                if topic.ends_with("/result") {
+                    percepts += v["percepts"].as_u64().unwrap_or(0);
+                }
+                if topic.ends_with("/tiles") {
+                    green += v["points"]
+                        .as_array()
+                        .into_iter()
+                        .flatten()
+                        .filter(|p| p["outline_color"]["g"] == 0.9)
+                        .count() as u64;
+                }
                 messages.entry(topic.to_string()).or_insert(v);
             }
             Ok(())
         })
         .expect("reads");
+        assert!(percepts > 0, "the robots saw no tiles");
+        assert_eq!(green, percepts);
         // Every topic the layout names, and every field it plots, is in the recording.
         let panels = layout["configById"].as_object().expect("panels");
         let mut topics = Vec::new();
@@ -646,6 +662,18 @@ mod in_the_world {
             }
             if let Some(map) = config["topics"].as_object() {
                 topics.extend(map.keys().cloned());
+            }
+            if let Some(mode) = config["imageMode"].as_object() {
+                topics.extend(mode.get("imageTopic").and_then(|t| t.as_str()).map(String::from));
+                topics.extend(
+                    mode.get("annotations")
+                        .and_then(|a| a.as_object())
+                        .into_iter()
+                        .flat_map(|a| a.keys().cloned()),
+                );
+            }
+            for t in config["enabledMarkerTopics"].as_array().into_iter().flatten() {
+                topics.push(t.as_str().expect("a topic").to_string());
             }
             for path in config["paths"].as_array().into_iter().flatten() {
                 let value = path["value"].as_str().expect("a path");
