@@ -531,3 +531,124 @@ fn a_gamecontroller_built_on_the_official_header_hears_a_running_agent_once_a_se
     assert!(status.success(), "the agent did not stop cleanly: {log}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The Python with the official `mcap` library, `zstandard`, `lz4` and
+/// `jsonschema` (`.ci/run` makes it in `target/py`), or `RA_PYTHON`.
+fn python_with_mcap() -> Option<PathBuf> {
+    let python = std::env::var_os("RA_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target/py/bin/python"));
+    let ok = std::process::Command::new(&python)
+        .args(["-c", "import mcap, zstandard, lz4, jsonschema"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then_some(python)
+}
+
+#[test]
+fn the_official_python_mcap_library_reads_every_kind_of_recording_and_every_message_fits_its_schema() {
+    use robot_agent::agent::{Agent, AgentConfig, Event};
+    use robot_agent::params::RoomAwarenessParams;
+    use robot_agent::record::{ChunkCompression, ImageFormat, RecordOptions, Recorder, TeamEvent};
+    let Some(python) = python_with_mcap() else {
+        eprintln!(
+            "skipped: no Python with mcap, zstandard, lz4 and jsonschema in target/py or RA_PYTHON \
+             (python3 -m venv target/py && target/py/bin/pip install mcap zstandard lz4 jsonschema)"
+        );
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("ra-python-mcap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let kinds = [
+        (ImageFormat::Jpeg, 1, ChunkCompression::Zstd),
+        (ImageFormat::Raw, 3, ChunkCompression::Lz4),
+        (ImageFormat::None, 1, ChunkCompression::None),
+    ];
+    let mut files = Vec::new();
+    for (k, (images, image_every, compression)) in kinds.into_iter().enumerate() {
+        let config = AgentConfig {
+            record_options: RecordOptions {
+                images,
+                image_every,
+                compression,
+                ..RecordOptions::default()
+            },
+            ..AgentConfig::new(2, 3, RoomAwarenessParams::default())
+        };
+        let path = dir.join(format!("kind{k}.mcap"));
+        let mut recorder = Recorder::create(&path, &config).unwrap();
+        let mut agent = Agent::new(config);
+        for tick in 0..20u64 {
+            let (w, h) = (64u32, 48u32);
+            let msg = protocol::FrameInputMsg {
+                tick: tick + 1,
+                width: w,
+                height: h,
+                yuyv: (0..w * h * 2).map(|i| (i as u64 * 3 + tick) as u8).collect(),
+                pose: protocol::Pose {
+                    x: -2.0,
+                    y: 1.0,
+                    theta: 0.5,
+                },
+                spread: 0.1,
+                reflection_share: 0.0,
+                heading_spread: 0.05,
+                head_yaw: 0.1 * tick as f32,
+                head_pitch: 0.2,
+                odometry_rotation: 0.0,
+                torso_roll: 0.0,
+                torso_pitch: 0.0,
+                localization_reset: false,
+                fallen: false,
+                penalised: false,
+                occluders: Vec::new(),
+                ball: None,
+            };
+            let time_ms = 1000 + 33 * tick;
+            recorder.set_wall_clock(time_ms, 1_800_000_000_000 + time_ms);
+            recorder.input(&msg, time_ms).unwrap();
+            let effects = agent.handle(Event::Frame { msg, time_ms });
+            if let Some(r) = robot_agent::agent::frame_result(&effects) {
+                recorder
+                    .result(&r, time_ms, agent.last_output(), agent.room_awareness())
+                    .unwrap();
+            }
+            if tick == 5 {
+                recorder.team_message(TeamEvent::ServerPresent, &[]).unwrap();
+            }
+        }
+        recorder.finish(agent.room_awareness()).unwrap();
+        files.push(path);
+    }
+    let out = std::process::Command::new(&python)
+        .arg(root().join("tests/python/check_recording.py"))
+        .args(&files)
+        .output()
+        .expect("python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 3, "{stdout}");
+    assert!(
+        lines[0].contains("chunks zstd") && lines[0].contains("foxglove.CompressedImage=20"),
+        "{stdout}"
+    );
+    assert!(lines[0].contains("foxglove.ImageAnnotations=20"), "{stdout}");
+    // Frames 0, 3, ..., 18 keep their image.
+    assert!(
+        lines[1].contains("chunks lz4") && lines[1].contains("foxglove.RawImage=7"),
+        "{stdout}"
+    );
+    assert!(
+        lines[2].contains("chunks none") && !lines[2].contains("Image"),
+        "{stdout}"
+    );
+    for line in &lines {
+        assert!(line.contains(" 0 faults"), "{stdout}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
