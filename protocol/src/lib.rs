@@ -11,6 +11,7 @@
 //! or an unbounded allocation. Key expressions are in [`keys`].
 
 pub mod auth;
+pub mod crosscheck;
 pub mod gamecontroller;
 pub mod keys;
 #[cfg(feature = "net")]
@@ -18,6 +19,7 @@ pub mod logging;
 pub mod model_wire;
 #[cfg(feature = "net")]
 pub mod net;
+pub mod team_part;
 #[cfg(any(test, feature = "testkit"))]
 pub mod testkit;
 

@@ -7,7 +7,9 @@
 //! to Zenoh and UDP; [`init`] issues the team's credentials.
 
 pub mod config;
-pub mod crosscheck;
+/// The cross-check, shared with the robot agents (which run it themselves in
+/// match mode): [`protocol::crosscheck`].
+pub use protocol::crosscheck;
 pub mod init;
 pub mod merge;
 pub mod node;

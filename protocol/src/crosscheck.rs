@@ -2,11 +2,13 @@
 //! (see `../shared/reference/`): a robot's ball is compared with the ball of its
 //! teammates that are confident in their pose, and with that ball mirrored through
 //! the centre spot. About 1 m agreement, balls near the centre ignored (they look
-//! the same from both sides), at least two teammates. A plain struct without I/O.
+//! the same from both sides), at least two teammates. A plain struct without I/O:
+//! the team server runs it on its robots' statuses, and in match mode every robot
+//! agent runs it on its teammates' team-message parts.
 
 use std::collections::BTreeMap;
 
-use protocol::{BallCheck, BallObservation, RobotStatus, TeamBall, Verdict};
+use crate::{BallCheck, BallObservation, RobotStatus, TeamBall, Verdict};
 use serde::{Deserialize, Serialize};
 
 /// Cross-check parameters.
