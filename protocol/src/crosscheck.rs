@@ -90,6 +90,11 @@ impl CrossCheck {
         );
     }
 
+    /// Forgets a robot's ball (it sees none, or saw it from a pose it left).
+    pub fn remove_ball(&mut self, player: u8) {
+        self.balls.remove(&player);
+    }
+
     /// Forgets a robot that left.
     pub fn remove(&mut self, player: u8) {
         self.statuses.remove(&player);

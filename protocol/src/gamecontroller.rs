@@ -20,6 +20,11 @@ pub const RETURN_VERSION: u8 = 4;
 pub const RETURN_BYTES: usize = 32;
 /// Robots per team in a packet.
 pub const MAX_NUM_PLAYERS: usize = 20;
+/// Team messages a team may send in a game (`messageBudget` at the start;
+/// more for extra time).
+pub const MESSAGE_BUDGET: u16 = 1200;
+/// A team's messages go to UDP port this + team number.
+pub const TEAM_MESSAGE_BASE_PORT: u16 = 10000;
 const TEAM_BYTES: usize = 50;
 /// The penalty codes of `RoboCupGameControlData.h` (`PENALTY_*`).
 pub const PENALTY_NONE: u8 = 0;

@@ -61,6 +61,19 @@ pub fn robot(team: u8, player: u8, topic: RobotTopic) -> String {
     format!("spl/team/{team}/robot/{player}/{}", topic.name())
 }
 
+/// Match mode, on the robot's own link: the agent's team-message part for the
+/// robot's software to send (`…/robot/{p}/part/out`), and the parts of
+/// teammates' messages the robot's software received (`…/robot/{p}/part/in`),
+/// 32 bytes each ([`crate::team_part`]).
+pub fn team_part_out(team: u8, player: u8) -> String {
+    format!("spl/team/{team}/robot/{player}/part/out")
+}
+
+/// See [`team_part_out`].
+pub fn team_part_in(team: u8, player: u8) -> String {
+    format!("spl/team/{team}/robot/{player}/part/in")
+}
+
 /// Every robot's `topic` of a team: `spl/team/{team}/robot/*/{topic}`.
 pub fn all_robots(team: u8, topic: RobotTopic) -> String {
     format!("spl/team/{team}/robot/*/{}", topic.name())

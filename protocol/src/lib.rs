@@ -19,6 +19,7 @@ pub mod logging;
 pub mod model_wire;
 #[cfg(feature = "net")]
 pub mod net;
+pub mod provenance;
 pub mod team_part;
 #[cfg(any(test, feature = "testkit"))]
 pub mod testkit;

@@ -181,7 +181,11 @@ fn main() {
             ..
         }) = opener.open(&key, PLAYER, &bytes, wall_ms())
         {
-            let _ = std::hint::black_box(agent.handle(robot_agent::agent::Event::Frame { msg, time_ms }));
+            let _ = std::hint::black_box(agent.handle(robot_agent::agent::Event::Frame {
+                msg,
+                time_ms,
+                wall_ms: time_ms,
+            }));
         }
         if k >= 30 {
             in_process += start.elapsed();

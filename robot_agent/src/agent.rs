@@ -24,6 +24,7 @@ use crate::camera::{HeadAngles, TorsoTilt};
 use crate::controller::RobotState;
 use crate::frames::RobotPose;
 use crate::histogram::PixelRect;
+use crate::match_mode::{MatchMode, Reason};
 use crate::params::RoomAwarenessParams;
 use crate::pipeline::{FrameInput, FrameOutput, RoomAwareness};
 use crate::yuyv::YuyvImage;
@@ -75,6 +76,11 @@ pub struct AgentConfig {
     pub credentials: Option<protocol::auth::Credentials>,
     /// How far a sender's wall clock may be from this robot's, ms.
     pub max_skew_ms: u64,
+    /// Match mode (an official game: no server; team-message parts among
+    /// teammates, [`crate::match_mode`]); `None`: the team server.
+    pub match_mode: Option<crate::match_mode::MatchParams>,
+    /// The venue model to start with (learned at set-up; `--venue-model`).
+    pub venue_model: Option<crate::match_mode::VenueModel>,
 }
 
 impl AgentConfig {
@@ -94,6 +100,8 @@ impl AgentConfig {
             record_options: crate::record::RecordOptions::default(),
             credentials: None,
             max_skew_ms: protocol::auth::DEFAULT_MAX_SKEW_MS,
+            match_mode: None,
+            venue_model: None,
         }
     }
 }
@@ -122,6 +130,8 @@ pub struct AgentCounters {
     /// What the node's checks of received messages counted (opened, and
     /// refused by reason: forged, stale, replayed, ...).
     pub opened: protocol::auth::OpenerCounters,
+    /// Match mode: parts sent, held back, teammates' parts by fate.
+    pub match_mode: crate::match_mode::MatchCounters,
 }
 
 /// One robot's agent: its room awareness and what it knows of the team.
@@ -163,7 +173,17 @@ pub struct Agent {
     /// Frame time (seconds) at which the next status and model delta are due.
     next_status_s: f64,
     next_model_s: f64,
+    /// Match mode, and when its own cross-check runs next (frame time).
+    match_mode: Option<MatchMode>,
+    next_check_s: f64,
+    /// The robot's wall clock at the latest frame, ms.
+    wall_ms: u64,
+    /// The last verdict of this robot's own cross-check (match mode).
+    last_check: BallCheck,
 }
+
+/// Frame time between two runs of a robot's own cross-check in match mode, s.
+const MATCH_CHECK_S: f64 = 0.5;
 
 /// Whether something due at `*next` is due at `now`, and if so when next: every
 /// `interval` of frame time; a clock that jumped back (a restarted robot program,
@@ -215,8 +235,13 @@ pub enum Event<'a> {
     /// The agent starts (before anything else).
     Start,
     /// A camera frame with the robot's state from the robot's own software,
-    /// captured at `time_ms` on the robot's clock.
-    Frame { msg: FrameInputMsg, time_ms: u64 },
+    /// captured at `time_ms` on the robot's clock, when its wall clock read
+    /// `wall_ms` (what match mode's team-message parts carry).
+    Frame {
+        msg: FrameInputMsg,
+        time_ms: u64,
+        wall_ms: u64,
+    },
     /// A message on the robot's input that was refused or is not a frame.
     Unusable,
     /// A reply to the query for the team's merged model (the envelope's bytes).
@@ -236,6 +261,9 @@ pub enum Event<'a> {
     },
     /// The status packet of an [`Effect::GameControllerReturn`] went out.
     GameControllerReturnSent,
+    /// Match mode: a teammate's part of its team message, as the robot's
+    /// software took it out of the message.
+    TeamPart(&'a [u8]),
 }
 
 /// What the agent asks the node to do, in this order.
@@ -255,6 +283,9 @@ pub enum Effect {
     AskModel,
     /// The reply just handed in was taken: the query is done.
     ModelTaken,
+    /// Match mode: send a team message with this part now (the robot's
+    /// software puts it beside its own content, at most 128 bytes in all).
+    TeamPart(Vec<u8>),
 }
 
 /// The frame result among `effects` (what goes to the robot's software), if any.
@@ -282,8 +313,22 @@ pub enum Processed {
 
 impl Agent {
     pub fn new(config: AgentConfig) -> Self {
+        let mut ra = RoomAwareness::new(&config.params);
+        let mut match_params = config.match_mode.clone();
+        let venue = config.venue_model.as_ref().and_then(|v| {
+            if let Some(p) = &mut match_params {
+                p.venue_model = v.identity;
+            }
+            ra.set_model(v.model.clone())
+                .map_err(|e| warn!(error = %e, "the venue model was refused"))
+                .ok()
+        });
         Self {
-            ra: RoomAwareness::new(&config.params),
+            match_mode: match_params.map(|p| MatchMode::new(config.team, config.player, p)),
+            next_check_s: f64::NEG_INFINITY,
+            wall_ms: 0,
+            last_check: BallCheck::Unknown,
+            ra,
             deltas: DeltaTracker::new(),
             last_output: FrameOutput::default(),
             last_input: None,
@@ -296,7 +341,9 @@ impl Agent {
             counters: AgentCounters::default(),
             was_fallen: false,
             was_penalised: false,
-            needs_model: true,
+            // With a venue model it starts with the room; in match mode there
+            // is no server to ask.
+            needs_model: venue.is_none() && config.match_mode.is_none(),
             model_mirrored: false,
             flagged: false,
             gc_playing: true,
@@ -343,12 +390,32 @@ impl Agent {
         self.last_result.as_ref()
     }
 
+    /// Switches to match mode at the kick-off of an official game: from now on
+    /// no server (no statuses, deltas or model queries), team-message parts
+    /// among teammates; `venue_model` is the identity of the model the team
+    /// learned at set-up (0: none).
+    pub fn enter_match(&mut self, mut params: crate::match_mode::MatchParams, venue_model: u32) {
+        params.venue_model = venue_model;
+        self.match_mode = Some(MatchMode::new(self.config.team, self.config.player, params));
+        self.needs_model = false;
+        self.next_check_s = f64::NEG_INFINITY;
+    }
+
+    /// Whether the agent is in match mode.
+    pub fn in_match(&self) -> bool {
+        self.match_mode.is_some()
+    }
+
     /// Handles one event; what the node must do about it.
     pub fn handle(&mut self, event: Event<'_>) -> Vec<Effect> {
         let mut effects = Vec::new();
         match event {
             Event::Start => {}
-            Event::Frame { msg, time_ms } => self.on_frame(msg, time_ms, &mut effects),
+            Event::Frame {
+                msg,
+                time_ms,
+                wall_ms,
+            } => self.on_frame(msg, time_ms, wall_ms, &mut effects),
             Event::Unusable => self.counters.dropped_invalid += 1,
             Event::ModelReply(payload) => {
                 if self.model_reply(payload) {
@@ -367,19 +434,95 @@ impl Agent {
                 }
             }
             Event::GameControllerReturnSent => self.counters.gamecontroller_returns += 1,
+            Event::TeamPart(bytes) => self.team_part(bytes),
         }
         // Without a model, after a fall or a penalty, or with a model the team
-        // found mirrored: the team's model, if any.
-        if std::mem::take(&mut self.needs_model) {
+        // found mirrored: the team's model, if any (not in match mode: no server).
+        if std::mem::take(&mut self.needs_model) && self.match_mode.is_none() {
             effects.push(Effect::AskModel);
         }
         effects
     }
 
+    /// Match mode: a teammate's part; its ball and state go into this robot's
+    /// own cross-check.
+    fn team_part(&mut self, bytes: &[u8]) {
+        let (now_ms, wall_ms) = (self.time_ms(), self.wall_ms);
+        if let Some(m) = &mut self.match_mode {
+            if m.receive(bytes, now_ms, wall_ms).is_some() {
+                // Judged again at the next frame.
+                self.next_check_s = f64::NEG_INFINITY;
+            }
+            self.counters.match_mode = m.counters();
+        }
+    }
+
+    /// Match mode at a frame: this robot's state into its own cross-check, the
+    /// verdict every [`MATCH_CHECK_S`] (or after a teammate's part), and the part
+    /// to send if one is worth it now.
+    fn match_frame(&mut self, result: &FrameResult, effects: &mut Vec<Effect>) {
+        let Some(input) = self.last_input.as_ref() else {
+            return;
+        };
+        let now_ms = self.time_ms();
+        let now_s = self.last_time_s;
+        let status = RobotStatus {
+            pose: input.pose,
+            spread: input.spread,
+            confidence_current: result.confidence_current,
+            confidence_mirrored: result.confidence_mirrored,
+            fallen: input.fallen,
+            penalised: input.penalised || self.gc_penalised,
+            ..RobotStatus::default()
+        };
+        let ball = input.ball;
+        let part = protocol::team_part::RoomPart {
+            player: self.config.player,
+            fallen: status.fallen,
+            penalised: status.penalised,
+            flipped: false,
+            pose: input.pose,
+            confidence_current: result.confidence_current,
+            confidence_mirrored: result.confidence_mirrored,
+            ball: ball.map(|b| (b.field, b.age_ms)),
+            venue_model: 0,
+            sent_ms: self.wall_ms as u32,
+        };
+        let Some(m) = self.match_mode.as_mut() else {
+            return;
+        };
+        m.own(status, ball, now_ms);
+        if result.command == Some(CommandKind::FlipPose) {
+            m.news(Reason::Flip);
+        }
+        let verdict = due(
+            &mut self.next_check_s,
+            now_s,
+            Duration::from_secs_f64(MATCH_CHECK_S),
+        )
+        .then(|| m.verdict(now_ms));
+        if let Some(v) = &verdict {
+            let disagrees = matches!(v.ball, BallCheck::Mirrored | BallCheck::Disagrees);
+            if disagrees && v.ball != self.last_check {
+                m.news(Reason::Disagreement);
+            }
+            self.last_check = v.ball;
+        }
+        if let Some((bytes, reason)) = m.due(part, now_s) {
+            debug!(player = self.config.player, ?reason, "team-message part");
+            effects.push(Effect::TeamPart(bytes.to_vec()));
+        }
+        self.counters.match_mode = m.counters();
+        if let Some(v) = verdict {
+            self.judged(&v);
+        }
+    }
+
     /// A frame: its result to the robot's software (and its command), then
     /// whatever is due at its time.
-    fn on_frame(&mut self, msg: FrameInputMsg, time_ms: u64, effects: &mut Vec<Effect>) {
+    fn on_frame(&mut self, msg: FrameInputMsg, time_ms: u64, wall_ms: u64, effects: &mut Vec<Effect>) {
         let publish = |topic, body| Effect::Publish { topic, body };
+        self.wall_ms = wall_ms;
         let result = match self.input(msg, time_ms) {
             Processed::Repeated(last) => {
                 effects.push(publish(RobotTopic::Output, Body::FrameResult(last)));
@@ -399,7 +542,10 @@ impl Agent {
             ));
         }
         effects.push(publish(RobotTopic::Output, Body::FrameResult(result)));
-        if self.status_due() {
+        if self.match_mode.is_some() {
+            self.match_frame(&result, effects);
+        }
+        if self.status_due() && self.match_mode.is_none() {
             if let Some(status) = self.status() {
                 effects.push(publish(RobotTopic::Status, Body::Status(status)));
                 if let Some(ball) = self.last_input.as_ref().and_then(|m| m.ball) {
@@ -416,8 +562,10 @@ impl Agent {
                 });
             }
         }
-        if let Some(delta) = self.model_delta_due() {
-            effects.push(publish(RobotTopic::Model, Body::ModelDelta(delta)));
+        if self.match_mode.is_none() {
+            if let Some(delta) = self.model_delta_due() {
+                effects.push(publish(RobotTopic::Model, Body::ModelDelta(delta)));
+            }
         }
     }
 
@@ -701,6 +849,14 @@ impl Agent {
         if (self.was_fallen && !msg.fallen) || (self.was_penalised && !msg.penalised) {
             self.needs_model = true;
         }
+        if let Some(m) = &mut self.match_mode {
+            if msg.fallen && !self.was_fallen {
+                m.news(Reason::Fall);
+            }
+            if self.was_penalised && !msg.penalised {
+                m.news(Reason::Penalty);
+            }
+        }
         self.was_fallen = msg.fallen;
         self.was_penalised = msg.penalised;
         self.last_output = out;
@@ -732,6 +888,9 @@ impl Agent {
             return false;
         };
         self.counters.gamecontroller_packets += 1;
+        if let Some(m) = &mut self.match_mode {
+            m.control(&data, self.config.team);
+        }
         self.gc_heard_s = Some(self.last_time_s);
         if self.gc_silent {
             self.gc_silent = false;
@@ -868,6 +1027,7 @@ mod tests {
             for e in agent.handle(Event::Frame {
                 msg: frame(tick),
                 time_ms,
+                wall_ms: time_ms,
             }) {
                 out.push((time_ms, e));
             }
@@ -915,10 +1075,12 @@ mod tests {
         let first = agent.handle(Event::Frame {
             msg: frame(7),
             time_ms: 233,
+            wall_ms: 233,
         });
         let again = agent.handle(Event::Frame {
             msg: frame(7),
             time_ms: 233,
+            wall_ms: 233,
         });
         assert_eq!(frame_result(&again), frame_result(&first));
         assert!(frame_result(&again).is_some());
@@ -1019,5 +1181,123 @@ mod tests {
         assert_eq!(agent.handle(Event::MergedDelta(b"not an envelope")), vec![]);
         assert_eq!(agent.counters().dropped_invalid, 1);
         assert_eq!(agent.counters().frames, 0);
+    }
+
+    fn match_control(budget: u16) -> Vec<u8> {
+        let mut teams = [TeamInfo::default(); 2];
+        teams[0].team_number = TEAM;
+        teams[0].message_budget = budget;
+        teams[1].team_number = 9;
+        ControlData {
+            packet_number: 1,
+            players_per_team: 5,
+            competition_phase: 0,
+            competition_type: 0,
+            game_phase: 0,
+            state: GameState::Playing,
+            set_play: 0,
+            first_half: 0,
+            kicking_team: TEAM,
+            secs_remaining: 600,
+            secondary_time: 0,
+            teams,
+        }
+        .to_bytes()
+        .to_vec()
+    }
+
+    #[test]
+    fn in_match_mode_a_robot_whose_ball_is_its_teammates_ball_mirrored_flips_without_a_server() {
+        use crate::match_mode::MatchParams;
+        use protocol::team_part::{PartSealer, RoomPart};
+        let key = [3u8; 32];
+        let config = AgentConfig {
+            match_mode: Some(MatchParams::new(key)),
+            ..AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default())
+        };
+        let mut agent = Agent::new(config);
+        // No server to ask in a match.
+        assert_eq!(agent.handle(Event::Start), vec![]);
+        let _ = agent.handle(Event::GameController {
+            packet: &match_control(1200),
+            from: None,
+        });
+        let teammates = PartSealer::new(TEAM, key);
+        let mut flips = 0;
+        let mut parts_out = 0;
+        for tick in 1..=150u64 {
+            let time_ms = tick * 1000 / 30;
+            let mut msg = frame(tick);
+            // This robot sees the ball where its teammates see it mirrored.
+            msg.ball = Some(protocol::BallObservation {
+                relative: [1.0, 0.0],
+                field: [-2.5, -1.0],
+                age_ms: 0,
+                confidence: 0.9,
+            });
+            let effects = agent.handle(Event::Frame {
+                msg,
+                time_ms,
+                wall_ms: 1_000_000 + time_ms,
+            });
+            assert!(
+                !effects.iter().any(|e| matches!(
+                    e,
+                    Effect::Publish {
+                        topic: RobotTopic::Status | RobotTopic::Ball | RobotTopic::Model,
+                        ..
+                    }
+                )),
+                "nothing for a server in a match"
+            );
+            parts_out += effects
+                .iter()
+                .filter(|e| matches!(e, Effect::TeamPart(p) if p.len() == 32))
+                .count();
+            if frame_result(&effects).is_some_and(|r| r.command == Some(CommandKind::FlipPose)) {
+                flips += 1;
+                break;
+            }
+            if tick % 15 == 0 {
+                for p in [3u8, 4] {
+                    let part = teammates.seal(&RoomPart {
+                        player: p,
+                        fallen: false,
+                        penalised: false,
+                        flipped: false,
+                        pose: Pose {
+                            x: 1.0,
+                            y: f32::from(p) - 3.0,
+                            theta: 0.0,
+                        },
+                        confidence_current: 0.95,
+                        confidence_mirrored: 0.02,
+                        ball: Some(([2.5 + f32::from(p) * 0.1, 1.0], 100)),
+                        venue_model: 0,
+                        sent_ms: (1_000_000 + time_ms) as u32 + u32::from(p),
+                    });
+                    let _ = agent.handle(Event::TeamPart(&part));
+                }
+            }
+        }
+        assert_eq!(flips, 1, "{:?}", agent.counters());
+        let c = agent.counters().match_mode;
+        assert!(c.parts.opened >= 2 && c.verdicts > 0, "{c:?}");
+        assert!(parts_out >= 1, "its own part went out");
+        // A forged part counts as forged and changes nothing.
+        let forged = PartSealer::new(TEAM, [4u8; 32]).seal(&RoomPart {
+            player: 5,
+            fallen: false,
+            penalised: false,
+            flipped: false,
+            pose: Pose::default(),
+            confidence_current: 1.0,
+            confidence_mirrored: 0.0,
+            ball: None,
+            venue_model: 0,
+            sent_ms: 1_010_000,
+        });
+        let _ = agent.handle(Event::TeamPart(&forged));
+        assert_eq!(agent.counters().match_mode.parts.forged, 1);
     }
 }

@@ -11,13 +11,16 @@
 //!
 //! The algorithm is the [`room_awareness`] crate (no I/O, no network), re-exported
 //! here module by module; this crate adds the robot agent: [`agent`] (the logic
-//! between the robot's software, the team and the GameController), [`node`] (it
-//! on the team network, Zenoh), [`record`] (MCAP recording and replay), and the
-//! tools ([`evaluate`], [`pictures`], [`io`]).
+//! between the robot's software, the team and the GameController), [`match_mode`]
+//! (the team without a server in an official game: team-message parts, the
+//! cross-check among teammates, the message budget), [`node`] (it on the team
+//! network, Zenoh), [`record`] (MCAP recording and replay), and the tools
+//! ([`evaluate`], [`pictures`], [`image_files`]).
 
 pub mod agent;
 pub mod evaluate;
 pub mod image_files;
+pub mod match_mode;
 pub mod node;
 pub mod pictures;
 pub mod record;

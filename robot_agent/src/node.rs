@@ -160,6 +160,13 @@ async fn carry_out(
             }
             Effect::AskModel => *ask_model = true,
             Effect::ModelTaken => {}
+            Effect::TeamPart(part) => {
+                let config = agent.config();
+                let key = keys::team_part_out(config.team, config.player);
+                if let Err(e) = link.robot.put(&key, part).await {
+                    debug!(error = %e, "cannot hand the team-message part to the robot's software");
+                }
+            }
         }
     }
 }
@@ -281,7 +288,7 @@ pub async fn run_with_robot_link(
                             r.input(&msg, time_ms)
                         });
                         let frames = agent.counters().frames;
-                        let effects = agent.handle(Event::Frame { msg, time_ms });
+                        let effects = agent.handle(Event::Frame { msg, time_ms, wall_ms });
                         if agent.counters().frames > frames {
                             if let Some(result) = agent.last_result().copied() {
                                 record(&mut recorder, |r| r.result(&result, time_ms, agent.last_output(), agent.room_awareness()));

@@ -139,7 +139,11 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             let start = Instant::now();
-            let effects = agent.handle(Event::Frame { msg, time_ms });
+            let effects = agent.handle(Event::Frame {
+                msg,
+                time_ms,
+                wall_ms: time_ms,
+            });
             agent_time += start.elapsed();
             if let Some(result) = robot_agent::agent::frame_result(&effects) {
                 for i in 0..n {

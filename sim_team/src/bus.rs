@@ -24,7 +24,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use anyhow::anyhow;
+use anyhow::{anyhow, Context};
 use protocol::auth::{Opener, Sealer, DEFAULT_MAX_SKEW_MS, SERVER};
 use protocol::gamecontroller::GameState;
 use protocol::keys::{self, RobotTopic};
@@ -86,9 +86,35 @@ impl Member {
     }
 }
 
+/// Match mode's team messages over UDP on loopback: one socket sends, one per
+/// team receives (the team's port, as 10000 + team on a real field; here a
+/// free one, so that runs side by side do not meet).
+struct TeamMessages {
+    sender: std::net::UdpSocket,
+    ports: BTreeMap<u8, std::net::UdpSocket>,
+    /// Parts handed out this tick: (team, player, part).
+    outbox: Vec<(u8, u8, Vec<u8>)>,
+    /// The venue model each team's server learned at set-up.
+    venues: BTreeMap<u8, robot_agent::match_mode::VenueModel>,
+}
+
+/// The team's key for team-message parts in a simulated match (fixed: there is
+/// no one on a simulated network to forge; the parts are sealed and checked as
+/// on a real one).
+fn match_key(team: u8) -> [u8; 32] {
+    let mut key = [0x5a; 32];
+    key[0] = team;
+    key
+}
+
+/// How long to wait for a datagram sent on loopback.
+const UDP_WAIT: Duration = Duration::from_secs(2);
+
 /// The team in memory (see the module's documentation).
 pub struct InMemoryTeam {
     options: TeamOptions,
+    /// Match mode, once the kick-off passed.
+    messages: Option<TeamMessages>,
     services: BTreeMap<u8, TeamService>,
     members: BTreeMap<(u8, u8), Member>,
     /// Counters of agents already stopped (the last run of each robot).
@@ -128,6 +154,7 @@ impl InMemoryTeam {
             gamecontroller,
             next_publish_ms: 0,
             now_ms: 0,
+            messages: None,
         };
         for &(t, player) in robots {
             team.start_agent(t, player)?;
@@ -153,6 +180,12 @@ impl InMemoryTeam {
             record_options: self.options.record_options,
             ..AgentConfig::new(team, player, self.options.params.clone())
         };
+        if let Some(m) = &self.messages {
+            // A robot joining during the game: the venue model from set-up, and
+            // match mode from the start.
+            config.match_mode = Some(self.match_params(team));
+            config.venue_model = m.venues.get(&team).cloned();
+        }
         if let Some(gc) = &mut self.gamecontroller {
             // The agent listens for the GameController; the bus hands it over.
             let at = std::net::SocketAddr::new(GAMECONTROLLER_HOST, 0);
@@ -214,10 +247,132 @@ impl InMemoryTeam {
         Ok(Some(counters))
     }
 
+    /// Match mode's settings for team `team`'s agents.
+    fn match_params(&self, team: u8) -> robot_agent::match_mode::MatchParams {
+        let mut p = robot_agent::match_mode::MatchParams::new(match_key(team));
+        if let Some(gc) = &self.gamecontroller {
+            p.half_s = gc.half_s();
+        }
+        p
+    }
+
+    /// The kick-off of a match: each server's merged model becomes the venue
+    /// model, the servers go, every agent switches to match mode.
+    fn kick_off_match(&mut self, from_s: f64) -> anyhow::Result<()> {
+        let sender =
+            std::net::UdpSocket::bind("127.0.0.1:0").context("cannot bind a UDP socket on loopback")?;
+        let mut ports = BTreeMap::new();
+        for &team in &self.options.team_numbers {
+            let socket =
+                std::net::UdpSocket::bind("127.0.0.1:0").context("cannot bind a team port on loopback")?;
+            socket.set_read_timeout(Some(UDP_WAIT))?;
+            ports.insert(team, socket);
+        }
+        let mut venues = BTreeMap::new();
+        for (&team, service) in &self.services {
+            let model = service.merger().merged().clone();
+            if model.known_tiles() > 0 {
+                let identity = protocol::team_part::model_identity(&model.to_bytes());
+                venues.insert(team, robot_agent::match_mode::VenueModel { model, identity });
+            }
+        }
+        self.services.clear();
+        // A match lasts from kick-off; its budget is the game's, or its share
+        // for a part of a game (one message a second for the team).
+        if let Some(gc) = &mut self.gamecontroller {
+            let left = (self.options.game_length_s - from_s).max(1.0);
+            gc.set_budget(
+                left.min(f64::from(protocol::gamecontroller::MESSAGE_BUDGET))
+                    .round() as u16,
+            );
+        }
+        let robots: Vec<(u8, u8)> = self.members.keys().copied().collect();
+        for (team, player) in robots {
+            let params = self.match_params(team);
+            let identity = venues.get(&team).map_or(0, |v| v.identity);
+            self.member(team, player)?.agent.enter_match(params, identity);
+        }
+        self.messages = Some(TeamMessages {
+            sender,
+            ports,
+            outbox: Vec::new(),
+            venues,
+        });
+        Ok(())
+    }
+
+    /// The parts handed out this tick as team messages over UDP: each to its
+    /// team's port, counted by the GameController, and to every teammate.
+    fn deliver_team_messages(&mut self) -> anyhow::Result<()> {
+        let Some(m) = &mut self.messages else {
+            return Ok(());
+        };
+        let outbox = std::mem::take(&mut m.outbox);
+        let mut received = Vec::with_capacity(outbox.len());
+        for (team, player, part) in &outbox {
+            let port = m
+                .ports
+                .get(team)
+                .ok_or_else(|| anyhow!("no port of team {team}"))?;
+            // The team's own message: its player number, then the part (a team
+            // puts its own content beside it, at most 128 bytes in all).
+            let mut message = vec![*player];
+            message.extend_from_slice(part);
+            m.sender.send_to(&message, port.local_addr()?)?;
+        }
+        for (team, _, _) in &outbox {
+            let port = m
+                .ports
+                .get(team)
+                .ok_or_else(|| anyhow!("no port of team {team}"))?;
+            let mut buf = [0u8; 1500];
+            let (n, _) = port
+                .recv_from(&mut buf)
+                .context("a team message sent on loopback did not arrive")?;
+            received.push((*team, buf[..n].to_vec()));
+        }
+        for (team, message) in received {
+            if let Some(gc) = &mut self.gamecontroller {
+                gc.count_message(team, message.len());
+            }
+            let Some((&sender, part)) = message.split_first() else {
+                continue;
+            };
+            let mates: Vec<u8> = self
+                .members
+                .keys()
+                .filter(|(t, p)| *t == team && *p != sender)
+                .map(|(_, p)| *p)
+                .collect();
+            for player in mates {
+                let effects = self.member(team, player)?.team_event(
+                    TeamEvent::TeamPart,
+                    part,
+                    Event::TeamPart(part),
+                )?;
+                self.carry_out(team, player, effects, usize::MAX, &mut Vec::new())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Team messages per team number so far (match mode).
+    pub fn messages_sent(&self) -> BTreeMap<u8, u64> {
+        self.gamecontroller
+            .as_ref()
+            .map(|gc| gc.report().messages.clone())
+            .unwrap_or_default()
+    }
+
     /// One tick in lock-step: the GameController, every running agent on its
     /// robot's frame, the services when they are due; then the world acts.
     pub fn step(&mut self, world: &mut World) -> anyhow::Result<()> {
         self.now_ms = (world.time() * 1000.0).round() as u64;
+        if let Some(from_s) = self.options.match_from_s {
+            if self.messages.is_none() && world.time() >= from_s - 1e-9 {
+                self.kick_off_match(from_s)?;
+            }
+        }
         if let Some(packet) = self
             .gamecontroller
             .as_mut()
@@ -256,7 +411,11 @@ impl InMemoryTeam {
                 r.input(&msg, time_ms)
             })?;
             let frames = member.agent.counters().frames;
-            let effects = member.agent.handle(Event::Frame { msg, time_ms });
+            let effects = member.agent.handle(Event::Frame {
+                msg,
+                time_ms,
+                wall_ms: wall,
+            });
             if member.agent.counters().frames > frames {
                 if let Some(result) = member.agent.last_result().copied() {
                     let agent = &member.agent;
@@ -272,6 +431,7 @@ impl InMemoryTeam {
             let interval = duration_ms(self.options.publish_interval).max(1);
             self.next_publish_ms = self.now_ms + interval;
         }
+        self.deliver_team_messages()?;
         world.act(&answers);
         Ok(())
     }
@@ -384,6 +544,11 @@ impl InMemoryTeam {
                         }
                     }
                     Effect::ModelTaken => {}
+                    Effect::TeamPart(part) => {
+                        if let Some(m) = &mut self.messages {
+                            m.outbox.push((team, player, part));
+                        }
+                    }
                 }
             }
             pending = next;

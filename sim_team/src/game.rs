@@ -91,6 +91,12 @@ pub struct GameReport {
     pub simulated_s: f64,
     /// Goals: time after kick-off and the team that scored.
     pub goals: Vec<(f64, u8)>,
+    /// Match mode: team messages per team number the GameController counted,
+    /// and of those beyond the budget or longer than 128 bytes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_sent: Option<std::collections::BTreeMap<u8, u64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_over_budget: Option<u64>,
 }
 
 /// Plays a game with the room awareness in the world (or none); `on_second` is
@@ -138,6 +144,19 @@ pub fn play_team(
         on_second,
     )?;
     let team = link.stop()?;
+    let mut report = report;
+    if options.match_from_s.is_some() {
+        let gc = team.gamecontroller.clone().unwrap_or_default();
+        report.messages_sent = Some(
+            options
+                .team_numbers
+                .iter()
+                .map(|&t| (t, gc.messages.get(&t).copied().unwrap_or(0)))
+                .collect(),
+        );
+        report.messages_over_budget =
+            Some(gc.messages_over_budget.values().sum::<u64>() + gc.messages_oversized.values().sum::<u64>());
+    }
     Ok((report, team))
 }
 
@@ -202,5 +221,7 @@ fn run_game<E>(
         score: world.score,
         simulated_s: world.time() - kick_off,
         goals,
+        messages_sent: None,
+        messages_over_budget: None,
     })
 }

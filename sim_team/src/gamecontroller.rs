@@ -38,6 +38,13 @@ pub struct GameControllerReport {
     /// The last status packet of each robot.
     #[serde(skip)]
     pub last: BTreeMap<(u8, u8), ReturnData>,
+    /// Team messages counted, per team number (match mode), as the
+    /// GameController counts them on port 10000 + team.
+    pub messages: BTreeMap<u8, u64>,
+    /// Of those: longer than 128 bytes, or beyond the team's budget (either
+    /// would cost a real team its score).
+    pub messages_oversized: BTreeMap<u8, u64>,
+    pub messages_over_budget: BTreeMap<u8, u64>,
 }
 
 impl GameControllerReport {
@@ -63,8 +70,13 @@ pub struct SimGameController {
     next_send_s: f64,
     last_penalties: Vec<(u8, u8, u8)>,
     game_length_s: f64,
+    /// Team messages each team may send in the game.
+    budget: u16,
     report: GameControllerReport,
 }
+
+/// A half, as the rules have it, seconds; a game longer than one has two halves.
+pub const HALF_S: f64 = 600.0;
 
 impl SimGameController {
     /// Binds the return port on loopback (a free one).
@@ -97,7 +109,38 @@ impl SimGameController {
             next_send_s: f64::NEG_INFINITY,
             last_penalties: Vec::new(),
             game_length_s,
+            budget: protocol::gamecontroller::MESSAGE_BUDGET,
             report: GameControllerReport::default(),
+        }
+    }
+
+    /// The team-message budget of each team for the whole game (1200 in a
+    /// game; less for a part of one).
+    pub fn set_budget(&mut self, budget: u16) {
+        self.budget = budget;
+    }
+
+    /// The length of a half the packets count down (the whole game when it is
+    /// no longer than one).
+    pub fn half_s(&self) -> f64 {
+        if self.game_length_s > HALF_S {
+            self.game_length_s / 2.0
+        } else {
+            self.game_length_s
+        }
+    }
+
+    /// A team message of `team` (number) of `bytes` bytes, counted as the
+    /// GameController does.
+    pub fn count_message(&mut self, team: u8, bytes: usize) {
+        let n = self.report.messages.entry(team).or_default();
+        *n += 1;
+        let over = *n > u64::from(self.budget);
+        if bytes > protocol::SPL_MESSAGE_LIMIT {
+            *self.report.messages_oversized.entry(team).or_default() += 1;
+        }
+        if over {
+            *self.report.messages_over_budget.entry(team).or_default() += 1;
         }
     }
 
@@ -142,7 +185,8 @@ impl SimGameController {
             team.goalkeeper_colour = if k == 0 { 2 } else { 3 };
             team.goalkeeper = 1;
             team.score = world.score[k].min(255) as u8;
-            team.message_budget = 1200;
+            let used = self.report.messages.get(&team.team_number).copied().unwrap_or(0);
+            team.message_budget = u64::from(self.budget).saturating_sub(used) as u16;
         }
         for r in world.robots() {
             let Some(team) = teams.get_mut(usize::from(r.team.min(1))) else {
@@ -170,9 +214,16 @@ impl SimGameController {
             game_phase: 0,
             state,
             set_play: 0,
-            first_half: 1,
+            first_half: u8::from(self.game_length_s > HALF_S && t < self.half_s()),
             kicking_team: self.team_numbers[0],
-            secs_remaining: (self.game_length_s - t).clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16,
+            secs_remaining: {
+                let half_end = if self.game_length_s > HALF_S && t < self.half_s() {
+                    self.half_s()
+                } else {
+                    self.game_length_s
+                };
+                (half_end - t).clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+            },
             secondary_time: 0,
             teams,
         }

@@ -188,6 +188,13 @@ enum Cmd {
         record: Option<PathBuf>,
         #[command(flatten)]
         recording: robot_agent::record::RecordArgs,
+        /// An official game (team mode): the team learns the venue with its
+        /// server during the warm-up (set-up); from kick-off no server, the
+        /// agents talk in team-message parts over UDP on loopback within the
+        /// budget the simulated GameController announces and counts (1200 a
+        /// game); the report adds `messages_sent` per team.
+        #[arg(long = "match")]
+        match_mode: bool,
         /// Field players of each team put down mirrored at kick-off.
         #[arg(long, default_value_t = 1)]
         mirrored_starts: usize,
@@ -296,6 +303,13 @@ enum Cmd {
         /// run repeats bit for bit.
         #[arg(long)]
         zenoh: bool,
+        /// An official game: the team learns the venue with its server during
+        /// the warm-up; from kick-off no server, team-message parts over UDP on
+        /// loopback within the budget the simulated GameController announces
+        /// and counts; rows add `messages_sent` (mean per trial),
+        /// `messages_sent_max` and `messages_over_budget`. In memory only.
+        #[arg(long = "match")]
+        match_mode: bool,
 
         /// SPL team number of the simulated team (and of the external agents).
         #[arg(long, default_value_t = 1)]
@@ -499,6 +513,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             insecure,
             record,
             recording,
+            match_mode,
             mirrored_starts,
             falls_per_minute,
             penalties_per_minute,
@@ -536,6 +551,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let bar = progress_bar(duration_s.round() as u64, "game, simulated s");
             let started = std::time::Instant::now();
             let mut on_second = |t: f64| bar.set_position(t.round() as u64);
+            if match_mode && (mode != Method::Team || zenoh || no_gamecontroller || record.is_some()) {
+                anyhow::bail!(
+                    "--match is a team game on the in-memory bus with the simulated GameController: \
+                         --mode team, without --zenoh, --no-gamecontroller or --record (a match's \
+                         recording would need the team's key to replay)"
+                );
+            }
             let (report, team) = if mode != Method::SlOnly {
                 if let Some(dir) = &record {
                     anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
@@ -553,6 +575,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     servers: mode == Method::Team,
                     record: record.clone(),
                     record_options: recording.options(),
+                    match_from_s: match_mode.then_some(warm_up_s),
                     gamecontroller: !no_gamecontroller,
                     insecure,
                     game_length_s: warm_up_s + duration_s,
@@ -730,6 +753,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             jobs,
             zenoh,
+            match_mode,
             team,
             team_credentials,
             gamecontroller_base_port,
@@ -776,7 +800,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             let pace = check_pace(pace)?;
+            if match_mode && (external || zenoh) {
+                anyhow::bail!("--match runs on the in-memory bus: without --zenoh, --connect or --listen");
+            }
             let options = TeamOptions {
+                match_from_s: match_mode.then_some(warm_up_s),
                 credentials: team_credentials,
                 external_gamecontroller_base_port: gamecontroller_base_port,
                 network: if external {

@@ -100,6 +100,10 @@ pub struct ScenarioOutcome {
     /// Own models the agents replaced by the team's after a mirrored verdict.
     pub models_replaced: u64,
     pub simulated_s: f64,
+    /// Match mode: team messages of team 0 the GameController counted, and
+    /// of those beyond the budget or longer than 128 bytes.
+    pub messages_sent: u64,
+    pub messages_over_budget: u64,
 }
 
 /// The summary of one scenario.
@@ -115,9 +119,19 @@ pub struct ScenarioSummary {
     pub rejected_contributions: Option<u64>,
     pub models_replaced: u64,
     pub simulated_s: f64,
+    /// Match mode: team messages per trial (mean; maximum) and messages that
+    /// broke the rules (beyond the budget or longer than 128 bytes), in all
+    /// trials.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_sent: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_sent_max: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_over_budget: Option<u64>,
 }
 
 pub fn summarize(scenario: Scenario, outcomes: &[ScenarioOutcome]) -> ScenarioSummary {
+    let matched = outcomes.iter().any(|o| o.messages_sent > 0);
     let times: Vec<Option<f64>> = outcomes.iter().map(|o| o.time_s).collect();
     ScenarioSummary {
         scenario,
@@ -130,6 +144,11 @@ pub fn summarize(scenario: Scenario, outcomes: &[ScenarioOutcome]) -> ScenarioSu
             .then(|| outcomes.iter().map(|o| o.rejected_contributions).sum()),
         models_replaced: outcomes.iter().map(|o| o.models_replaced).sum(),
         simulated_s: outcomes.iter().map(|o| o.simulated_s).sum(),
+        messages_sent: matched.then(|| {
+            outcomes.iter().map(|o| o.messages_sent as f64).sum::<f64>() / outcomes.len().max(1) as f64
+        }),
+        messages_sent_max: matched.then(|| outcomes.iter().map(|o| o.messages_sent).max().unwrap_or(0)),
+        messages_over_budget: matched.then(|| outcomes.iter().map(|o| o.messages_over_budget).sum()),
     }
 }
 
@@ -361,7 +380,12 @@ pub fn run(
     let time_s = trial.streak.since.filter(|_| good).map(|s| (s - t0).max(0.0));
     let wrong_flips = trial.wrong_flips;
     let report = trial.link.stop()?;
+    let team0 = options.team_numbers[0];
+    let gc = report.gamecontroller.clone().unwrap_or_default();
     Ok(ScenarioOutcome {
+        messages_sent: gc.messages.get(&team0).copied().unwrap_or(0),
+        messages_over_budget: gc.messages_over_budget.get(&team0).copied().unwrap_or(0)
+            + gc.messages_oversized.get(&team0).copied().unwrap_or(0),
         time_s,
         wrong_flips,
         rejected_contributions: report

@@ -97,6 +97,12 @@ pub struct TeamOptions {
     pub record: Option<std::path::PathBuf>,
     /// What those recordings keep of the camera, how they are compressed.
     pub record_options: robot_agent::record::RecordOptions,
+    /// Match mode from this simulated time on (kick-off): until then the team
+    /// learns the venue with its server (set-up); from then the server is gone
+    /// and the agents talk in team-message parts over UDP on loopback, the
+    /// simulated GameController announcing the budget and counting the
+    /// messages. In memory only.
+    pub match_from_s: Option<f64>,
     /// Embedded: no credentials; nothing signed or checked, every Zenoh user
     /// admitted (the set-up of a lab on loopback, to compare with).
     pub insecure: bool,
@@ -123,6 +129,7 @@ impl Default for TeamOptions {
             external_gamecontroller_base_port: None,
             record: None,
             record_options: robot_agent::record::RecordOptions::default(),
+            match_from_s: None,
             insecure: false,
             credentials: None,
         }

@@ -10,99 +10,12 @@
 //! take part in the merge: not without provenance, not learned from a key the
 //! roster does not have, not learned from a robot later flagged.
 
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use protocol::auth::{fingerprint, Roster};
 use room_awareness::model::{BackgroundModel, ModelError};
 use room_awareness::tiles::TileParams;
-use serde::{Deserialize, Serialize};
 
-/// Who a stored model was learned from.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Provenance {
-    pub team: u8,
-    #[serde(default)]
-    pub contributor: Vec<Contributor>,
-    /// Players flagged as mirrored when the file was written.
-    #[serde(default)]
-    pub flagged: Vec<u8>,
-}
-
-/// One robot a model was learned from.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Contributor {
-    pub player: u8,
-    /// The fingerprint of its public key ([`protocol::auth::fingerprint`]);
-    /// empty for a server without credentials.
-    pub key: String,
-}
-
-impl Provenance {
-    /// The provenance of a merge of `contributors`, with their keys from the
-    /// roster (none without one).
-    pub fn of(
-        team: u8,
-        contributors: &BTreeSet<u8>,
-        flagged: &BTreeSet<u8>,
-        roster: Option<&Roster>,
-    ) -> Self {
-        Self {
-            team,
-            contributor: contributors
-                .iter()
-                .map(|&player| Contributor {
-                    player,
-                    key: roster
-                        .and_then(|r| r.key(player))
-                        .map(fingerprint)
-                        .unwrap_or_default(),
-                })
-                .collect(),
-            flagged: flagged.iter().copied().collect(),
-        }
-    }
-
-    /// The contributors' players.
-    pub fn players(&self) -> BTreeSet<u8> {
-        self.contributor.iter().map(|c| c.player).collect()
-    }
-
-    /// Whether a model of this provenance may take part in team `team`'s merge
-    /// (with its roster, if messages are signed); why not, if not.
-    pub fn trust(&self, team: u8, roster: Option<&Roster>) -> Result<(), String> {
-        if self.team != team {
-            return Err(format!("learned by team {}, this is team {team}", self.team));
-        }
-        if let Some(p) = self.contributor.iter().find(|c| self.flagged.contains(&c.player)) {
-            return Err(format!(
-                "learned from player {}, who was then found mirrored",
-                p.player
-            ));
-        }
-        if let Some(roster) = roster {
-            for c in &self.contributor {
-                let now = roster.key(c.player).map(fingerprint);
-                if now.as_deref() != Some(c.key.as_str()) {
-                    return Err(format!(
-                        "learned from player {} with key {:?}, which the roster does not have",
-                        c.player, c.key
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// The provenance file beside a model file.
-pub fn provenance_path(model: &Path) -> PathBuf {
-    let mut name = model.as_os_str().to_os_string();
-    name.push(".contributors.toml");
-    PathBuf::from(name)
-}
+pub use protocol::provenance::{provenance_path, Contributor, Provenance};
 
 fn load_provenance(model: &Path) -> Option<Provenance> {
     let text = std::fs::read_to_string(provenance_path(model)).ok()?;
@@ -215,6 +128,7 @@ impl ModelStore {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeSet;
 
     #[test]
     fn a_saved_model_loads_back_and_a_broken_file_is_refused_naming_it_and_the_previous_good_one_used() {

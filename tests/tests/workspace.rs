@@ -607,7 +607,11 @@ fn the_official_python_mcap_library_reads_every_kind_of_recording_and_every_mess
             let time_ms = 1000 + 33 * tick;
             recorder.set_wall_clock(time_ms, 1_800_000_000_000 + time_ms);
             recorder.input(&msg, time_ms).unwrap();
-            let effects = agent.handle(Event::Frame { msg, time_ms });
+            let effects = agent.handle(Event::Frame {
+                msg,
+                time_ms,
+                wall_ms: 1_800_000_000_000 + time_ms,
+            });
             if let Some(r) = robot_agent::agent::frame_result(&effects) {
                 recorder
                     .result(&r, time_ms, agent.last_output(), agent.room_awareness())

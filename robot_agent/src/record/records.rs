@@ -19,6 +19,8 @@ pub enum TeamEvent {
     ServerAbsent,
     /// A GameController control packet (its UDP payload).
     GameController,
+    /// Match mode: a teammate's team-message part.
+    TeamPart,
 }
 
 /// `room_awareness.Config`.
@@ -53,6 +55,10 @@ fn every_frame() -> u32 {
 #[serde(deny_unknown_fields)]
 pub struct InputRecord {
     pub time_ms: u64,
+    /// The robot's wall clock at the frame, ms (recordings before this field:
+    /// absent, taken as `time_ms`).
+    #[serde(default)]
+    pub wall_ms: u64,
     pub tick: u64,
     pub width: u32,
     pub height: u32,
@@ -75,9 +81,10 @@ pub struct InputRecord {
 }
 
 impl InputRecord {
-    pub(super) fn new(m: &FrameInputMsg, time_ms: u64) -> Self {
+    pub(super) fn new(m: &FrameInputMsg, time_ms: u64, wall_ms: u64) -> Self {
         Self {
             time_ms,
+            wall_ms,
             tick: m.tick,
             width: m.width,
             height: m.height,

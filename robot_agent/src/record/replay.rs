@@ -140,6 +140,11 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                     return Ok(());
                 }
                 let time_ms = input.time_ms;
+                let wall_ms = if input.wall_ms == 0 {
+                    time_ms
+                } else {
+                    input.wall_ms
+                };
                 let image = camera
                     .take()
                     .ok_or_else(|| anyhow!("an input without its camera image"))?;
@@ -149,6 +154,7 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                 let _ = agent.handle(Event::Frame {
                     msg: input.message(image),
                     time_ms,
+                    wall_ms,
                 });
                 if let Some(r) = agent
                     .last_result()
@@ -194,6 +200,7 @@ pub fn replay_bytes(bytes: &[u8], params: Option<&RoomAwarenessParams>) -> anyho
                         packet: &payload,
                         from: None,
                     },
+                    TeamEvent::TeamPart => Event::TeamPart(&payload),
                 };
                 let _ = agent.handle(event);
                 report.gamecontroller_packets = agent.counters().gamecontroller_packets;

@@ -107,6 +107,7 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                 "A frame's input without its image (protocol::FrameInputMsg)",
                 json!({
                     "time_ms": {"type": "integer", "description": "robot clock at capture"},
+                    "wall_ms": {"type": "integer", "description": "the robot's wall clock at capture"},
                     "tick": {"type": "integer"}, "width": {"type": "integer"}, "height": {"type": "integer"},
                     "pose": pose, "spread": {"type": "number"}, "reflection_share": {"type": "number"},
                     "heading_spread": {"type": "number"}, "head_yaw": {"type": "number"},
@@ -160,7 +161,7 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                 json!({
                     "time_ms": {"type": "integer", "description": "the latest frame's time"},
                     "event": {"type": "string", "enum": ["model_reply", "no_model", "merged_delta", "verdict",
-                        "server_present", "server_absent", "game_controller"]},
+                        "server_present", "server_absent", "game_controller", "team_part"]},
                     "data": {"type": "string", "contentEncoding": "base64",
                         "description": "protocol envelope (bincode) or GameController packet"}}),
             ),

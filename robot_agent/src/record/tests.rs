@@ -80,7 +80,11 @@ fn record_run(path: &Path, config: &AgentConfig) -> Vec<FrameResult> {
         let msg = frame(k);
         let time_ms = 1000 + k * 100;
         recorder.input(&msg, time_ms).unwrap();
-        if let Some(r) = crate::agent::frame_result(&agent.handle(Event::Frame { msg, time_ms })) {
+        if let Some(r) = crate::agent::frame_result(&agent.handle(Event::Frame {
+            msg,
+            time_ms,
+            wall_ms: time_ms,
+        })) {
             recorder
                 .result(&r, time_ms, agent.last_output(), agent.room_awareness())
                 .unwrap();

@@ -271,7 +271,11 @@ impl Recorder {
         self.write(
             Channel::Input,
             time_ms,
-            &serde_json::to_vec(&InputRecord::new(msg, time_ms))?,
+            &serde_json::to_vec(&InputRecord::new(
+                msg,
+                time_ms,
+                time_ms.saturating_add(self.wall_offset_ms.unwrap_or(0)),
+            ))?,
         )?;
         let half = f64::from(msg.pose.theta) * 0.5;
         let pose = json!({

@@ -126,6 +126,7 @@ fn small_recording() -> Vec<u8> {
         if let Some(r) = frame_result(&agent.handle(Event::Frame {
             msg,
             time_ms: 100 * k,
+            wall_ms: 100 * k,
         })) {
             recorder
                 .result(&r, 100 * k, agent.last_output(), agent.room_awareness())
