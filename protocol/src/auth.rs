@@ -49,6 +49,9 @@ pub const SIGNATURE_BYTES: usize = 64;
 pub const MAC_BYTES: usize = 32;
 /// The file name of the robots' MAC keys in the server's credentials folder.
 pub const MAC_KEYS_FILE: &str = "robot_mac_keys.toml";
+/// The team's key for team-message parts in official games
+/// ([`crate::team_part`]), in every robot's folder.
+pub const TEAM_MESSAGE_KEY_FILE: &str = "team_message_key.toml";
 /// The speaker number of the team server (robots are 1 to [`MAX_PLAYER`]).
 pub const SERVER: u8 = 0;
 /// How many sequence numbers below the highest one seen are still accepted
@@ -207,6 +210,44 @@ fn mac(mac_key: &[u8; 32], key: &str, envelope: &[u8]) -> blake3::Hash {
     h.update(key.as_bytes());
     h.update(envelope);
     h.finalize()
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TeamMessageKeyFile {
+    team: u8,
+    key: String,
+}
+
+/// A new random team-message key.
+pub fn generate_team_message_key() -> Result<[u8; 32], AuthError> {
+    let mut key = [0u8; 32];
+    getrandom::fill(&mut key).map_err(|e| AuthError::Random(e.to_string()))?;
+    Ok(key)
+}
+
+/// The team-message key file's text.
+pub fn team_message_key_toml(team: u8, key: &[u8; 32]) -> String {
+    format!(
+        "# The team's key for the room awareness's part of team messages (official games).\n\
+         # Every robot of the team has the same; keep it secret.\n\
+         team = {team}\nkey = \"{}\"\n",
+        hex::encode(key)
+    )
+}
+
+/// Reads team `team`'s team-message key from a credentials folder.
+pub fn load_team_message_key(dir: &Path, team: u8) -> Result<[u8; 32], AuthError> {
+    let path = dir.join(TEAM_MESSAGE_KEY_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| io_error(&path, e))?;
+    let file: TeamMessageKeyFile = toml::from_str(&text).map_err(|e| format_error(&path, e))?;
+    if file.team != team {
+        return Err(format_error(
+            &path,
+            format!("the key of team {}, not {team}", file.team),
+        ));
+    }
+    secret_from_hex(&file.key).ok_or_else(|| format_error(&path, "key: 64 hexadecimal digits expected"))
 }
 
 /// A public key as written in a roster: 64 hexadecimal digits.

@@ -109,6 +109,21 @@ enum Cmd {
         record: Option<PathBuf>,
         #[command(flatten)]
         recording: robot_agent::record::RecordArgs,
+        /// An official game, where no sideline computer may talk to the robots:
+        /// no team server; the agent hands its 32-byte part of the team message
+        /// to the robot's software (`spl/team/T/robot/P/part/out` on the robot
+        /// link) when it is worth sending, within its share of the GameController's
+        /// message budget, and takes teammates' parts (`…/part/in`) for its own
+        /// cross-check. Needs --identity (the team-message key) and
+        /// --gamecontroller (the budget).
+        #[arg(long = "match", requires_all = ["identity", "gamecontroller"])]
+        match_mode: bool,
+        /// Start with this venue model (the team server's model file from the
+        /// set-up, `team_server --model FILE`): refused unless its provenance file
+        /// beside it names this team and contributors the roster has, none found
+        /// mirrored.
+        #[arg(long, value_name = "FILE")]
+        venue_model: Option<PathBuf>,
         /// How far the server's (and the frames' sender's) wall clock may be
         /// from this robot's, seconds: messages beyond are dropped as stale.
         #[arg(long, default_value_t = 10.0)]
@@ -178,6 +193,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             gamecontroller,
             record,
             recording,
+            match_mode,
+            venue_model,
             max_clock_skew_s,
             network,
         } => {
@@ -207,6 +224,28 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 gamecontroller,
                 record,
                 record_options: recording.options(),
+                match_mode: match match_mode {
+                    true => {
+                        let dir = network
+                            .identity
+                            .as_ref()
+                            .ok_or_else(|| anyhow::anyhow!("--match needs --identity"))?;
+                        let key = protocol::auth::load_team_message_key(dir, team)?;
+                        let mut p = robot_agent::match_mode::MatchParams::new(key);
+                        p.max_skew_ms = (max_clock_skew_s * 1000.0).min(f64::from(u32::MAX)) as u32;
+                        Some(p)
+                    }
+                    false => None,
+                },
+                venue_model: match &venue_model {
+                    Some(path) => Some(robot_agent::match_mode::load_venue_model(
+                        path,
+                        team,
+                        credentials.as_ref().map(|c| &c.roster),
+                        &params.tiles,
+                    )?),
+                    None => None,
+                },
                 credentials,
                 max_skew_ms: (max_clock_skew_s * 1000.0) as u64,
                 ..robot_agent::node::AgentConfig::new(team, player, params)

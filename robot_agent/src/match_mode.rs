@@ -439,4 +439,64 @@ mod tests {
         // Teammates' balls age out.
         assert_eq!(me.verdict(20_000).ball, protocol::BallCheck::Unknown);
     }
+
+    #[test]
+    fn a_venue_model_is_taken_only_with_a_provenance_of_this_team_and_no_mirrored_contributor() {
+        use crate::model::{BackgroundModel, TileStats};
+        use protocol::provenance::{provenance_path, Provenance};
+        use std::collections::BTreeSet;
+        let dir = std::env::temp_dir().join(format!("ra-venue-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let geometry = crate::tiles::TileParams::default();
+        let mut model = BackgroundModel::new(&geometry);
+        model.set_tile(
+            3,
+            TileStats {
+                count: 10,
+                ..TileStats::default()
+            },
+        );
+        let path = dir.join("venue.rawm");
+        model.save(&path).unwrap();
+        let write =
+            |p: &Provenance| std::fs::write(provenance_path(&path), toml::to_string(p).unwrap()).unwrap();
+        let err = |team| {
+            load_venue_model(&path, team, None, &geometry)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err(5).contains("no usable provenance"), "{}", err(5));
+        write(&Provenance::of(
+            5,
+            &BTreeSet::from([1, 2]),
+            &BTreeSet::new(),
+            None,
+        ));
+        let venue = load_venue_model(&path, 5, None, &geometry).unwrap();
+        assert_eq!(venue.model.known_tiles(), 1);
+        assert_eq!(
+            venue.identity,
+            protocol::team_part::model_identity(&std::fs::read(&path).unwrap())
+        );
+        assert!(err(6).contains("not trusted"), "{}", err(6));
+        write(&Provenance::of(
+            5,
+            &BTreeSet::from([1, 2]),
+            &BTreeSet::from([2]),
+            None,
+        ));
+        assert!(err(5).contains("found mirrored"), "{}", err(5));
+        write(&Provenance::of(5, &BTreeSet::new(), &BTreeSet::new(), None));
+        assert!(err(5).contains("no contributor"), "{}", err(5));
+        // The agent starts with it and does not ask for a model.
+        write(&Provenance::of(5, &BTreeSet::from([1]), &BTreeSet::new(), None));
+        let config = crate::agent::AgentConfig {
+            venue_model: Some(load_venue_model(&path, 5, None, &geometry).unwrap()),
+            ..crate::agent::AgentConfig::new(5, 2, crate::params::RoomAwarenessParams::default())
+        };
+        let mut agent = crate::agent::Agent::new(config);
+        assert_eq!(agent.room_awareness().model().known_tiles(), 1);
+        assert_eq!(agent.handle(crate::agent::Event::Start), vec![]);
+        std::fs::remove_dir_all(dir).ok();
+    }
 }

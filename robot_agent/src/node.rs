@@ -228,6 +228,11 @@ pub async fn run_with_robot_link(
         .declare_subscriber(keys::crosscheck(team, player))
         .await
         .map_err(z)?;
+    // Match mode: teammates' parts as the robot's software received them.
+    let parts = robot
+        .declare_subscriber(keys::team_part_in(team, player))
+        .await
+        .map_err(z)?;
     let _token = session
         .liveliness()
         .declare_token(keys::alive(team, player))
@@ -338,6 +343,12 @@ pub async fn run_with_robot_link(
                         continue;
                     }
                 }
+            }
+            sample = parts.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let payload = sample.payload().to_bytes();
+                record(&mut recorder, |r| r.team_message(crate::record::TeamEvent::TeamPart, &payload));
+                agent.handle(Event::TeamPart(&payload))
             }
         };
         carry_out(&mut link, &mut agent, &gc_socket, effects, &mut ask_model).await;

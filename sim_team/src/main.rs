@@ -310,6 +310,10 @@ enum Cmd {
         /// `messages_sent_max` and `messages_over_budget`. In memory only.
         #[arg(long = "match")]
         match_mode: bool,
+        /// Every robot's agent alone: no server and no team messages (the
+        /// `solo` of `game --mode solo`), to compare. In memory only.
+        #[arg(long, conflicts_with = "match_mode")]
+        alone: bool,
 
         /// SPL team number of the simulated team (and of the external agents).
         #[arg(long, default_value_t = 1)]
@@ -754,6 +758,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             jobs,
             zenoh,
             match_mode,
+            alone,
             team,
             team_credentials,
             gamecontroller_base_port,
@@ -800,11 +805,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             let pace = check_pace(pace)?;
-            if match_mode && (external || zenoh) {
-                anyhow::bail!("--match runs on the in-memory bus: without --zenoh, --connect or --listen");
+            if (match_mode || alone) && (external || zenoh) {
+                anyhow::bail!(
+                    "--match and --alone run on the in-memory bus: without --zenoh, --connect or --listen"
+                );
             }
             let options = TeamOptions {
                 match_from_s: match_mode.then_some(warm_up_s),
+                servers: !alone,
                 credentials: team_credentials,
                 external_gamecontroller_base_port: gamecontroller_base_port,
                 network: if external {

@@ -150,6 +150,7 @@ pub fn init_team(options: &InitTeam, dir: &Path) -> anyhow::Result<Vec<PathBuf>>
     write_file(&authority.join(CA_FILE), &ca_pem, false)?;
     write_file(&authority.join("ca-key.pem"), &ca_key_pem, true)?;
 
+    let team_message_key = protocol::auth::generate_team_message_key()?;
     let mut written = Vec::new();
     for (&s, id) in &identities {
         let folder = dir.join(folder_name(s));
@@ -179,6 +180,12 @@ pub fn init_team(options: &InitTeam, dir: &Path) -> anyhow::Result<Vec<PathBuf>>
             write_file(&folder.join(USERS_FILE), &users, true)?;
             let mac_keys = MacKeys::of(identities.values());
             write_file(&folder.join(MAC_KEYS_FILE), &mac_keys.to_toml(team), true)?;
+        } else {
+            write_file(
+                &folder.join(protocol::auth::TEAM_MESSAGE_KEY_FILE),
+                &protocol::auth::team_message_key_toml(team, &team_message_key),
+                true,
+            )?;
         }
         written.push(folder);
     }
@@ -220,6 +227,17 @@ mod tests {
             assert_eq!(robot.roster, server.roster);
             assert!(dir.join(format!("robot{p}")).join(KEY_FILE).exists());
         }
+        // One team-message key, the same in every robot's folder, none on the
+        // server (it takes no part in a match); another team's number is refused.
+        let keys: Vec<[u8; 32]> = (1..=3)
+            .map(|p| protocol::auth::load_team_message_key(&dir.join(format!("robot{p}")), 5).unwrap())
+            .collect();
+        assert!(keys.iter().all(|k| *k == keys[0]) && keys[0] != [0; 32]);
+        assert!(protocol::auth::load_team_message_key(&dir.join("robot1"), 6).is_err());
+        assert!(!dir
+            .join("server")
+            .join(protocol::auth::TEAM_MESSAGE_KEY_FILE)
+            .exists());
         let users = std::fs::read_to_string(dir.join("server").join(USERS_FILE)).unwrap();
         assert_eq!(users.lines().count(), 4);
         assert!(users.contains("t5-robot3:"));

@@ -910,3 +910,133 @@ async fn a_robots_frames_reach_its_agent_on_the_robot_and_do_not_cross_the_link_
     let _ = timeout(T, robot_session.close()).await;
     let _ = server.stop().await;
 }
+
+/// A GameController packet of team `TEAM`'s game with `budget` messages left.
+fn control_packet(budget: u16) -> Vec<u8> {
+    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
+    let mut teams = [TeamInfo::default(); 2];
+    teams[0].team_number = TEAM;
+    teams[0].message_budget = budget;
+    teams[1].team_number = TEAM + 1;
+    ControlData {
+        packet_number: 1,
+        players_per_team: 5,
+        competition_phase: 0,
+        competition_type: 0,
+        game_phase: 0,
+        state: GameState::Playing,
+        set_play: 0,
+        first_half: 1,
+        kicking_team: TEAM,
+        secs_remaining: 600,
+        secondary_time: 0,
+        teams,
+    }
+    .to_bytes()
+    .to_vec()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn in_a_match_the_agent_talks_only_to_its_robots_software_in_authenticated_team_message_parts() {
+    use protocol::team_part::{PartOpener, PartSealer, RoomPart, PART_BYTES};
+    let creds = Creds::issue("match");
+    let key = protocol::auth::load_team_message_key(&creds.robot(2), TEAM).expect("the team-message key");
+    // No server, no router: the team's session reaches nobody; the robot's
+    // software connects to its agent on loopback.
+    let onboard = format!("tcp/127.0.0.1:{}", free_loopback_port().expect("port"));
+    let open = |args: NetworkArgs| {
+        let config = args
+            .with_identity(&creds.robot(2))
+            .config(Mode::Peer)
+            .expect("config");
+        async move {
+            timeout(T, zenoh::open(config))
+                .await
+                .expect("in time")
+                .expect("a session")
+        }
+    };
+    let team_session = open(NetworkArgs::loopback(Mode::Peer, None, None)).await;
+    let robot_session = open(NetworkArgs::loopback(Mode::Peer, Some(onboard.clone()), None)).await;
+    let gc_port = protocol::net::free_loopback_udp_port().expect("a UDP port");
+    let config = AgentConfig {
+        credentials: Some(creds.credentials(&creds.robot(2))),
+        gamecontroller: Some(std::net::SocketAddr::from(([127, 0, 0, 1], gc_port))),
+        match_mode: Some(robot_agent::match_mode::MatchParams::new(key)),
+        ..AgentConfig::new(TEAM, 2, RoomAwarenessParams::default())
+    };
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let agent = tokio::spawn(robot_agent::node::run_with_robot_link(
+        team_session.clone(),
+        robot_session.clone(),
+        config,
+        async move {
+            let _ = stopped.await;
+        },
+    ));
+    let software = {
+        let args =
+            NetworkArgs::loopback(Mode::Client, None, Some(onboard.clone())).with_identity(&creds.robot(2));
+        timeout(T, zenoh::open(args.config(Mode::Client).expect("config")))
+            .await
+            .expect("in time")
+            .expect("the robot's software connects to its agent")
+    };
+    let parts_out = timeout(T, software.declare_subscriber(keys::team_part_out(TEAM, 2)))
+        .await
+        .expect("in time")
+        .expect("subscriber");
+    sleep(Duration::from_millis(500)).await;
+    // The GameController announces the budget.
+    let gc = std::net::UdpSocket::bind("127.0.0.1:0").expect("a socket");
+    gc.send_to(&control_packet(1200), ("127.0.0.1", gc_port))
+        .expect("sent");
+    sleep(Duration::from_millis(200)).await;
+    assert_eq!(frames_answered(&software, &creds, 2, 0, 10).await, 10);
+    // Its first part, sealed with the team's key, came to the robot's software.
+    let sample = timeout(T, parts_out.recv_async())
+        .await
+        .expect("a part in time")
+        .expect("a part");
+    let bytes = sample.payload().to_bytes();
+    assert_eq!(bytes.len(), PART_BYTES);
+    let part = PartOpener::new(TEAM, 4, key, 10_000)
+        .open(&bytes, wall_ms() as u32)
+        .expect("a teammate opens it");
+    assert_eq!(part.player, 2);
+    // A teammate's part and a forged one, as the robot's software hands them in.
+    let teammate = PartSealer::new(TEAM, key).seal(&RoomPart {
+        player: 3,
+        fallen: false,
+        penalised: false,
+        flipped: false,
+        pose: protocol::Pose::default(),
+        confidence_current: 0.9,
+        confidence_mirrored: 0.1,
+        ball: Some(([2.0, 1.0], 0)),
+        venue_model: 0,
+        sent_ms: wall_ms() as u32,
+    });
+    let mut forged = teammate;
+    forged[5] ^= 1;
+    for p in [teammate.to_vec(), forged.to_vec()] {
+        timeout(T, software.put(keys::team_part_in(TEAM, 2), p))
+            .await
+            .expect("in time")
+            .expect("put");
+    }
+    // A frame after them, so that the agent's clock has moved on.
+    assert_eq!(frames_answered(&software, &creds, 2, 10, 2).await, 2);
+    let _ = stop.send(());
+    let counters = timeout(T, agent)
+        .await
+        .expect("stops")
+        .expect("joins")
+        .expect("runs");
+    let m = counters.match_mode;
+    assert_eq!((m.parts.opened, m.parts.forged), (1, 1), "{m:?}");
+    assert!(m.sent >= 1);
+    // Nothing of a server's: no query, no status published (nobody to hear).
+    assert_eq!(counters.merged_models_received, 0);
+    assert_eq!(counters.gamecontroller_packets, 1);
+}
