@@ -10,6 +10,11 @@
 #include <stdlib.h>
 
 /**
+ * Bytes of the room awareness's part of a team message.
+ */
+#define RA_TEAM_PART_BYTES 32
+
+/**
  * What a call did.
  */
 typedef enum RaStatus {
@@ -39,6 +44,11 @@ typedef enum RaStatus {
    * An internal error; the handle should be destroyed.
    */
   RA_STATUS_PANIC = 5,
+  /**
+   * A teammate's team-message part was refused: forged, stale, replayed,
+   * malformed or this robot's own (the message says which).
+   */
+  RA_STATUS_PART_REFUSED = 6,
 } RaStatus;
 
 /**
@@ -67,6 +77,54 @@ typedef enum RaCommand {
  * One robot's room awareness (opaque to C).
  */
 typedef struct RaHandle RaHandle;
+
+/**
+ * Checks teammates' parts (opaque to C).
+ */
+typedef struct RaPartOpener RaPartOpener;
+
+/**
+ * The room awareness's part of a team message (match mode), decoded.
+ */
+typedef struct RaTeamPart {
+  /**
+   * The sender, 1 to 20.
+   */
+  uint8_t player;
+  bool fallen;
+  bool penalised;
+  /**
+   * The sender flipped its pose since its last part.
+   */
+  bool flipped;
+  /**
+   * Its self-localization's pose, metres and radians (cm and 1/10000 rad on
+   * the wire).
+   */
+  float pose_x_m;
+  float pose_y_m;
+  float pose_theta_rad;
+  /**
+   * Its confidence in the current and in the mirrored pose, 0 to 1.
+   */
+  float confidence_current;
+  float confidence_mirrored;
+  /**
+   * Whether it sees a ball; where on the field (metres) and how old, ms.
+   */
+  bool has_ball;
+  float ball_x_m;
+  float ball_y_m;
+  uint32_t ball_age_ms;
+  /**
+   * The identity of the venue model it started with (0: none).
+   */
+  uint32_t venue_model;
+  /**
+   * The sender's wall clock, ms modulo 2^32.
+   */
+  uint32_t sent_ms;
+} RaTeamPart;
 
 /**
  * One camera frame with what the robot's software knows at its capture. Field
@@ -147,6 +205,59 @@ typedef struct RaResult {
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
+
+/**
+ * Writes this robot's part for team `team`, sealed with the team's 32-byte
+ * `key` (`team_message_key.toml`), into `out` ([`RA_TEAM_PART_BYTES`] bytes);
+ * the team's own message code puts it beside its own content.
+ *
+ * # Safety
+ * `key` points to 32 readable bytes, `part` to a valid [`RaTeamPart`], `out`
+ * to [`RA_TEAM_PART_BYTES`] writable bytes.
+ */
+enum RaStatus ra_team_part_seal(uint8_t team,
+                                const uint8_t *key,
+                                const struct RaTeamPart *part,
+                                uint8_t *out);
+
+/**
+ * Makes an opener for the parts of team `team`'s messages, as robot
+ * `own_player` receives them, with the team's 32-byte `key`; parts sent more
+ * than `max_skew_ms` from the receiver's clock are refused as stale.
+ *
+ * # Safety
+ * `key` points to 32 readable bytes; `out` to writable storage for a pointer.
+ */
+enum RaStatus ra_team_part_opener_create(uint8_t team,
+                                         uint8_t own_player,
+                                         const uint8_t *key,
+                                         uint32_t max_skew_ms,
+                                         struct RaPartOpener **out);
+
+/**
+ * Opens a teammate's part (`len` bytes at `bytes`) received when this robot's
+ * wall clock read `now_ms` (modulo 2^32) into `*out`; [`RaStatus::PartRefused`]
+ * with the reason in [`ra_last_error`] if it is forged, stale, replayed,
+ * malformed or this robot's own.
+ *
+ * # Safety
+ * `opener` is a live opener; `bytes` points to `len` readable bytes; `out` to
+ * writable storage for an [`RaTeamPart`].
+ */
+enum RaStatus ra_team_part_open(struct RaPartOpener *opener,
+                                const uint8_t *bytes,
+                                size_t len,
+                                uint32_t now_ms,
+                                struct RaTeamPart *out);
+
+/**
+ * Destroys an opener; NULL is ignored.
+ *
+ * # Safety
+ * `opener` is NULL or from [`ra_team_part_opener_create`], not destroyed
+ * before, not used afterwards.
+ */
+void ra_team_part_opener_destroy(struct RaPartOpener *opener);
 
 /**
  * Creates a room awareness from a TOML configuration and stores its handle in

@@ -7,7 +7,12 @@
 //! state, which fills an [`RaResult`] with both confidences and the command for
 //! the self-localization; [`ra_load_model`] and [`ra_save_model`] for a venue's
 //! model; [`ra_destroy`] at the end. Every call returns an [`RaStatus`]; on an
-//! error [`ra_last_error`] says what went wrong in words. No panic crosses the
+//! error [`ra_last_error`] says what went wrong in words.
+//!
+//! For official games (match mode), the room awareness's 32-byte part of a
+//! team message: [`ra_team_part_seal`] writes this robot's with the team's key,
+//! an opener ([`ra_team_part_opener_create`], [`ra_team_part_open`]) checks a
+//! teammate's (the team's key, fresh, in order). No panic crosses the
 //! boundary (it is caught and reported as [`RaStatus::Panic`]). A handle may be
 //! used from one thread at a time; handles are independent.
 //!
@@ -45,6 +50,214 @@ pub enum RaStatus {
     ModelError = 4,
     /// An internal error; the handle should be destroyed.
     Panic = 5,
+    /// A teammate's team-message part was refused: forged, stale, replayed,
+    /// malformed or this robot's own (the message says which).
+    PartRefused = 6,
+}
+
+/// Bytes of the room awareness's part of a team message.
+pub const RA_TEAM_PART_BYTES: usize = 32;
+const _: () = assert!(RA_TEAM_PART_BYTES == protocol::team_part::PART_BYTES);
+
+/// The room awareness's part of a team message (match mode), decoded.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RaTeamPart {
+    /// The sender, 1 to 20.
+    pub player: u8,
+    pub fallen: bool,
+    pub penalised: bool,
+    /// The sender flipped its pose since its last part.
+    pub flipped: bool,
+    /// Its self-localization's pose, metres and radians (cm and 1/10000 rad on
+    /// the wire).
+    pub pose_x_m: f32,
+    pub pose_y_m: f32,
+    pub pose_theta_rad: f32,
+    /// Its confidence in the current and in the mirrored pose, 0 to 1.
+    pub confidence_current: f32,
+    pub confidence_mirrored: f32,
+    /// Whether it sees a ball; where on the field (metres) and how old, ms.
+    pub has_ball: bool,
+    pub ball_x_m: f32,
+    pub ball_y_m: f32,
+    pub ball_age_ms: u32,
+    /// The identity of the venue model it started with (0: none).
+    pub venue_model: u32,
+    /// The sender's wall clock, ms modulo 2^32.
+    pub sent_ms: u32,
+}
+
+impl From<RaTeamPart> for protocol::team_part::RoomPart {
+    fn from(p: RaTeamPart) -> Self {
+        Self {
+            player: p.player,
+            fallen: p.fallen,
+            penalised: p.penalised,
+            flipped: p.flipped,
+            pose: protocol::Pose {
+                x: p.pose_x_m,
+                y: p.pose_y_m,
+                theta: p.pose_theta_rad,
+            },
+            confidence_current: p.confidence_current,
+            confidence_mirrored: p.confidence_mirrored,
+            ball: p.has_ball.then_some(([p.ball_x_m, p.ball_y_m], p.ball_age_ms)),
+            venue_model: p.venue_model,
+            sent_ms: p.sent_ms,
+        }
+    }
+}
+
+impl From<protocol::team_part::RoomPart> for RaTeamPart {
+    fn from(p: protocol::team_part::RoomPart) -> Self {
+        let (ball, age) = p.ball.unwrap_or(([0.0, 0.0], 0));
+        Self {
+            player: p.player,
+            fallen: p.fallen,
+            penalised: p.penalised,
+            flipped: p.flipped,
+            pose_x_m: p.pose.x,
+            pose_y_m: p.pose.y,
+            pose_theta_rad: p.pose.theta,
+            confidence_current: p.confidence_current,
+            confidence_mirrored: p.confidence_mirrored,
+            has_ball: p.ball.is_some(),
+            ball_x_m: ball[0],
+            ball_y_m: ball[1],
+            ball_age_ms: age,
+            venue_model: p.venue_model,
+            sent_ms: p.sent_ms,
+        }
+    }
+}
+
+/// Checks teammates' parts (opaque to C).
+pub struct RaPartOpener {
+    opener: protocol::team_part::PartOpener,
+}
+
+/// Reads a 32-byte key.
+///
+/// # Safety
+/// `key` points to 32 readable bytes (checked for NULL).
+unsafe fn key_of(key: *const u8) -> Option<[u8; 32]> {
+    if key.is_null() {
+        return None;
+    }
+    // SAFETY: non-NULL and 32 readable bytes per the caller's contract.
+    let bytes = unsafe { std::slice::from_raw_parts(key, 32) };
+    bytes.try_into().ok()
+}
+
+/// Writes this robot's part for team `team`, sealed with the team's 32-byte
+/// `key` (`team_message_key.toml`), into `out` ([`RA_TEAM_PART_BYTES`] bytes);
+/// the team's own message code puts it beside its own content.
+///
+/// # Safety
+/// `key` points to 32 readable bytes, `part` to a valid [`RaTeamPart`], `out`
+/// to [`RA_TEAM_PART_BYTES`] writable bytes.
+#[no_mangle]
+pub unsafe extern "C" fn ra_team_part_seal(
+    team: u8,
+    key: *const u8,
+    part: *const RaTeamPart,
+    out: *mut u8,
+) -> RaStatus {
+    guarded(|| {
+        // SAFETY: per the contract.
+        let Some(key) = (unsafe { key_of(key) }) else {
+            return fail(RaStatus::NullArgument, "key is NULL");
+        };
+        if part.is_null() || out.is_null() {
+            return fail(RaStatus::NullArgument, "part or out is NULL");
+        }
+        // SAFETY: non-NULL, a valid RaTeamPart per the contract.
+        let part = unsafe { *part };
+        let bytes = protocol::team_part::PartSealer::new(team, key).seal(&part.into());
+        // SAFETY: `out` has RA_TEAM_PART_BYTES writable bytes per the contract.
+        unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), out, bytes.len()) };
+        RaStatus::Ok
+    })
+}
+
+/// Makes an opener for the parts of team `team`'s messages, as robot
+/// `own_player` receives them, with the team's 32-byte `key`; parts sent more
+/// than `max_skew_ms` from the receiver's clock are refused as stale.
+///
+/// # Safety
+/// `key` points to 32 readable bytes; `out` to writable storage for a pointer.
+#[no_mangle]
+pub unsafe extern "C" fn ra_team_part_opener_create(
+    team: u8,
+    own_player: u8,
+    key: *const u8,
+    max_skew_ms: u32,
+    out: *mut *mut RaPartOpener,
+) -> RaStatus {
+    guarded(|| {
+        if out.is_null() {
+            return fail(RaStatus::NullArgument, "out is NULL");
+        }
+        // SAFETY: `out` is writable per the contract.
+        unsafe { *out = std::ptr::null_mut() };
+        // SAFETY: per the contract.
+        let Some(key) = (unsafe { key_of(key) }) else {
+            return fail(RaStatus::NullArgument, "key is NULL");
+        };
+        let opener = Box::new(RaPartOpener {
+            opener: protocol::team_part::PartOpener::new(team, own_player, key, max_skew_ms),
+        });
+        // SAFETY: `out` is writable per the contract.
+        unsafe { *out = Box::into_raw(opener) };
+        RaStatus::Ok
+    })
+}
+
+/// Opens a teammate's part (`len` bytes at `bytes`) received when this robot's
+/// wall clock read `now_ms` (modulo 2^32) into `*out`; [`RaStatus::PartRefused`]
+/// with the reason in [`ra_last_error`] if it is forged, stale, replayed,
+/// malformed or this robot's own.
+///
+/// # Safety
+/// `opener` is a live opener; `bytes` points to `len` readable bytes; `out` to
+/// writable storage for an [`RaTeamPart`].
+#[no_mangle]
+pub unsafe extern "C" fn ra_team_part_open(
+    opener: *mut RaPartOpener,
+    bytes: *const u8,
+    len: usize,
+    now_ms: u32,
+    out: *mut RaTeamPart,
+) -> RaStatus {
+    guarded(|| {
+        if opener.is_null() || bytes.is_null() || out.is_null() {
+            return fail(RaStatus::NullArgument, "opener, bytes or out is NULL");
+        }
+        // SAFETY: a live opener, `len` readable bytes, per the contract.
+        let (opener, data) = unsafe { (&mut *opener, std::slice::from_raw_parts(bytes, len)) };
+        match opener.opener.open(data, now_ms) {
+            Ok(part) => {
+                // SAFETY: `out` is writable per the contract.
+                unsafe { *out = part.into() };
+                RaStatus::Ok
+            }
+            Err(e) => fail(RaStatus::PartRefused, e.to_string()),
+        }
+    })
+}
+
+/// Destroys an opener; NULL is ignored.
+///
+/// # Safety
+/// `opener` is NULL or from [`ra_team_part_opener_create`], not destroyed
+/// before, not used afterwards.
+#[no_mangle]
+pub unsafe extern "C" fn ra_team_part_opener_destroy(opener: *mut RaPartOpener) {
+    if !opener.is_null() {
+        // SAFETY: made by Box::into_raw, destroyed once per the contract.
+        drop(unsafe { Box::from_raw(opener) });
+    }
 }
 
 /// The command for the self-localization after a frame.

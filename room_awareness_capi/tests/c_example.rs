@@ -107,6 +107,15 @@ fn run_and_check(program: &Path, dir: &Path, frame: Option<&Path>) {
     let learned = known("frames, ", " tiles known");
     assert!(learned > 0, "{stdout}");
     assert_eq!(known("model saved and loaded: ", " tiles"), learned, "{stdout}");
+    // A team-message part through the C ABI: sealed, opened by a teammate, a
+    // changed byte refused as forged.
+    assert!(
+        stdout
+            .contains("team part: 32 bytes, player 2 at (-2.50, 1.25), ball (1.50, -0.50), confidence 0.90"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("changed part: status 6"), "{stdout}");
+    assert!(stdout.contains("MAC does not match"), "{stdout}");
 }
 
 #[test]

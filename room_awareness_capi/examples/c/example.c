@@ -152,6 +152,42 @@ int main(int argc, char **argv) {
     }
     printf("model saved and loaded: %zu tiles\n", ra_known_tiles(again));
 
+    /* Match mode: this robot's part of a team message, sealed with the team's
+       key, opened by a teammate; one changed byte and it is refused. */
+    uint8_t key[32];
+    for (int i = 0; i < 32; i++) {
+        key[i] = (uint8_t)(i * 7 + 1);
+    }
+    RaTeamPart mine;
+    memset(&mine, 0, sizeof mine);
+    mine.player = 2;
+    mine.pose_x_m = -2.5f;
+    mine.pose_y_m = 1.25f;
+    mine.pose_theta_rad = 3.0f;
+    mine.confidence_current = 0.9f;
+    mine.confidence_mirrored = 0.05f;
+    mine.has_ball = true;
+    mine.ball_x_m = 1.5f;
+    mine.ball_y_m = -0.5f;
+    mine.ball_age_ms = 300;
+    mine.sent_ms = 123456;
+    uint8_t wire[RA_TEAM_PART_BYTES];
+    RaPartOpener *opener = NULL;
+    RaTeamPart got;
+    memset(&got, 0, sizeof got);
+    if (failed(ra_team_part_seal(5, key, &mine, wire), "ra_team_part_seal") ||
+        failed(ra_team_part_opener_create(5, 4, key, 2000, &opener), "ra_team_part_opener_create") ||
+        failed(ra_team_part_open(opener, wire, sizeof wire, 123500, &got), "ra_team_part_open")) {
+        return 1;
+    }
+    printf("team part: %d bytes, player %d at (%.2f, %.2f), ball (%.2f, %.2f), confidence %.2f\n",
+           (int)sizeof wire, (int)got.player, got.pose_x_m, got.pose_y_m, got.ball_x_m, got.ball_y_m,
+           got.confidence_current);
+    wire[3] ^= 1;
+    status = ra_team_part_open(opener, wire, sizeof wire, 123600, &got);
+    printf("changed part: status %d, message: %s\n", (int)status, ra_last_error());
+    ra_team_part_opener_destroy(opener);
+
     ra_destroy(again);
     ra_destroy(ra);
     free(yuyv);
