@@ -586,6 +586,51 @@ mod in_the_world {
     }
 
     #[test]
+    fn a_match_runs_without_a_server_over_udp_within_the_budget_and_the_same_run_after_run() {
+        use sim_team::game::{play_team, GameSettings};
+        let settings = GameSettings {
+            warm_up_s: 4.0,
+            duration_s: 20.0,
+            robots_per_team: 3,
+            world: WorldParams {
+                falls_per_minute: 6.0,
+                penalties_per_minute: 3.0,
+                penalty_s: 3.0,
+                ..world(7)
+            },
+            ..GameSettings::default()
+        };
+        let options = TeamOptions {
+            match_from_s: Some(4.0),
+            game_length_s: 24.0,
+            ..TeamOptions::default()
+        };
+        let run = || {
+            play_team(&settings, Venue::procedural(7), &options, None, &mut |_| {}).expect("the match runs")
+        };
+        let (game_a, team_a) = run();
+        let (game_b, team_b) = run();
+        assert_eq!(
+            serde_json::to_string(&game_a).unwrap(),
+            serde_json::to_string(&game_b).unwrap()
+        );
+        assert_eq!(team_a, team_b);
+        // The servers learned during set-up only; from kick-off the agents sent
+        // parts, which their teammates opened, all within the budget (20 for the
+        // team: one a second of the match).
+        let sent = game_a.messages_sent.clone().expect("a match report");
+        assert!(sent.values().all(|&n| (1..=20).contains(&n)), "{sent:?}");
+        assert_eq!(game_a.messages_over_budget, Some(0));
+        let opened: u64 = team_a.agents.values().map(|a| a.match_mode.parts.opened).sum();
+        assert!(opened > 0, "{team_a:?}");
+        assert!(team_a.agents.values().all(|a| a.match_mode.parts.forged == 0));
+        assert!(
+            team_a.servers.values().all(|s| s.contributions_accepted > 0),
+            "set-up with the server"
+        );
+    }
+
+    #[test]
     fn the_shipped_foxglove_layout_shows_topics_and_fields_a_game_recording_has() {
         use robot_agent::frames::RobotPose;
         use sim_team::team::TeamLink;
