@@ -850,7 +850,8 @@ impl Agent {
             self.needs_model = true;
         }
         if let Some(m) = &mut self.match_mode {
-            if msg.fallen && !self.was_fallen {
+            // Up again, with a heading it must check: teammates hear it is unsure.
+            if self.was_fallen && !msg.fallen {
                 m.news(Reason::Fall);
             }
             if self.was_penalised && !msg.penalised {

@@ -92,7 +92,7 @@ impl MatchParams {
             max_skew_ms: 5_000,
             min_interval_s: 1.0,
             ball_moved_m: 1.5,
-            heartbeat_s: 15.0,
+            heartbeat_s: 10.0,
             budget_margin: 0.9,
             half_s: 600.0,
             venue_model: 0,
@@ -108,10 +108,15 @@ impl MatchParams {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reason {
     First,
+    /// Got up after a fall: unsure of its heading.
     Fall,
     Flip,
     Penalty,
     Disagreement,
+    /// A teammate is unsure (it just got up, flipped, or its confidence is
+    /// low): this robot, sure of its pose and seeing the ball, answers with
+    /// its ball.
+    Help,
     BallMoved,
     Heartbeat,
 }
@@ -158,6 +163,8 @@ pub struct MatchMode {
     /// Something happened since the last part that teammates should hear.
     news: Option<Reason>,
     flipped: bool,
+    /// A teammate is unsure and would use this robot's ball.
+    help_asked: bool,
     counters: MatchCounters,
 }
 
@@ -178,6 +185,7 @@ impl MatchMode {
             last_ball: None,
             news: Some(Reason::First),
             flipped: false,
+            help_asked: false,
             counters: MatchCounters::default(),
             params,
         }
@@ -240,6 +248,10 @@ impl MatchMode {
             ..RobotStatus::default()
         };
         self.crosscheck.status(part.player, status);
+        let unsure = part.flipped || part.confidence_current < self.params.crosscheck.min_confidence;
+        if unsure && !part.fallen && !part.penalised {
+            self.help_asked = true;
+        }
         match part.ball_observation() {
             // A teammate that just flipped saw its ball from the other pose.
             Some(b) if !part.flipped => self.crosscheck.ball(part.player, b, now_ms, now_ms),
@@ -286,7 +298,17 @@ impl MatchMode {
             (Some(_), None) => true,
             _ => false,
         };
-        let reason = self.news.or(if ball_moved {
+        // Only a robot sure of its pose, seeing the ball, can help.
+        let can_help = part.ball.is_some()
+            && !part.fallen
+            && part.confidence_current >= self.params.crosscheck.min_confidence
+            && part.confidence_current > part.confidence_mirrored;
+        if self.help_asked && !can_help {
+            self.help_asked = false;
+        }
+        let reason = self.news.or(if self.help_asked {
+            Some(Reason::Help)
+        } else if ball_moved {
             Some(Reason::BallMoved)
         } else if now_s - self.last_sent_s >= self.params.heartbeat_s {
             Some(Reason::Heartbeat)
@@ -304,6 +326,7 @@ impl MatchMode {
         self.last_sent_s = now_s;
         self.last_ball = part.ball.map(|(b, _)| b);
         self.news = None;
+        self.help_asked = false;
         let part = RoomPart {
             player: self.player,
             flipped: std::mem::take(&mut self.flipped),
@@ -498,5 +521,31 @@ mod tests {
         assert_eq!(agent.room_awareness().model().known_tiles(), 1);
         assert_eq!(agent.handle(crate::agent::Event::Start), vec![]);
         std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
+    fn a_sure_robot_answers_an_unsure_teammate_with_its_ball_and_an_unsure_one_does_not() {
+        let sealer = PartSealer::new(5, KEY);
+        let unsure = sealer.seal(&RoomPart {
+            player: 3,
+            confidence_current: 0.2,
+            confidence_mirrored: 0.3,
+            ..part(None, 1_000)
+        });
+        for (confidence, answers) in [(0.9, true), (0.3, false)] {
+            let mut m = MatchMode::new(5, 2, MatchParams::new(KEY));
+            m.control(&control(1200, 600, 0), 5);
+            let mine = |c: f32| RoomPart {
+                confidence_current: c,
+                ..part(Some([2.0, 1.0]), 1_000)
+            };
+            // Its first part; then nothing new for a while.
+            assert_eq!(m.due(mine(confidence), 0.0).map(|(_, r)| r), Some(Reason::First));
+            assert_eq!(m.due(mine(confidence), 2.0), None);
+            assert!(m.receive(&unsure, 2_000, 1_000).is_some());
+            // Its share of the budget allows one more after 2.8 s.
+            let reason = m.due(mine(confidence), 4.0).map(|(_, r)| r);
+            assert_eq!(reason == Some(Reason::Help), answers, "{confidence}: {reason:?}");
+        }
     }
 }
