@@ -161,6 +161,31 @@ fn check(bytes: &[u8], expected: usize, header: [u8; 4], version: u8) -> Result<
 }
 
 impl ControlData {
+    /// The control data of a game being played between `teams` (team numbers;
+    /// the first kicks off): five players a team, ten minutes left of the second
+    /// half, the full message budget, no penalties. Change the fields a case needs.
+    pub fn playing(teams: [u8; 2]) -> Self {
+        let info = |team_number| TeamInfo {
+            team_number,
+            message_budget: MESSAGE_BUDGET,
+            ..TeamInfo::default()
+        };
+        Self {
+            packet_number: 0,
+            players_per_team: 5,
+            competition_phase: 0,
+            competition_type: 0,
+            game_phase: 0,
+            state: GameState::Playing,
+            set_play: 0,
+            first_half: 0,
+            kicking_team: teams[0],
+            secs_remaining: 600,
+            secondary_time: 0,
+            teams: [info(teams[0]), info(teams[1])],
+        }
+    }
+
     /// Decodes a control packet.
     pub fn parse(bytes: &[u8]) -> Result<Self, GameControllerError> {
         check(bytes, CONTROL_BYTES, CONTROL_HEADER, CONTROL_VERSION)?;

@@ -1185,26 +1185,9 @@ mod tests {
     }
 
     fn match_control(budget: u16) -> Vec<u8> {
-        let mut teams = [TeamInfo::default(); 2];
-        teams[0].team_number = TEAM;
-        teams[0].message_budget = budget;
-        teams[1].team_number = 9;
-        ControlData {
-            packet_number: 1,
-            players_per_team: 5,
-            competition_phase: 0,
-            competition_type: 0,
-            game_phase: 0,
-            state: GameState::Playing,
-            set_play: 0,
-            first_half: 0,
-            kicking_team: TEAM,
-            secs_remaining: 600,
-            secondary_time: 0,
-            teams,
-        }
-        .to_bytes()
-        .to_vec()
+        let mut data = ControlData::playing([TEAM, 9]);
+        data.teams[0].message_budget = budget;
+        data.to_bytes().to_vec()
     }
 
     #[test]

@@ -341,30 +341,16 @@ impl MatchMode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protocol::gamecontroller::{GameState, TeamInfo};
     use protocol::Pose;
 
     const KEY: [u8; 32] = [9; 32];
 
     fn control(budget: u16, secs_remaining: i16, first_half: u8) -> ControlData {
-        let mut teams = [TeamInfo::default(); 2];
-        teams[0].team_number = 5;
-        teams[0].message_budget = budget;
-        teams[1].team_number = 6;
-        ControlData {
-            packet_number: 1,
-            players_per_team: 5,
-            competition_phase: 0,
-            competition_type: 0,
-            game_phase: 0,
-            state: GameState::Playing,
-            set_play: 0,
-            first_half,
-            kicking_team: 5,
-            secs_remaining,
-            secondary_time: 0,
-            teams,
-        }
+        let mut data = ControlData::playing([5, 6]);
+        data.teams[0].message_budget = budget;
+        data.secs_remaining = secs_remaining;
+        data.first_half = first_half;
+        data
     }
 
     fn part(ball: Option<[f32; 2]>, wall_ms: u32) -> RoomPart {

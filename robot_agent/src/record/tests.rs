@@ -48,26 +48,9 @@ fn frame(k: u64) -> FrameInputMsg {
 
 /// A GameController packet of a game that team `team` plays, state PLAYING.
 fn gamecontroller_packet(team: u8) -> Vec<u8> {
-    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
-    let mut teams = [TeamInfo::default(); 2];
-    teams[0].team_number = team;
-    teams[1].team_number = team + 1;
-    ControlData {
-        packet_number: 1,
-        players_per_team: 5,
-        competition_phase: 0,
-        competition_type: 0,
-        game_phase: 0,
-        state: GameState::Playing,
-        set_play: 0,
-        first_half: 1,
-        kicking_team: team,
-        secs_remaining: 600,
-        secondary_time: 0,
-        teams,
-    }
-    .to_bytes()
-    .to_vec()
+    protocol::gamecontroller::ControlData::playing([team, team + 1])
+        .to_bytes()
+        .to_vec()
 }
 
 /// Runs an agent on frames, a verdict and GameController packets as the node

@@ -913,27 +913,10 @@ async fn a_robots_frames_reach_its_agent_on_the_robot_and_do_not_cross_the_link_
 
 /// A GameController packet of team `TEAM`'s game with `budget` messages left.
 fn control_packet(budget: u16) -> Vec<u8> {
-    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
-    let mut teams = [TeamInfo::default(); 2];
-    teams[0].team_number = TEAM;
-    teams[0].message_budget = budget;
-    teams[1].team_number = TEAM + 1;
-    ControlData {
-        packet_number: 1,
-        players_per_team: 5,
-        competition_phase: 0,
-        competition_type: 0,
-        game_phase: 0,
-        state: GameState::Playing,
-        set_play: 0,
-        first_half: 1,
-        kicking_team: TEAM,
-        secs_remaining: 600,
-        secondary_time: 0,
-        teams,
-    }
-    .to_bytes()
-    .to_vec()
+    let mut data = protocol::gamecontroller::ControlData::playing([TEAM, TEAM + 1]);
+    data.teams[0].message_budget = budget;
+    data.first_half = 1;
+    data.to_bytes().to_vec()
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -1025,8 +1008,10 @@ async fn in_a_match_the_agent_talks_only_to_its_robots_software_in_authenticated
             .expect("in time")
             .expect("put");
     }
-    // A frame after them, so that the agent's clock has moved on.
-    assert_eq!(frames_answered(&software, &creds, 2, 10, 2).await, 2);
+    // Frames after them (sent on the same session, so they reach the agent after
+    // the parts): an answer shows the agent went on. The first may go out before
+    // the new answer subscriber reached the agent, so one of three suffices.
+    assert!(frames_answered(&software, &creds, 2, 10, 3).await >= 1);
     let _ = stop.send(());
     let counters = timeout(T, agent)
         .await
