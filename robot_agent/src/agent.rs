@@ -821,6 +821,7 @@ impl Agent {
         let out = self.ra.update(&input);
         self.counters.frames += 1;
         tracing::trace!(
+            team = self.config.team,
             player = self.config.player,
             time_s,
             current = out.confidences.current,
@@ -834,6 +835,7 @@ impl Agent {
         );
         if let Some(command) = out.command {
             debug!(
+                team = self.config.team,
                 player = self.config.player,
                 time_s,
                 ?command,

@@ -83,6 +83,16 @@ pub(super) fn command_taken(r: &mut SimRobot, command: Command, t: f64, i: usize
             r.stats.flips += 1;
             if pose_was_right {
                 r.stats.wrong_signals += 1;
+                tracing::debug!(
+                    team = r.team,
+                    player = r.player,
+                    t,
+                    truth_x = r.truth.x(),
+                    truth_y = r.truth.y(),
+                    truth_theta = r.truth.theta(),
+                    believed_theta = estimate.theta(),
+                    "a wrong flip: the pose was right"
+                );
             }
         }
         Command::PurgeReflection => r.stats.purges += 1,
