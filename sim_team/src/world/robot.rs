@@ -85,7 +85,9 @@ pub struct Event {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum EventKind {
-    /// A room-awareness command; whether the pose was right before it.
+    /// A room-awareness command; whether the pose was right before it (for a
+    /// flip: whether the flip made the pose worse, position and heading
+    /// together, [`super::sensing::flip_makes_it_worse`]: a wrong signal).
     Command {
         command: Command,
         pose_was_right: bool,

@@ -74,10 +74,32 @@ pub struct RemoteAnswer {
     pub confidences: [f64; 2],
 }
 
+/// Metres that a radian of heading error weighs against position error when a
+/// flip is judged.
+const HEADING_WEIGHT_M_PER_RAD: f64 = 1.0;
+
+/// How far `estimate` is from `truth`: position error plus weighted heading error.
+fn pose_cost(estimate: &RobotPose, truth: &RobotPose) -> f64 {
+    (estimate.x() - truth.x()).hypot(estimate.y() - truth.y())
+        + HEADING_WEIGHT_M_PER_RAD * normalize_angle(estimate.theta() - truth.theta()).abs()
+}
+
+/// Whether a flip of `estimate` makes it worse: the estimate is nearer the
+/// truth, position and heading together, than its mirror image. Near the centre
+/// spot a pose and its mirror image stand on the same place and differ by the
+/// heading, so a flip that turns a heading off by π round is right there, though
+/// the position was right before it.
+pub(crate) fn flip_makes_it_worse(estimate: &RobotPose, truth: &RobotPose) -> bool {
+    pose_cost(estimate, truth) < pose_cost(&estimate.mirrored(), truth)
+}
+
 /// A robot's self-localization takes a room-awareness command; the event.
 pub(super) fn command_taken(r: &mut SimRobot, command: Command, t: f64, i: usize) -> Event {
     let estimate = r.localization.estimate();
-    let pose_was_right = (estimate.x() - r.truth.x()).hypot(estimate.y() - r.truth.y()) < POSE_RIGHT_M;
+    let pose_was_right = match command {
+        Command::FlipPose => flip_makes_it_worse(&estimate, &r.truth),
+        _ => (estimate.x() - r.truth.x()).hypot(estimate.y() - r.truth.y()) < POSE_RIGHT_M,
+    };
     match command {
         Command::FlipPose => {
             r.stats.flips += 1;
@@ -251,4 +273,27 @@ pub(super) fn occluder(
         v1: clip(hi[1].ceil() + 1.0, h),
     };
     (rect.u1 > rect.u0 && rect.v1 > rect.v0).then_some(rect)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_flip_is_wrong_when_the_pose_was_right_and_right_when_it_turns_a_heading_off_by_pi_at_the_centre() {
+        let truth = RobotPose::new(-2.9, 1.2, -2.96);
+        // Right pose away from the centre: a flip sends it to the other half.
+        assert!(flip_makes_it_worse(&RobotPose::new(-2.85, 1.25, -3.04), &truth));
+        // The mirrored pose: the flip puts it right.
+        assert!(!flip_makes_it_worse(&truth.mirrored(), &truth));
+        // On the centre spot with the heading turned round: the position is
+        // right either way, the flip fixes the heading.
+        let centre = RobotPose::new(0.01, 0.08, 0.18);
+        assert!(!flip_makes_it_worse(
+            &RobotPose::new(0.0, 0.05, 0.18 - std::f64::consts::PI),
+            &centre
+        ));
+        // On the centre spot with the heading right: a flip turns it round.
+        assert!(flip_makes_it_worse(&RobotPose::new(0.0, 0.05, 0.2), &centre));
+    }
 }
