@@ -581,28 +581,19 @@ fn the_official_python_mcap_library_reads_every_kind_of_recording_and_every_mess
         for tick in 0..20u64 {
             let (w, h) = (64u32, 48u32);
             let msg = protocol::FrameInputMsg {
-                tick: tick + 1,
-                width: w,
-                height: h,
-                yuyv: (0..w * h * 2).map(|i| (i as u64 * 3 + tick) as u8).collect(),
-                pose: protocol::Pose {
-                    x: -2.0,
-                    y: 1.0,
-                    theta: 0.5,
-                },
-                spread: 0.1,
-                reflection_share: 0.0,
-                heading_spread: 0.05,
                 head_yaw: 0.1 * tick as f32,
-                head_pitch: 0.2,
-                odometry_rotation: 0.0,
-                torso_roll: 0.0,
-                torso_pitch: 0.0,
-                localization_reset: false,
-                fallen: false,
-                penalised: false,
-                occluders: Vec::new(),
-                ball: None,
+                ..protocol::FrameInputMsg::standing(
+                    tick + 1,
+                    w,
+                    h,
+                    (0..w * h * 2).map(|i| (i as u64 * 3 + tick) as u8).collect(),
+                    protocol::Pose {
+                        x: -2.0,
+                        y: 1.0,
+                        theta: 0.5,
+                    },
+                    0.2,
+                )
             };
             let time_ms = 1000 + 33 * tick;
             recorder.set_wall_clock(time_ms, 1_800_000_000_000 + time_ms);
