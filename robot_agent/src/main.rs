@@ -230,7 +230,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                             .identity
                             .as_ref()
                             .ok_or_else(|| anyhow::anyhow!("--match needs --identity"))?;
-                        let key = protocol::auth::load_team_message_key(dir, team)?;
+                        let key = protocol::auth::load_team_message_key(dir, team).map_err(|e| {
+                            anyhow::anyhow!(
+                                "--match needs the team-message key that `team_server init-team` writes \
+                                 into every robot's folder (folders issued before it have none: issue \
+                                 the team's credentials again): {e}"
+                            )
+                        })?;
                         let mut p = robot_agent::match_mode::MatchParams::new(key);
                         p.max_skew_ms = (max_clock_skew_s * 1000.0).min(f64::from(u32::MAX)) as u32;
                         Some(p)
