@@ -996,7 +996,7 @@ pub fn return_data(config: &AgentConfig, msg: &FrameInputMsg) -> protocol::gamec
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protocol::gamecontroller::{ControlData, GameState, TeamInfo};
+    use protocol::gamecontroller::ControlData;
     use protocol::Pose;
 
     const TEAM: u8 = 4;
@@ -1098,23 +1098,7 @@ mod tests {
         let mut config = AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default());
         config.gamecontroller = Some(std::net::SocketAddr::from(([127, 0, 0, 1], 3838)));
         let mut agent = Agent::new(config);
-        let mut teams = [TeamInfo::default(); 2];
-        teams[0].team_number = TEAM;
-        teams[1].team_number = 9;
-        let control = ControlData {
-            packet_number: 1,
-            players_per_team: 5,
-            competition_phase: 0,
-            competition_type: 0,
-            game_phase: 0,
-            state: GameState::Playing,
-            set_play: 0,
-            first_half: 1,
-            kicking_team: TEAM,
-            secs_remaining: 600,
-            secondary_time: 0,
-            teams,
-        };
+        let control = ControlData::playing([TEAM, 9]);
         let host = std::net::IpAddr::from([10, 0, 4, 1]);
         let _ = agent.handle(Event::GameController {
             packet: &control.to_bytes(),

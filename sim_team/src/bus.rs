@@ -356,14 +356,6 @@ impl InMemoryTeam {
         Ok(())
     }
 
-    /// Team messages per team number so far (match mode).
-    pub fn messages_sent(&self) -> BTreeMap<u8, u64> {
-        self.gamecontroller
-            .as_ref()
-            .map(|gc| gc.report().messages.clone())
-            .unwrap_or_default()
-    }
-
     /// One tick in lock-step: the GameController, every running agent on its
     /// robot's frame, the services when they are due; then the world acts.
     pub fn step(&mut self, world: &mut World) -> anyhow::Result<()> {

@@ -45,36 +45,13 @@ impl Playing {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protocol::gamecontroller::{GameState, TeamInfo};
 
     fn data(team: u8, substitutes: &[u8]) -> ControlData {
-        let mut info = TeamInfo {
-            team_number: team,
-            ..TeamInfo::default()
-        };
+        let mut data = ControlData::playing([team, 99]);
         for p in substitutes {
-            info.players[usize::from(*p) - 1].penalty = PENALTY_SUBSTITUTE;
+            data.teams[0].players[usize::from(*p) - 1].penalty = PENALTY_SUBSTITUTE;
         }
-        ControlData {
-            packet_number: 0,
-            players_per_team: 5,
-            competition_phase: 0,
-            competition_type: 0,
-            game_phase: 0,
-            state: GameState::Playing,
-            set_play: 0,
-            first_half: 1,
-            kicking_team: team,
-            secs_remaining: 600,
-            secondary_time: 0,
-            teams: [
-                info,
-                TeamInfo {
-                    team_number: 99,
-                    ..TeamInfo::default()
-                },
-            ],
-        }
+        data
     }
 
     #[test]

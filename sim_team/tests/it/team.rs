@@ -887,7 +887,7 @@ async fn a_robot_whose_link_to_the_server_is_cut_for_ten_seconds_keeps_working_a
 #[tokio::test(flavor = "multi_thread")]
 async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not_penalised_and_reports_back()
 {
-    use protocol::gamecontroller::{ControlData, GameState, TeamInfo, PENALTY_SPL_PLAYER_PUSHING};
+    use protocol::gamecontroller::{ControlData, GameState, PENALTY_SPL_PLAYER_PUSHING};
     let port = free_loopback_port().expect("a free port");
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let sim = open(
@@ -924,25 +924,9 @@ async fn the_agent_follows_the_gamecontroller_no_learning_unless_playing_and_not
     }));
     tokio::time::sleep(Duration::from_millis(500)).await;
     let send = |state: GameState, penalty: u8| {
-        let mut team = TeamInfo {
-            team_number: TEAM,
-            ..TeamInfo::default()
-        };
-        team.players[1].penalty = penalty;
-        let data = ControlData {
-            packet_number: 1,
-            players_per_team: 5,
-            competition_phase: 0,
-            competition_type: 0,
-            game_phase: 0,
-            state,
-            set_play: 0,
-            first_half: 1,
-            kicking_team: TEAM,
-            secs_remaining: 600,
-            secondary_time: 0,
-            teams: [team, TeamInfo::default()],
-        };
+        let mut data = ControlData::playing([TEAM, TEAM + 1]);
+        data.state = state;
+        data.teams[0].players[1].penalty = penalty;
         gc.send_to(&data.to_bytes(), gc_addr).expect("sent");
     };
     let venue = Venue::procedural(4);

@@ -294,7 +294,7 @@ async fn a_server_that_cannot_write_its_model_file_keeps_serving_from_memory_and
 
 #[tokio::test(flavor = "multi_thread")]
 async fn while_the_gamecontroller_lists_a_robot_as_a_substitute_its_messages_do_not_count() {
-    use protocol::gamecontroller::{ControlData, GameState, TeamInfo, PENALTY_SUBSTITUTE};
+    use protocol::gamecontroller::{ControlData, PENALTY_SUBSTITUTE};
     let port = free_loopback_port().expect("a free port");
     let gc_port = protocol::net::free_loopback_udp_port().expect("a free UDP port");
     let net = NetworkArgs::loopback(Mode::Router, Some(format!("tcp/127.0.0.1:{port}")), None);
@@ -314,31 +314,8 @@ async fn while_the_gamecontroller_lists_a_robot_as_a_substitute_its_messages_do_
     let robot = client(port).await;
     let _tokens = tokens(&robot, [1, 3]).await;
     // The GameController: team 5 with player 3 a substitute.
-    let mut info = TeamInfo {
-        team_number: TEAM,
-        ..TeamInfo::default()
-    };
-    info.players[2].penalty = PENALTY_SUBSTITUTE;
-    let data = ControlData {
-        packet_number: 1,
-        players_per_team: 5,
-        competition_phase: 0,
-        competition_type: 0,
-        game_phase: 0,
-        state: GameState::Playing,
-        set_play: 0,
-        first_half: 1,
-        kicking_team: TEAM,
-        secs_remaining: 600,
-        secondary_time: 0,
-        teams: [
-            info,
-            TeamInfo {
-                team_number: 6,
-                ..TeamInfo::default()
-            },
-        ],
-    };
+    let mut data = ControlData::playing([TEAM, 6]);
+    data.teams[0].players[2].penalty = PENALTY_SUBSTITUTE;
     let gc = std::net::UdpSocket::bind("127.0.0.1:0").expect("socket");
     gc.send_to(&data.to_bytes(), ("127.0.0.1", gc_port))
         .expect("send");
