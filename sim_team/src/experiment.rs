@@ -24,7 +24,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use robot_agent::frames::RobotPose;
 use robot_agent::{Command, ParamError, RoomAwarenessParams};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::field::dims;
 use crate::game::HOMES;
@@ -33,7 +33,7 @@ use crate::venue::Venue;
 use crate::world::{Awareness, EventKind, Plan, RobotSetup, World, WorldParams};
 
 /// What runs on the robot (the CLI's `--mode`; not a Zenoh mode).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Self-localization only, no room awareness.

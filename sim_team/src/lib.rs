@@ -9,6 +9,7 @@
 //! protocol and [`game`] plays a match.
 
 pub mod bus;
+pub mod challenge;
 pub mod experiment;
 pub mod field;
 pub mod figures;

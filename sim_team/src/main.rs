@@ -352,6 +352,75 @@ enum Cmd {
         #[command(flatten)]
         network: protocol::net::NetworkArgs,
     },
+    /// Runs the challenge: conditions like a real game (heads on the ball,
+    /// learned in play, another day's lighting, another robot's camera, a
+    /// crowded hall, near-symmetric halls), each a row per method, over many
+    /// trials of a five-against-five game in which the robot under test meets
+    /// a mirrored event (a fall turning it round, a lost pose, a substitute put
+    /// down mirrored) at a random time. Rows: condition, likeness (near-symmetric),
+    /// mode, trials, correct, median_s and p95_s (from the event to a correct
+    /// pose, null when not reached), wrong_signals (flips of any robot of the
+    /// team while its pose was right, whole trials), robot_hours, the share of
+    /// head time away from the ball, and every trial's outcome. The table goes
+    /// to stderr with --json, the JSON array to stdout.
+    ///
+    /// A full run is many CPU-hours: `--shard I/N` runs the I-th of N disjoint
+    /// parts of the same run (on N machines, a job array, GNU parallel), and
+    /// `sim_team merge-results` combines their JSON into the table one run gives.
+    ///
+    /// Example: sim_team challenge --condition heads-on-ball --mode solo --trials 50 --json > rows.json
+    Challenge {
+        /// Conditions to run (all when none is given; repeat or separate by commas).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        condition: Vec<sim_team::challenge::Condition>,
+        /// Methods to run (all when none is given).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        mode: Vec<Method>,
+        /// Trials of each row.
+        #[arg(long, default_value_t = 50)]
+        trials: usize,
+        /// Near-symmetric halls: the likenesses of their two ends, 0 (unlike) to 1
+        /// (the same), a row each.
+        #[arg(long, value_delimiter = ',', default_value = "0,0.25,0.5,0.75,0.9,1")]
+        likeness: Vec<f64>,
+        /// Run only the I-th of N parts of the trials (1 <= I <= N): trial k is
+        /// in part (k mod N) + 1. Every trial is seeded by its index, so the parts
+        /// merge into the whole run (`sim_team merge-results`).
+        #[arg(long, value_name = "I/N")]
+        shard: Option<sim_team::challenge::Shard>,
+        /// Print the rows as JSON on stdout (the table goes to stderr).
+        #[arg(long)]
+        json: bool,
+        /// Worker threads (results do not depend on it).
+        #[arg(long, default_value_t = default_jobs())]
+        jobs: usize,
+        /// Seed of everything random; the halls are the procedural halls of
+        /// seeds SEED to SEED + 9 in turn (unless --venue is given).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// A venue file (TOML) instead of the procedural halls, for every
+        /// condition but near-symmetric (crowded adds its people, not
+        /// neighbouring fields).
+        #[arg(long)]
+        venue: Option<PathBuf>,
+        /// Frames per second per robot.
+        #[arg(long, default_value_t = 10.0)]
+        rate_hz: f64,
+        /// Longest time measured after the event, simulated seconds.
+        #[arg(long, default_value_t = 60.0)]
+        limit_s: f64,
+    },
+    /// Combines the JSON of `sim_team challenge --shard I/N --json` runs (or
+    /// of whole runs) into the table a single run gives: each row's trials
+    /// together, refused when a planned trial is missing or a trial has two
+    /// different outcomes.
+    ///
+    /// Example: sim_team merge-results part1.json part2.json > rows.json
+    MergeResults {
+        /// The JSON files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
     /// Draws the pictures of docs/how-it-works.md, like the paper's figures, from simulated
     /// trials of its protocol: confidence histories with the commands marked
     /// (head-only with this project's defaults and as published, walking), the
@@ -423,6 +492,12 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     }
     bar.set_message(what.to_string());
     bar
+}
+
+/// CPU seconds this process has used (all threads).
+fn cpu_seconds() -> f64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
 fn default_jobs() -> usize {
@@ -857,6 +932,122 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 print!("{}{footer}", scenario_table(&rows));
             }
+            Ok(())
+        }
+        Cmd::Challenge {
+            condition,
+            mode,
+            trials,
+            likeness,
+            shard,
+            json,
+            jobs,
+            seed,
+            venue,
+            rate_hz,
+            limit_s,
+        } => {
+            use sim_team::challenge::{self, ChallengeRow, ChallengeSettings, Condition, Shard};
+            if !(1..=100_000).contains(&trials) {
+                anyhow::bail!("--trials {trials} must lie in 1..=100000");
+            }
+            if let Some(l) = likeness.iter().find(|l| !(0.0..=1.0).contains(*l)) {
+                anyhow::bail!("--likeness {l} must lie in 0..=1");
+            }
+            if !(limit_s.is_finite() && (1.0..=3600.0).contains(&limit_s)) {
+                anyhow::bail!("--limit-s {limit_s} must lie in 1..=3600");
+            }
+            if !(rate_hz.is_finite() && (1.0..=100.0).contains(&rate_hz)) {
+                anyhow::bail!("--rate-hz {rate_hz} must lie in 1..=100");
+            }
+            let conditions = if condition.is_empty() {
+                Condition::ALL.to_vec()
+            } else {
+                condition
+            };
+            let modes = if mode.is_empty() {
+                Method::ALL.to_vec()
+            } else {
+                mode
+            };
+            let venue = venue.map(|p| sim_team::venue_file::load(&p)).transpose()?;
+            let settings = ChallengeSettings {
+                hall_seed: seed,
+                limit_s,
+                world: WorldParams {
+                    rate_hz,
+                    seed,
+                    ..ChallengeSettings::default().world
+                },
+                ..ChallengeSettings::default()
+            };
+            let shard = shard.unwrap_or(Shard::ALL);
+            let indices = shard.trials(trials);
+            let options = TeamOptions::default();
+            let (wall, cpu) = (std::time::Instant::now(), cpu_seconds());
+            let mut rows = Vec::new();
+            for &c in &conditions {
+                let likenesses: Vec<Option<f64>> = if c == Condition::NearSymmetric {
+                    likeness.iter().map(|l| Some(*l)).collect()
+                } else {
+                    vec![None]
+                };
+                for &l in &likenesses {
+                    for &m in &modes {
+                        let what = match l {
+                            Some(l) => format!("{} {l} {}", c.name(), m.name()),
+                            None => format!("{} {}", c.name(), m.name()),
+                        };
+                        let bar = progress_bar(indices.len() as u64, &what);
+                        let on_done = |_: usize| bar.inc(1);
+                        let trial = |k: usize| {
+                            challenge::run_trial(c, l, m, &settings, venue.as_ref(), &options, indices[k])
+                        };
+                        let outcomes = run_trials(indices.len(), jobs, &trial, &on_done)?;
+                        bar.finish_and_clear();
+                        rows.push(ChallengeRow::new(c, l, m, trials, outcomes));
+                    }
+                }
+            }
+            let cpu_s = cpu_seconds() - cpu;
+            let done: usize = rows.iter().map(|r| r.trials).sum();
+            let footer = format!(
+                "{done} trials ({:.0} simulated s, {:.2} robot-hours) in {:.1} wall s, {cpu_s:.1} CPU s: {:.3} trials per CPU-second{}\n",
+                rows.iter().flat_map(|r| &r.outcomes).map(|o| o.simulated_s).sum::<f64>(),
+                rows.iter().map(|r| r.robot_hours).sum::<f64>(),
+                wall.elapsed().as_secs_f64(),
+                done as f64 / cpu_s.max(1e-9),
+                if shard == Shard::ALL {
+                    String::new()
+                } else {
+                    format!("; shard {}/{}", shard.index + 1, shard.count)
+                }
+            );
+            if json {
+                eprint!("{}{footer}", challenge::table(&rows));
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}{footer}", challenge::table(&rows));
+            }
+            Ok(())
+        }
+        Cmd::MergeResults { files } => {
+            let mut parts = Vec::with_capacity(files.len());
+            for path in &files {
+                let text =
+                    std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let rows: Vec<sim_team::challenge::ChallengeRow> =
+                    serde_json::from_str(&text).map_err(|e| {
+                        anyhow::anyhow!(
+                            "{}: not the JSON of `sim_team challenge --json`: {e}",
+                            path.display()
+                        )
+                    })?;
+                parts.push(rows);
+            }
+            let rows = sim_team::challenge::merge(&parts)?;
+            eprint!("{}", sim_team::challenge::table(&rows));
+            println!("{}", serde_json::to_string_pretty(&rows)?);
             Ok(())
         }
         Cmd::Figures { out, world } => {

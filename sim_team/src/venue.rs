@@ -144,6 +144,9 @@ pub struct Venue {
     pub ceiling: [u8; 3],
     /// Colour of the floor beyond the carpet.
     pub floor: [u8; 3],
+    /// Centres of neighbouring fields' carpets (same size and markings, same
+    /// orientation), world frame: other SPL fields in the hall.
+    pub neighbour_fields: Vec<[f64; 2]>,
 }
 
 /// Shared palette (RGB): what halls are made of.
@@ -173,8 +176,14 @@ fn palette(rng: &mut ChaCha8Rng) -> [u8; 3] {
 impl Venue {
     /// A procedural hall from a seed: 18 m by 14 m around the centre spot, 4.5 m high.
     pub fn procedural(seed: u64) -> Self {
+        Self::procedural_hall(seed, [9.0, 7.0])
+    }
+
+    /// A procedural hall of `half_size` (half its length and width, metres)
+    /// around the centre spot, 4.5 m high.
+    pub fn procedural_hall(seed: u64, half_size: [f64; 2]) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (hx, hy, height): (f64, f64, f64) = (9.0, 7.0, 4.5);
+        let ([hx, hy], height): ([f64; 2], f64) = (half_size, 4.5);
         // Walls seen from inside, counter-clockwise: +x end, +y side, -x end, -y side.
         let corners = [[hx, -hy], [hx, hy], [-hx, hy], [-hx, -hy]];
         let bases = [
@@ -212,9 +221,52 @@ impl Venue {
             ceiling_height: height,
             ceiling: rgb_to_ycbcr_u8([235, 235, 230]),
             floor: rgb_to_ycbcr_u8([120, 118, 112]),
+            neighbour_fields: Vec::new(),
         }
     }
+
+    /// A RoboCup hall with a neighbouring field on each side: 18 m by 26 m, the
+    /// other fields' carpets 1.2 m beyond ours (their people and robots are a
+    /// [`crate::world::Crowd`]).
+    pub fn with_neighbours(seed: u64) -> Self {
+        let mut v = Self::procedural_hall(seed, [9.0, 13.0]);
+        let y = 2.0 * crate::field::dims::CARPET_HALF_WIDTH + NEIGHBOUR_GAP_M;
+        v.neighbour_fields = vec![[0.0, y], [0.0, -y]];
+        v
+    }
+
+    /// A procedural hall whose two ends are alike by `likeness` in `[0, 1]`:
+    /// each metre-wide strip of the −x end and the −y side is, with that
+    /// probability, the strip of the +x end and +y side that the point mirror
+    /// maps onto it; 0 is [`Self::procedural`], 1 a point-symmetric hall (the
+    /// walking spectators are left out: they would break it).
+    pub fn near_symmetric(seed: u64, likeness: f64) -> Self {
+        let mut v = Self::procedural(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5E_77E7);
+        let strip = (1.0 / TEXEL).round() as usize;
+        for (from, to) in [(0usize, 2usize), (1, 3)] {
+            let source = v.walls[from].texture.clone();
+            let target = &mut v.walls[to].texture;
+            if (source.width, source.height) != (target.width, target.height) {
+                continue;
+            }
+            for x0 in (0..source.width).step_by(strip) {
+                if rng.random::<f64>() < likeness {
+                    for y in 0..source.height {
+                        for x in x0..(x0 + strip).min(source.width) {
+                            target.texels[y * target.width + x] = source.texels[y * source.width + x];
+                        }
+                    }
+                }
+            }
+        }
+        v.figures.clear();
+        v
+    }
 }
+
+/// Gap between our carpet and a neighbouring field's, metres.
+pub const NEIGHBOUR_GAP_M: f64 = 1.2;
 
 /// `n` walking spectators in front of the walls, in clothes from the palette.
 pub fn spectators(rng: &mut ChaCha8Rng, walls: &[Wall], n: usize) -> Vec<Figure> {
@@ -360,6 +412,25 @@ mod tests {
             t.sample(-1.0, f64::NAN),
             [1; 3],
             "below the range and NaN: the first texel"
+        );
+    }
+
+    #[test]
+    fn a_fully_alike_hall_is_point_symmetric_and_an_unlike_one_is_the_procedural_hall() {
+        let same = Venue::near_symmetric(3, 1.0);
+        assert_eq!(same.walls[0].texture, same.walls[2].texture);
+        assert_eq!(same.walls[1].texture, same.walls[3].texture);
+        let unlike = Venue::near_symmetric(3, 0.0);
+        assert_eq!(unlike.walls, Venue::procedural(3).walls);
+        let half = Venue::near_symmetric(3, 0.5);
+        let shared = |a: &Texture, b: &Texture| {
+            a.texels.iter().zip(&b.texels).filter(|(x, y)| x == y).count() as f64 / a.texels.len() as f64
+        };
+        let s = shared(&half.walls[0].texture, &half.walls[2].texture);
+        let s0 = shared(&unlike.walls[0].texture, &unlike.walls[2].texture);
+        assert!(
+            s > s0 + 0.2 && s < 0.95,
+            "half alike: {s:.2} of texels shared (unlike {s0:.2})"
         );
     }
 

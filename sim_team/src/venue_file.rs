@@ -258,6 +258,7 @@ pub fn parse(text: &str, origin: &str, dir: &Path) -> Result<Venue, VenueError> 
         ceiling_height,
         ceiling: ceiling_colour,
         floor: rgb_to_ycbcr_u8(file.floor.map_or([120, 118, 112], |f| f.rgb)),
+        neighbour_fields: Vec::new(),
     })
 }
 

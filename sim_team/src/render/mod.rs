@@ -39,6 +39,19 @@ pub enum SceneObject {
         x: f64,
         y: f64,
     },
+    /// A person beside the field (a cylinder 1.75 m high in shirt, trousers
+    /// and skin), in YCbCr.
+    Person {
+        x: f64,
+        y: f64,
+        shirt: [u8; 3],
+        trousers: [u8; 3],
+    },
+    /// A goal post of another field.
+    Post {
+        x: f64,
+        y: f64,
+    },
 }
 
 /// Image disturbances.
@@ -79,6 +92,9 @@ impl Default for Effects {
 pub const NAO_RADIUS: f64 = 0.14;
 pub const NAO_HEIGHT: f64 = 0.57;
 pub const BALL_RADIUS: f64 = 0.05;
+/// Size of a person beside the field.
+pub const PERSON_RADIUS: f64 = 0.22;
+pub const PERSON_HEIGHT: f64 = 1.75;
 
 /// Renders images at one resolution.
 #[derive(Clone, Debug)]
@@ -112,6 +128,7 @@ pub struct Renderer {
     line: [u8; 3],
     white: [u8; 3],
     grey: [u8; 3],
+    skin: [u8; 3],
 }
 
 impl Renderer {
@@ -141,6 +158,7 @@ impl Renderer {
             line: rgb_to_ycbcr_u8([235, 240, 235]),
             white: rgb_to_ycbcr_u8([245, 245, 245]),
             grey: rgb_to_ycbcr_u8([90, 90, 95]),
+            skin: rgb_to_ycbcr_u8([200, 160, 130]),
         }
     }
 
@@ -237,6 +255,32 @@ impl Renderer {
                     Shape::Ball { x, y },
                     [x - BALL_RADIUS, y - BALL_RADIUS, 0.0],
                     [x + BALL_RADIUS, y + BALL_RADIUS, 2.0 * BALL_RADIUS],
+                ),
+                SceneObject::Person {
+                    x,
+                    y,
+                    shirt,
+                    trousers,
+                } => add(
+                    Shape::Person {
+                        x,
+                        y,
+                        shirt,
+                        trousers,
+                    },
+                    [x - PERSON_RADIUS, y - PERSON_RADIUS, 0.0],
+                    [x + PERSON_RADIUS, y + PERSON_RADIUS, PERSON_HEIGHT],
+                ),
+                SceneObject::Post { x, y } => add(
+                    Shape::Cylinder {
+                        x,
+                        y,
+                        radius: r_post,
+                        height: dims::GOAL_HEIGHT,
+                        jersey: None,
+                    },
+                    [x - r_post, y - r_post, 0.0],
+                    [x + r_post, y + r_post, dims::GOAL_HEIGHT],
                 ),
             }
         }
@@ -435,7 +479,16 @@ impl Renderer {
 
     #[inline(always)]
     fn floor_colour(&self, venue: &Venue, x: f64, y: f64) -> [u8; 3] {
-        match self.floor_map.get(x, y) {
+        let floor = match self.floor_map.get(x, y) {
+            Floor::Beyond => venue
+                .neighbour_fields
+                .iter()
+                .map(|c| self.floor_map.get(x - c[0], y - c[1]))
+                .find(|f| *f != Floor::Beyond)
+                .unwrap_or(Floor::Beyond),
+            f => f,
+        };
+        match floor {
             Floor::Line => self.line,
             Floor::Carpet => self.carpet,
             Floor::Beyond => venue.floor,
@@ -538,6 +591,23 @@ impl Renderer {
                 let z = o[2] + t * d[2];
                 (y.abs() <= dims::GOAL_POST_Y && (z - dims::GOAL_HEIGHT).abs() <= dims::GOAL_POST_RADIUS)
                     .then_some((t, self.white))
+            }
+            Shape::Person {
+                x,
+                y,
+                shirt,
+                trousers,
+            } => {
+                let t = cylinder_hit(o, d, x, y, PERSON_RADIUS, PERSON_HEIGHT).filter(|&t| t < best)?;
+                let z = o[2] + t * d[2];
+                let colour = if z < 0.85 {
+                    trousers
+                } else if z < 1.5 {
+                    shirt
+                } else {
+                    self.skin
+                };
+                Some((t, colour))
             }
             Shape::Ball { x, y } => {
                 let t = sphere_hit(o, d, [x, y, BALL_RADIUS], BALL_RADIUS).filter(|&t| t < best)?;

@@ -76,6 +76,13 @@ pub(super) enum Shape {
         height: f64,
         jersey: Option<[u8; 3]>,
     },
+    /// A person beside the field.
+    Person {
+        x: f64,
+        y: f64,
+        shirt: [u8; 3],
+        trousers: [u8; 3],
+    },
     /// A goal's crossbar at `x`.
     Crossbar {
         x: f64,

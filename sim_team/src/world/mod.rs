@@ -27,13 +27,19 @@ use robot_agent::{
 use crate::field::dims;
 use crate::localization::{LocalizationParams, MonteCarloLocalization, Percept};
 use crate::perception::{perceive, PerceptionParams};
-use crate::render::{Effects, Renderer, SceneObject, BALL_RADIUS, NAO_HEIGHT, NAO_RADIUS};
+use crate::render::{
+    Effects, Renderer, SceneObject, BALL_RADIUS, NAO_HEIGHT, NAO_RADIUS, PERSON_HEIGHT, PERSON_RADIUS,
+};
 use crate::venue::Venue;
 
+mod crowd;
+mod head;
 mod params;
 mod robot;
 mod sensing;
 
+pub use crowd::*;
+pub use head::*;
 pub use params::*;
 pub use robot::*;
 pub use sensing::*;
@@ -61,6 +67,10 @@ pub struct World {
     visible: Vec<SceneObject>,
     occluders: Vec<PixelRect>,
     obstacles: Vec<Point2<Field>>,
+    /// The hall's lighting against the nominal (the day's: lamps, daylight).
+    lighting: CameraResponse,
+    /// People and things beyond the game (a crowded hall).
+    crowd: Crowd,
 }
 
 impl World {
@@ -122,6 +132,10 @@ impl World {
                     route_next: 0,
                     head_phase: rng.random_range(0.0..6.0),
                     last_yaw: 0.0,
+                    head_mode: HeadMode::Scan,
+                    gaze: GazeState::default(),
+                    prev_head: head_scan(0.0),
+                    camera_response: CameraResponse::NEUTRAL,
                     kick_ready_at: 0.0,
                     rng,
                 }
@@ -148,7 +162,19 @@ impl World {
             visible: Vec::new(),
             occluders: Vec::new(),
             obstacles: Vec::new(),
+            lighting: CameraResponse::NEUTRAL,
+            crowd: Crowd::default(),
         }
+    }
+
+    /// The hall's lighting from now on (another day's, another time of day).
+    pub fn set_lighting(&mut self, lighting: CameraResponse) {
+        self.lighting = lighting;
+    }
+
+    /// The people and things beyond the game from now on.
+    pub fn set_crowd(&mut self, crowd: Crowd) {
+        self.crowd = crowd;
     }
 
     pub fn time(&self) -> f64 {
@@ -179,10 +205,16 @@ impl World {
 
     /// Makes robot `i` fall now, as a fall in play would (the scenarios' push).
     pub fn knock_down(&mut self, i: usize) {
+        self.knock_down_turning(i, None);
+    }
+
+    /// [`Self::knock_down`], the robot getting up turned by `turn` radians when
+    /// given (a fall that loses the heading).
+    pub fn knock_down_turning(&mut self, i: usize, turn: Option<f64>) {
         let (t, p) = (self.time, &self.params);
         if let Some(r) = self.robots.get_mut(i) {
             if r.activity == Activity::Playing {
-                r.fall(t, p);
+                r.fall_turning(t, p, turn);
                 self.events.push(Event {
                     time: t,
                     robot: i,
@@ -476,7 +508,8 @@ impl World {
 
         // Head and camera: the truth, and what the joint sensors and the inertial
         // unit read.
-        r.head = head_scan(t + r.head_phase);
+        r.prev_head = r.head;
+        r.head = r.move_head(t, dt, ball_rel, is_striker);
         let yaw_rate = ((r.head.yaw - r.last_yaw) / dt).abs() + (turn / dt).abs();
         r.last_yaw = r.head.yaw;
         let e = p.sensors;
@@ -496,7 +529,16 @@ impl World {
                 .filter(|_| sigma > 0.0)
                 .map_or(0.0, |n| n.sample(&mut r.rng))
         };
-        let read = head_scan(t + r.head_phase - e.head_latency_s);
+        let read = if r.head_mode == HeadMode::Scan {
+            head_scan(t + r.head_phase - e.head_latency_s)
+        } else {
+            // The joint angles of `head_latency_s` ago, between the last two ticks.
+            let k = (e.head_latency_s / dt).clamp(0.0, 1.0);
+            HeadAngles {
+                yaw: r.head.yaw + k * (r.prev_head.yaw - r.head.yaw),
+                pitch: r.head.pitch + k * (r.prev_head.pitch - r.head.pitch),
+            }
+        };
         let (hy, hp) = (noise(e.head_noise_rad), noise(e.head_noise_rad));
         let (tr, tp) = (noise(e.imu_noise_rad), noise(e.imu_noise_rad));
         r.measured_head = HeadAngles {
@@ -560,6 +602,8 @@ impl World {
             renderer: &mut self.renderer,
             venue: &self.venue,
             bodies: &self.bodies,
+            crowd: &self.crowd,
+            response: self.lighting.and(r.camera_response),
             visible: &mut self.visible,
             occluders: &mut self.occluders,
         };

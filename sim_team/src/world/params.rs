@@ -133,3 +133,38 @@ impl Default for WorldParams {
         }
     }
 }
+
+/// How a camera turns the light of the hall into pixel values, against the
+/// nominal: a gain on brightness and shifts of Cb and Cr. The hall's lighting
+/// (lamps, daylight through windows) and each robot's camera (real NAO cameras
+/// differ) each have one; the room awareness is told neither.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraResponse {
+    pub gain: f64,
+    pub white_balance: [f64; 2],
+}
+
+impl CameraResponse {
+    /// The nominal response.
+    pub const NEUTRAL: Self = Self {
+        gain: 1.0,
+        white_balance: [0.0, 0.0],
+    };
+
+    /// This response and `other` together (gains multiply, shifts add).
+    pub fn and(self, other: Self) -> Self {
+        Self {
+            gain: self.gain * other.gain,
+            white_balance: [
+                self.white_balance[0] + other.white_balance[0],
+                self.white_balance[1] + other.white_balance[1],
+            ],
+        }
+    }
+}
+
+impl Default for CameraResponse {
+    fn default() -> Self {
+        Self::NEUTRAL
+    }
+}

@@ -139,6 +139,13 @@ pub struct SimRobot {
     pub(super) route_next: usize,
     pub(super) head_phase: f64,
     pub(super) last_yaw: f64,
+    /// How the head moves, and the state of a ball-tracking head.
+    pub head_mode: HeadMode,
+    pub gaze: GazeState,
+    /// The head's angles in the tick before (the joint sensors lag behind).
+    pub(super) prev_head: HeadAngles,
+    /// How this robot's camera responds, against the nominal.
+    pub camera_response: CameraResponse,
     pub(super) kick_ready_at: f64,
     pub(super) rng: ChaCha8Rng,
 }
@@ -188,10 +195,16 @@ impl SimRobot {
     /// Falls at `t`: lies for a while, then gets up with its heading changed by
     /// an unknown amount and its position jittered.
     pub(super) fn fall(&mut self, t: f64, p: &WorldParams) {
+        self.fall_turning(t, p, None);
+    }
+
+    /// [`Self::fall`] with the heading changed by `turn` (radians) when given.
+    pub(super) fn fall_turning(&mut self, t: f64, p: &WorldParams, turn: Option<f64>) {
         let lying = self
             .rng
             .random_range(p.lying_s[0]..=p.lying_s[1].max(p.lying_s[0]));
-        let heading_change = self.rng.random_range(-PI..PI);
+        let drawn = self.rng.random_range(-PI..PI);
+        let heading_change = turn.unwrap_or(drawn);
         let n = Normal::new(0.0, 0.05).ok();
         let (dx, dy) = n.map_or((0.0, 0.0), |n| (n.sample(&mut self.rng), n.sample(&mut self.rng)));
         self.truth = RobotPose::new(self.truth.x() + dx, self.truth.y() + dy, self.truth.theta());

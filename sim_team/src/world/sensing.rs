@@ -181,6 +181,10 @@ pub(super) struct View<'a> {
     pub(super) renderer: &'a mut Renderer,
     pub(super) venue: &'a Venue,
     pub(super) bodies: &'a [(usize, SceneObject)],
+    /// Beyond the game: drawn, never reported as occluders.
+    pub(super) crowd: &'a Crowd,
+    /// The hall's lighting and this robot's camera together.
+    pub(super) response: CameraResponse,
     pub(super) visible: &'a mut Vec<SceneObject>,
     pub(super) occluders: &'a mut Vec<PixelRect>,
 }
@@ -206,11 +210,15 @@ impl View<'_> {
             x: ball_world[0],
             y: ball_world[1],
         });
+        // What the robot's obstacle detection reports ends here.
+        let reported = self.visible.len();
+        self.crowd.objects_at(t, self.visible);
+        let response = self.response;
         let fx = Effects {
-            gain: 1.0 + 0.2 * dist.lighting * (TAU * t / 90.0).sin(),
+            gain: (1.0 + 0.2 * dist.lighting * (TAU * t / 90.0).sin()) * response.gain,
             white_balance: [
-                8.0 * dist.lighting * (TAU * t / 70.0).sin(),
-                8.0 * dist.lighting * (TAU * t / 110.0).cos(),
+                8.0 * dist.lighting * (TAU * t / 70.0).sin() + response.white_balance[0],
+                8.0 * dist.lighting * (TAU * t / 110.0).cos() + response.white_balance[1],
             ],
             noise: dist.noise,
             noise_seed: tick.wrapping_mul(131).wrapping_add(i as u64),
@@ -219,7 +227,7 @@ impl View<'_> {
             blur_px: yaw_rate * dist.exposure_ms * 1e-3 * self.renderer.intrinsics().fx,
         };
         self.renderer.render(self.venue, camera, self.visible, &fx, image);
-        for b in self.visible.iter() {
+        for b in self.visible.iter().take(reported) {
             if let Some(rect) = occluder(self.renderer.intrinsics(), camera, b) {
                 self.occluders.push(rect);
             }
@@ -242,6 +250,8 @@ pub(super) fn occluder(
             }
         }
         SceneObject::Ball { x, y } => (x, y, BALL_RADIUS, 2.0 * BALL_RADIUS),
+        SceneObject::Person { x, y, .. } => (x, y, PERSON_RADIUS, PERSON_HEIGHT),
+        SceneObject::Post { x, y } => (x, y, dims::GOAL_POST_RADIUS, dims::GOAL_HEIGHT),
     };
     let o = camera.translation();
     let (dx, dy) = (x - o.x, y - o.y);

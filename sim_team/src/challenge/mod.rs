@@ -1,0 +1,495 @@
+//! `sim_team challenge`: conditions like a real game, where a better method
+//! scores better. Every trial is a five-against-five game in a hall: team 0's
+//! robots run the method under test, team 1's play without room awareness.
+//! The robots learn (standing at their kick-off positions for the warm-up,
+//! their heads scanning, as in the set-up; or in play), then play with their
+//! heads on the ball ([`crate::world::HeadMode::OnBall`]), falls and penalties
+//! happening to everybody but the robot under test; at a random time that
+//! robot meets a mirrored event ([`EventKind`]). Measured: the time from the
+//! event until its pose is correct for good, every wrong flip of team 0's
+//! robots over the whole trial, and the robot time simulated.
+//!
+//! The room awareness gets what a robot's software would give it and nothing
+//! else (the frames of [`crate::world::SensorFrame`]): not the event, not the
+//! lighting, not its camera's response.
+//!
+//! Conditions ([`Condition`]):
+//! 1. heads on the ball (the base of all others);
+//! 2. learned in play: no set-up; the model is learned in the first minutes of
+//!    play, and the robot under test is then put down mirrored in the other
+//!    half, on the other side, from its own position;
+//! 3. another day: after the learning the hall's lighting changes
+//!    ([`ChallengeSettings::other_day`]);
+//! 4. another robot's camera: every robot's camera responds differently, and
+//!    at the event the robot under test's camera is another's (a model learned
+//!    by one camera used with another);
+//! 5. a crowded hall: people along the border, referees on the touchlines,
+//!    neighbouring fields with their robots and goals;
+//! 6. near-symmetric halls ([`crate::venue::Venue::near_symmetric`]) by a
+//!    likeness from 0 to 1.
+//!
+//! A run is split by trial index: [`Shard`] `I/N` runs the trials whose index
+//! modulo N is I − 1, every trial seeded by its index alone, so the shards'
+//! outcomes together are the single run's, and [`merge`] makes the same rows.
+
+mod trial;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::experiment::{percentile, Method};
+use crate::world::{CameraResponse, WorldParams};
+
+pub use trial::run_trial;
+
+/// The conditions.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    /// Heads on the ball, a mirrored event at a random time in play.
+    HeadsOnBall,
+    /// The model learned in the first minutes of play; the event far from there.
+    LearnedInPlay,
+    /// Learned under one lighting, used under another.
+    AnotherDay,
+    /// Cameras that respond differently; the robot under test with another's.
+    AnotherCamera,
+    /// People along the border, referees, neighbouring fields.
+    Crowded,
+    /// Halls whose two ends are alike by a likeness from 0 to 1.
+    NearSymmetric,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 6] = [
+        Condition::HeadsOnBall,
+        Condition::LearnedInPlay,
+        Condition::AnotherDay,
+        Condition::AnotherCamera,
+        Condition::Crowded,
+        Condition::NearSymmetric,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::HeadsOnBall => "heads-on-ball",
+            Condition::LearnedInPlay => "learned-in-play",
+            Condition::AnotherDay => "another-day",
+            Condition::AnotherCamera => "another-camera",
+            Condition::Crowded => "crowded",
+            Condition::NearSymmetric => "near-symmetric",
+        }
+    }
+}
+
+/// What happens to the robot under test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventKind {
+    /// It falls and gets up turned round (by 2.4 to π rad): its
+    /// self-localization keeps the old heading.
+    Fall,
+    /// Its self-localization jumps to the mirrored pose (its software knows
+    /// it was reset, not where to).
+    LostPose,
+    /// It leaves the field for 5 s and comes back at a touchline of its own
+    /// half put down mirrored (a substitute's bad start).
+    Substitute,
+    /// It is put down mirrored in the other half on the other side from its
+    /// position (condition 2).
+    PlacedFar,
+}
+
+/// Settings of a challenge run.
+#[derive(Clone, Debug)]
+pub struct ChallengeSettings {
+    /// Standing at the kick-off positions before play, heads scanning, seconds.
+    pub warm_up_s: f64,
+    /// Condition 2: play before the event, learning, seconds.
+    pub learn_in_play_s: f64,
+    /// The event comes this long into play (uniform), seconds.
+    pub event_after_s: [f64; 2],
+    /// Longest time measured after the event, seconds.
+    pub limit_s: f64,
+    /// How long the pose must stay correct to count, seconds.
+    pub settle_s: f64,
+    /// A pose within these is correct.
+    pub correct_m: f64,
+    pub correct_rad: f64,
+    /// Seed of the halls: trial `i` plays in hall `seed + i % halls`.
+    pub hall_seed: u64,
+    pub halls: u64,
+    /// Condition 3: the lighting of the test against the learning's: daylight
+    /// through windows against lamps, with the camera's settings fixed as
+    /// SPL teams fix them (brighter, bluer).
+    pub other_day: CameraResponse,
+    /// Condition 4: standard deviations of the cameras' gains and white
+    /// balances.
+    pub camera_spread: CameraResponse,
+    /// Condition 5: people per metre of the field's outline.
+    pub crowd_per_metre: f64,
+    /// Falls per minute of the robots other than the one under test.
+    pub falls_per_minute: f64,
+    pub world: WorldParams,
+}
+
+impl Default for ChallengeSettings {
+    fn default() -> Self {
+        Self {
+            warm_up_s: 20.0,
+            learn_in_play_s: 120.0,
+            event_after_s: [5.0, 40.0],
+            limit_s: 60.0,
+            settle_s: 3.0,
+            correct_m: 0.5,
+            correct_rad: 30f64.to_radians(),
+            hall_seed: 1,
+            halls: 10,
+            other_day: CameraResponse {
+                gain: 1.2,
+                white_balance: [10.0, -8.0],
+            },
+            camera_spread: CameraResponse {
+                gain: 0.08,
+                white_balance: [5.0, 5.0],
+            },
+            crowd_per_metre: 2.5,
+            falls_per_minute: 0.5,
+            world: WorldParams {
+                disturbances: crate::world::Disturbances::COMPETITION,
+                ..WorldParams::default()
+            },
+        }
+    }
+}
+
+/// What one trial gave.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChallengeOutcome {
+    /// The trial's index in its row.
+    pub index: usize,
+    pub event: EventKind,
+    /// From the event (getting up, after a fall) until the pose is correct for
+    /// good; `None`: not within the limit.
+    pub time_s: Option<f64>,
+    /// Flips of team 0's robots while their pose was right, the whole trial.
+    pub wrong_signals: u32,
+    /// Team 0's robot time on the field, seconds.
+    pub robot_s: f64,
+    /// Team 0's head time on the ball and of it away (look-arounds, glances), seconds.
+    pub head_on_ball_s: f64,
+    pub head_away_s: f64,
+    pub simulated_s: f64,
+}
+
+/// One row of the table: a condition (and likeness) and a method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChallengeRow {
+    pub condition: Condition,
+    /// Condition 6: how alike the hall's ends are.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub likeness: Option<f64>,
+    pub mode: Method,
+    pub trials: usize,
+    pub correct: usize,
+    pub median_s: Option<f64>,
+    pub p95_s: Option<f64>,
+    pub wrong_signals: u32,
+    pub robot_hours: f64,
+    /// Wrong signals per robot-hour.
+    pub wrong_per_robot_hour: f64,
+    /// Share of head time (with the head on the ball as the mode) spent away
+    /// from the ball.
+    pub head_away_share: f64,
+    /// Trials the run meant this row to have (a merge of too few shards falls short).
+    pub planned_trials: usize,
+    /// Every trial, in index order: what a merge of shards combines.
+    pub outcomes: Vec<ChallengeOutcome>,
+}
+
+/// A row's identity: its condition, likeness and method.
+pub type RowKey = (Condition, Option<u64>, usize);
+
+impl ChallengeRow {
+    /// The row of these outcomes (in any order).
+    pub fn new(
+        condition: Condition,
+        likeness: Option<f64>,
+        mode: Method,
+        planned_trials: usize,
+        mut outcomes: Vec<ChallengeOutcome>,
+    ) -> Self {
+        outcomes.sort_by_key(|o| o.index);
+        let times: Vec<Option<f64>> = outcomes.iter().map(|o| o.time_s).collect();
+        let robot_s: f64 = outcomes.iter().map(|o| o.robot_s).sum();
+        let wrong_signals = outcomes.iter().map(|o| o.wrong_signals).sum();
+        let on_ball: f64 = outcomes.iter().map(|o| o.head_on_ball_s).sum();
+        let away: f64 = outcomes.iter().map(|o| o.head_away_s).sum();
+        Self {
+            condition,
+            likeness,
+            mode,
+            trials: outcomes.len(),
+            correct: times.iter().filter(|t| t.is_some()).count(),
+            median_s: percentile(&times, 0.5),
+            p95_s: percentile(&times, 0.95),
+            wrong_signals,
+            robot_hours: robot_s / 3600.0,
+            wrong_per_robot_hour: if robot_s > 0.0 {
+                f64::from(wrong_signals) / (robot_s / 3600.0)
+            } else {
+                0.0
+            },
+            head_away_share: if on_ball > 0.0 { away / on_ball } else { 0.0 },
+            planned_trials,
+            outcomes,
+        }
+    }
+
+    /// Where the row stands in the table.
+    pub fn key(&self) -> RowKey {
+        (
+            self.condition,
+            self.likeness.map(f64::to_bits),
+            Method::ALL
+                .iter()
+                .position(|m| *m == self.mode)
+                .unwrap_or(usize::MAX),
+        )
+    }
+}
+
+/// The `I/N` of `--shard`: the part `index` (0-based) of `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole run.
+    pub const ALL: Self = Self { index: 0, count: 1 };
+
+    /// Whether trial `i` is in this part.
+    pub fn has(self, i: usize) -> bool {
+        i % self.count == self.index
+    }
+
+    /// The trials of `0..trials` in this part.
+    pub fn trials(self, trials: usize) -> Vec<usize> {
+        (0..trials).filter(|&i| self.has(i)).collect()
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    /// `I/N` with 1 ≤ I ≤ N.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("--shard {s:?}: expected I/N with 1 <= I <= N, e.g. 2/8");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (i, n): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if n == 0 || i == 0 || i > n {
+            return Err(bad());
+        }
+        Ok(Self {
+            index: i - 1,
+            count: n,
+        })
+    }
+}
+
+/// Why rows do not merge.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum MergeError {
+    #[error("{row}: trial {index} is in more than one file with different outcomes")]
+    Conflict { row: String, index: usize },
+    #[error("{row}: planned with {a} trials in one file and {b} in another")]
+    Planned { row: String, a: usize, b: usize },
+    #[error("{row}: {have} of {planned} trials; missing {missing:?} (a shard left out?)")]
+    Missing {
+        row: String,
+        have: usize,
+        planned: usize,
+        missing: Vec<usize>,
+    },
+}
+
+fn row_name(r: &ChallengeRow) -> String {
+    match r.likeness {
+        Some(l) => format!("{} {l} {}", r.condition.name(), r.mode.name()),
+        None => format!("{} {}", r.condition.name(), r.mode.name()),
+    }
+}
+
+/// The rows of all `parts` (each a shard's or a whole run's table) as a single
+/// run gives them: the outcomes of each row combined, in table order. A trial
+/// in two parts must have the same outcome; every planned trial must be there.
+pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeError> {
+    let mut rows: BTreeMap<RowKey, (ChallengeRow, BTreeMap<usize, ChallengeOutcome>)> = BTreeMap::new();
+    for row in parts.iter().flatten() {
+        let entry = rows
+            .entry(row.key())
+            .or_insert_with(|| (row.clone(), BTreeMap::new()));
+        if entry.0.planned_trials != row.planned_trials {
+            return Err(MergeError::Planned {
+                row: row_name(row),
+                a: entry.0.planned_trials,
+                b: row.planned_trials,
+            });
+        }
+        for o in &row.outcomes {
+            match entry.1.get(&o.index) {
+                Some(seen) if seen != o => {
+                    return Err(MergeError::Conflict {
+                        row: row_name(row),
+                        index: o.index,
+                    })
+                }
+                Some(_) => {}
+                None => {
+                    entry.1.insert(o.index, o.clone());
+                }
+            }
+        }
+    }
+    rows.into_values()
+        .map(|(row, outcomes)| {
+            let missing: Vec<usize> = (0..row.planned_trials)
+                .filter(|i| !outcomes.contains_key(i))
+                .collect();
+            if !missing.is_empty() {
+                return Err(MergeError::Missing {
+                    row: row_name(&row),
+                    have: outcomes.len(),
+                    planned: row.planned_trials,
+                    missing,
+                });
+            }
+            Ok(ChallengeRow::new(
+                row.condition,
+                row.likeness,
+                row.mode,
+                row.planned_trials,
+                outcomes.into_values().collect(),
+            ))
+        })
+        .collect()
+}
+
+/// The table for people: one line per row.
+pub fn table(rows: &[ChallengeRow]) -> String {
+    let mut s = format!(
+        "{:<20} {:>8} {:<8} {:>6} {:>8} {:>8} {:>6} {:>6} {:>9} {:>9} {:>9}\n",
+        "condition",
+        "likeness",
+        "mode",
+        "trials",
+        "correct",
+        "median s",
+        "p95 s",
+        "wrong",
+        "robot-h",
+        "wrong/r-h",
+        "head away"
+    );
+    let secs = |v: Option<f64>| v.map_or_else(|| "never".to_string(), |x| format!("{x:.1}"));
+    for r in rows {
+        s.push_str(&format!(
+            "{:<20} {:>8} {:<8} {:>6} {:>7.1}% {:>8} {:>6} {:>6} {:>9.2} {:>9.2} {:>8.1}%\n",
+            r.condition.name(),
+            r.likeness.map_or_else(|| "-".to_string(), |l| format!("{l:.2}")),
+            r.mode.name(),
+            r.trials,
+            100.0 * r.correct as f64 / r.trials.max(1) as f64,
+            secs(r.median_s),
+            secs(r.p95_s),
+            r.wrong_signals,
+            r.robot_hours,
+            r.wrong_per_robot_hour,
+            100.0 * r.head_away_share
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(index: usize, time_s: Option<f64>) -> ChallengeOutcome {
+        ChallengeOutcome {
+            index,
+            event: EventKind::LostPose,
+            time_s,
+            wrong_signals: u32::from(index == 3),
+            robot_s: 300.0,
+            head_on_ball_s: 200.0,
+            head_away_s: 20.0,
+            simulated_s: 60.0,
+        }
+    }
+
+    #[test]
+    fn a_shard_takes_every_nth_trial_and_the_shards_together_take_each_once() {
+        let shards: Vec<Shard> = ["1/3", "2/3", "3/3"]
+            .iter()
+            .map(|s| s.parse().expect("shard"))
+            .collect();
+        let mut all: Vec<usize> = shards.iter().flat_map(|s| s.trials(10)).collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..10).collect::<Vec<_>>());
+        assert_eq!(shards[1].trials(10), vec![1, 4, 7]);
+        for bad in ["0/3", "4/3", "1/0", "3", "a/b", ""] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn merging_shards_gives_the_rows_of_the_whole_run_and_refuses_a_missing_or_conflicting_trial() {
+        let whole = vec![ChallengeRow::new(
+            Condition::HeadsOnBall,
+            None,
+            Method::Solo,
+            4,
+            (0..4).map(|i| outcome(i, (i != 2).then_some(i as f64))).collect(),
+        )];
+        let part = |s: Shard| {
+            vec![ChallengeRow::new(
+                Condition::HeadsOnBall,
+                None,
+                Method::Solo,
+                4,
+                whole[0]
+                    .outcomes
+                    .iter()
+                    .filter(|o| s.has(o.index))
+                    .cloned()
+                    .collect(),
+            )]
+        };
+        let (a, b) = (
+            part("1/2".parse().expect("1/2")),
+            part("2/2".parse().expect("2/2")),
+        );
+        assert_ne!(a, whole);
+        assert_eq!(merge(&[b.clone(), a.clone()]), Ok(whole.clone()));
+        assert_eq!(whole[0].wrong_signals, 1);
+        assert!((whole[0].robot_hours - 1200.0 / 3600.0).abs() < 1e-12);
+        assert!(
+            matches!(merge(&[a.clone()]), Err(MergeError::Missing { missing, .. }) if missing == vec![1, 3])
+        );
+        let mut changed = b.clone();
+        changed[0].outcomes[0].time_s = Some(9.0);
+        assert!(matches!(
+            merge(&[a, b, changed]),
+            Err(MergeError::Conflict { index: 1, .. })
+        ));
+    }
+}

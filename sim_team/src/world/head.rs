@@ -1,0 +1,180 @@
+//! Where a robot looks: the set-up's scan, or the ball as an SPL behaviour keeps
+//! it in play, with short look-arounds and the glances its room awareness asks for.
+
+use super::*;
+
+/// NAO head yaw limit, radians (±119.5°).
+pub const HEAD_YAW_LIMIT: f64 = 2.08;
+
+/// How a robot moves its head.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum HeadMode {
+    /// ±1.5 rad every 6 s, slightly down ([`head_scan`]): the look-around of a
+    /// robot in the set-up, and of the paper's tests.
+    #[default]
+    Scan,
+    /// On the ball, as SPL behaviours keep it in play: yawed to the ball's
+    /// bearing, pitched down to it; now and then a short look-around, as often
+    /// as the robot's role lets it ([`BallGaze::for_role`]).
+    OnBall,
+    /// On the ball with these look-arounds whatever the role.
+    OnBallWith(BallGaze),
+}
+
+/// The look-arounds of a ball-tracking head.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallGaze {
+    /// Mean time between look-arounds, seconds (each drawn ±25 % around it);
+    /// infinite: never.
+    pub every_s: f64,
+    /// Length of a look-around, seconds: the head sweeps `sweep_rad` to one side
+    /// of the ball and back.
+    pub look_s: f64,
+    pub sweep_rad: f64,
+}
+
+impl BallGaze {
+    /// A role's gaze: the robot nearest the ball looks around least (every 12 s),
+    /// the goalkeeper every 8 s, the other field players every 6 s; each look
+    /// 1.5 s long, 1.2 rad to a side.
+    pub fn for_role(striker: bool, goalkeeper: bool) -> Self {
+        Self {
+            every_s: if striker {
+                12.0
+            } else if goalkeeper {
+                8.0
+            } else {
+                6.0
+            },
+            look_s: 1.5,
+            sweep_rad: 1.2,
+        }
+    }
+}
+
+/// A glance the robot's behaviour makes for its room awareness: the head to
+/// these angles until `until` (simulated time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Glance {
+    pub yaw: f64,
+    pub pitch: f64,
+    pub until: f64,
+}
+
+/// The state of a ball-tracking head.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GazeState {
+    /// When the next look-around starts, seconds; `None`: not drawn yet.
+    pub(super) next_look: Option<f64>,
+    /// The look-around under way: its start and side (±1).
+    pub(super) looking: Option<(f64, f64)>,
+    /// A glance under way.
+    pub(super) glance: Option<Glance>,
+    /// Simulated seconds the head spent away from the ball (look-arounds and
+    /// glances), and of those in glances.
+    pub away_s: f64,
+    pub glance_s: f64,
+    /// Simulated seconds with the head on the ball (not [`HeadMode::Scan`]).
+    pub on_ball_mode_s: f64,
+}
+
+/// The head pitch that looks at a ball `d` metres away (down is positive).
+pub fn pitch_to(d: f64) -> f64 {
+    0.45f64.atan2(d.max(0.1)).clamp(0.05, 0.5)
+}
+
+impl SimRobot {
+    /// Moves the head for the tick at `t` (`dt` long): where it points now; the
+    /// ball relative to the robot (truth: its ball model is good enough for
+    /// the head). Scan mode draws no random number.
+    pub(super) fn move_head(
+        &mut self,
+        t: f64,
+        dt: f64,
+        ball_rel: Point2<robot_agent::frames::Robot>,
+        striker: bool,
+    ) -> HeadAngles {
+        let BallGaze {
+            every_s,
+            look_s,
+            sweep_rad,
+        } = match self.head_mode {
+            HeadMode::Scan => return head_scan(t + self.head_phase),
+            HeadMode::OnBall => {
+                BallGaze::for_role(striker, matches!(self.plan, Plan::Play { goalkeeper: true, .. }))
+            }
+            HeadMode::OnBallWith(gaze) => gaze,
+        };
+        self.gaze.on_ball_mode_s += dt;
+        let draw = |rng: &mut ChaCha8Rng| {
+            if every_s.is_finite() {
+                Some(t + every_s * rng.random_range(0.75..1.25))
+            } else {
+                None
+            }
+        };
+        if self.gaze.next_look.is_none() && every_s.is_finite() {
+            self.gaze.next_look = draw(&mut self.rng);
+        }
+        let bearing = ball_rel
+            .y
+            .atan2(ball_rel.x)
+            .clamp(-HEAD_YAW_LIMIT, HEAD_YAW_LIMIT);
+        let on_ball = HeadAngles {
+            yaw: bearing,
+            pitch: pitch_to(ball_rel.norm()),
+        };
+        if let Some(g) = self.gaze.glance {
+            if t < g.until {
+                self.gaze.away_s += dt;
+                self.gaze.glance_s += dt;
+                return HeadAngles {
+                    yaw: g.yaw.clamp(-HEAD_YAW_LIMIT, HEAD_YAW_LIMIT),
+                    pitch: g.pitch,
+                };
+            }
+            self.gaze.glance = None;
+        }
+        if self.gaze.looking.is_none() && self.gaze.next_look.is_some_and(|n| t >= n) {
+            let side = if bearing > 0.0 { -1.0 } else { 1.0 };
+            self.gaze.looking = Some((t, side));
+        }
+        if let Some((from, side)) = self.gaze.looking {
+            let phase = (t - from) / look_s;
+            if phase < 1.0 {
+                self.gaze.away_s += dt;
+                let tri = 1.0 - (2.0 * phase - 1.0).abs();
+                return HeadAngles {
+                    yaw: (bearing + side * sweep_rad * tri).clamp(-HEAD_YAW_LIMIT, HEAD_YAW_LIMIT),
+                    pitch: on_ball.pitch + (0.12 - on_ball.pitch) * tri,
+                };
+            }
+            self.gaze.looking = None;
+            self.gaze.next_look = draw(&mut self.rng);
+        }
+        on_ball
+    }
+
+    /// Asks the behaviour for a glance: honoured between ball looks (not during
+    /// a look-around, not while another glance lasts).
+    pub fn ask_glance(&mut self, glance: Glance) -> bool {
+        if self.head_mode == HeadMode::Scan || self.gaze.looking.is_some() || self.gaze.glance.is_some() {
+            return false;
+        }
+        self.gaze.glance = Some(glance);
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_head_pitches_further_down_the_nearer_the_ball_within_the_naos_range() {
+        assert!(pitch_to(0.8) > pitch_to(2.0));
+        assert!(pitch_to(2.0) > pitch_to(6.0));
+        assert_eq!(pitch_to(0.0), 0.5);
+        assert_eq!(pitch_to(100.0), 0.05);
+    }
+}
