@@ -123,6 +123,25 @@ pub struct ControllerParams {
     /// mirror a robot, seconds; at most `hold_s` turns it off (the paper has no
     /// such rule).
     pub confirmed_hold_s: f64,
+    /// A flip on the room's own lead needs the frames of its hold to contradict
+    /// the pose: the geometric mean of their frame margins (how much better a
+    /// frame matches the model at the current pose than at the mirrored one)
+    /// at most `1 / flip_min_contradiction`, over at least
+    /// `flip_min_scored_frames` frames the model scores at both poses (new
+    /// ground at the current pose does not count). A
+    /// hall whose two ends look alike leads the view-direction filter one way
+    /// or the other by chance; its frames match both poses alike, and then
+    /// the robot does nothing. 0 turns it off (the paper has no such rule).
+    pub flip_min_contradiction: f64,
+    /// See `flip_min_contradiction`.
+    pub flip_min_scored_frames: u32,
+    /// A frame's margin counts towards `flip_min_contradiction` only where the
+    /// model tells the mirror apart: its own distance between the tiles in view
+    /// and their mirror images at least this many times the frame's distance to
+    /// its tiles at the current pose. In a hall whose ends look alike a frame
+    /// matches the better-learned end better, whichever it is. 0: every scored
+    /// frame counts.
+    pub flip_min_mirror_contrast: f64,
 }
 
 impl Default for ControllerParams {
@@ -142,6 +161,9 @@ impl Default for ControllerParams {
             max_command_heading_spread_rad: 0.35,
             team_flip_support: 0.8,
             confirmed_hold_s: 3.0,
+            flip_min_contradiction: 1.25,
+            flip_min_scored_frames: 3,
+            flip_min_mirror_contrast: 2.0,
         }
     }
 }
@@ -169,6 +191,8 @@ impl ControllerParams {
             ("max_train_spread_m", self.max_train_spread_m),
             ("post_fall_pause_s", self.post_fall_pause_s),
             ("train_min_frame_margin", self.train_min_frame_margin),
+            ("flip_min_contradiction", self.flip_min_contradiction),
+            ("flip_min_mirror_contrast", self.flip_min_mirror_contrast),
             (
                 "max_command_heading_spread_rad",
                 self.max_command_heading_spread_rad,
@@ -208,6 +232,9 @@ pub struct BehaviourController {
     /// The room confirmed the current pose since the last event that can mirror
     /// a robot (see [`ControllerParams::confirmed_hold_s`]).
     confirmed: bool,
+    /// Over the frames of the mirrored pose's lead so far: the sum of the
+    /// logarithms of their frame margins, and how many were scored.
+    contradiction: (f64, u32),
 }
 
 impl BehaviourController {
@@ -222,6 +249,7 @@ impl BehaviourController {
             suspended_at: None,
             confirm_since: None,
             confirmed: false,
+            contradiction: (0.0, 0),
         }
     }
 
@@ -262,12 +290,28 @@ impl BehaviourController {
         self.forget_confirmation();
     }
 
-    /// One cycle at time `now` (seconds).
+    /// One cycle at time `now` (seconds), every scored frame's margin telling
+    /// the mirror apart.
     pub fn update(
         &mut self,
         now: f64,
         conf: Confidences,
         frame: FrameMargin,
+        state: &RobotState,
+    ) -> Decision {
+        self.update_with_contrast(now, conf, frame, None, state)
+    }
+
+    /// [`Self::update`] with the frame's mirror contrast: the model's own
+    /// distance between the tiles in view and their mirror images over the
+    /// frame's distance to its tiles at the current pose (`None`: not known,
+    /// the margin counts).
+    pub fn update_with_contrast(
+        &mut self,
+        now: f64,
+        conf: Confidences,
+        frame: FrameMargin,
+        contrast: Option<f64>,
         state: &RobotState,
     ) -> Decision {
         if state.fallen || state.penalised || state.localization_reset {
@@ -323,6 +367,22 @@ impl BehaviourController {
         } else {
             None
         };
+        if self.flip_since == Some(now) {
+            self.contradiction = (0.0, 0);
+        }
+        // A frame the model cannot score at the current pose (new ground: a
+        // margin of 0) says nothing of how alike the hall's ends are.
+        let tells_apart = contrast.is_none_or(|c| c >= p.flip_min_mirror_contrast);
+        if let (Some(_), Some(m), true) = (self.flip_since, frame.filter(|m| *m > 0.0), tells_apart) {
+            self.contradiction.0 += m.clamp(1e-3, 1e3).ln();
+            self.contradiction.1 += 1;
+        }
+        // The frames of the hold contradict the pose (or the gate is off).
+        let contradicted = p.flip_min_contradiction <= 0.0 || {
+            let (sum, n) = self.contradiction;
+            n >= p.flip_min_scored_frames.max(1)
+                && sum / f64::from(n) <= -p.flip_min_contradiction.max(1e-9).ln()
+        };
         self.purge_since = if current_leads {
             self.purge_since.or(Some(now))
         } else {
@@ -330,7 +390,8 @@ impl BehaviourController {
         };
         let mut command = None;
         if now >= self.cooldown_until {
-            if self.flip_since.is_some_and(|t| now - t >= flip_hold_s) {
+            if self.flip_since.is_some_and(|t| now - t >= flip_hold_s) && (contradicted || team_says_mirrored)
+            {
                 command = Some(Command::FlipPose);
             } else if self.purge_since.is_some_and(|t| now - t >= p.hold_s) {
                 command = Some(Command::PurgeReflection);

@@ -159,6 +159,34 @@ pub fn shift_distances(
     }
 }
 
+/// The model's own distance between the tiles of `percepts` and their mirror
+/// images `half_turn` columns away: the mean, over the percepts whose both
+/// tiles the model knows, of the distance from one tile's mean histogram to
+/// the other tile; `None` when fewer than `min_known_share` of the percepts
+/// have both. Near a frame's own distance to its tiles in a hall whose two
+/// ends look alike, far above it where they differ.
+pub fn mirror_distance(
+    params: &MatchParams,
+    n_cap: f32,
+    model: &BackgroundModel,
+    percepts: &[Percept],
+    half_turn: i32,
+) -> Option<f32> {
+    let geometry = model.geometry();
+    let need = (params.min_known_share * percepts.len() as f32).max(1.0);
+    let mut sum = 0.0;
+    let mut known = 0usize;
+    for p in percepts {
+        let here = model.tile(p.tile);
+        let there = model.tile(geometry.shifted(p.tile, half_turn));
+        if here.count > 0 && there.count > 0 {
+            sum += tile_distance(params, n_cap, &here.mean, there);
+            known += 1;
+        }
+    }
+    (known as f32 >= need).then(|| sum / known as f32)
+}
+
 /// The smallest `D(s)` for shifts within `window` columns of `centre`.
 pub fn best_in_window(distances: &[Option<f32>], centre: i32, window: i32) -> Option<(i32, f32)> {
     let c = distances.len() as i32;

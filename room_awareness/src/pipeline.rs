@@ -12,7 +12,7 @@ use crate::controller::{BehaviourController, Command, RobotState};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
 use crate::histogram::{HistogramExtractor, PixelRect};
-use crate::matching::{best_in_window, shift_distances};
+use crate::matching::{best_in_window, mirror_distance, shift_distances};
 use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
 use crate::photometric::{CarpetTracker, Correction};
@@ -92,6 +92,11 @@ pub struct FrameOutput {
     /// This frame's distance ratio mirrored / current (see
     /// [`crate::controller::FrameMargin`]).
     pub frame_margin: Option<f64>,
+    /// How differently the model sees the tiles in view and their mirror
+    /// images, against how the frame differs from its tiles at the current
+    /// pose (`None`: the model knows too few of both); near 1 in a hall
+    /// whose ends look alike.
+    pub mirror_contrast: Option<f64>,
     /// The photometric correction applied to this frame.
     pub correction: Correction,
 }
@@ -328,10 +333,28 @@ impl RoomAwareness {
             _ => None,
         };
         out.frame_margin = frame_margin;
+        let contrast = match (
+            mirror_distance(
+                &self.params.matching,
+                self.params.model.n,
+                &self.model,
+                percepts,
+                half_turn,
+            ),
+            self.distances.first().copied().flatten(),
+        ) {
+            (Some(mirror), Some(here)) => Some(f64::from(mirror) / f64::from(here).max(1e-9)),
+            _ => None,
+        };
+        out.mirror_contrast = contrast;
 
-        let decision = self
-            .controller
-            .update(input.time, out.confidences, frame_margin, &input.state);
+        let decision = self.controller.update_with_contrast(
+            input.time,
+            out.confidences,
+            frame_margin,
+            contrast,
+            &input.state,
+        );
         out.command = decision.command;
         if decision.command == Some(Command::FlipPose) {
             self.confidence.swap();
