@@ -445,8 +445,10 @@ mod tests {
     ) -> Vec<(f64, Command)> {
         let mut out = Vec::new();
         let mut t = from;
+        // Frames that say what the confidences say.
+        let frame = Some(if conf.mirrored > conf.current { 0.5 } else { 2.0 });
         while t < to {
-            if let Some(cmd) = c.update(t, conf, None, &state).command {
+            if let Some(cmd) = c.update(t, conf, frame, &state).command {
                 out.push((t, cmd));
             }
             t += 0.1;
@@ -675,6 +677,7 @@ mod tests {
             hold_s: 0.0,
             confirmed_hold_s: 0.0,
             cooldown_s: 0.0,
+            flip_min_contradiction: 0.0,
             ..ControllerParams::default()
         };
         let mut c = BehaviourController::new(&params);
@@ -689,5 +692,71 @@ mod tests {
         let d = c.update(0.0, even, None, &state);
         assert_eq!(d.command, Some(Command::FlipPose));
         assert!(!d.train, "no learning in the cycle of a command");
+    }
+
+    /// Feeds a lead of the mirrored pose for `seconds` with these frames (margin,
+    /// mirror contrast); the commands.
+    fn lead_with(
+        c: &mut BehaviourController,
+        from: f64,
+        frames: &[(FrameMargin, Option<f64>)],
+    ) -> Vec<Command> {
+        let state = RobotState::default();
+        frames
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (m, contrast))| {
+                c.update_with_contrast(from + 0.1 * k as f64, MIRRORED, *m, *contrast, &state)
+                    .command
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_lead_of_the_mirrored_pose_flips_only_once_enough_frames_match_the_mirrored_pose_better() {
+        // A filter leaning to the mirror with no frame to back it (the head on
+        // the ball, looking at the carpet): nothing.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(lead_with(&mut c, 0.0, &[(None, None); 30]).is_empty());
+        // New ground at the current pose (margin 0) does not count either.
+        assert!(lead_with(&mut c, 3.0, &[(Some(0.0), None); 30]).is_empty());
+        // Two frames backing it are not enough, the third is.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let mut frames = vec![(None, None); 10];
+        frames.extend([(Some(0.5), Some(10.0)); 2]);
+        assert!(lead_with(&mut c, 0.0, &frames).is_empty());
+        assert_eq!(
+            lead_with(&mut c, 1.2, &[(Some(0.5), Some(10.0))]),
+            vec![Command::FlipPose]
+        );
+        // Frames that match both poses alike do not back it.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(lead_with(&mut c, 0.0, &[(Some(0.95), Some(10.0)); 30]).is_empty());
+    }
+
+    #[test]
+    fn in_a_hall_whose_ends_look_alike_frames_that_favour_the_mirror_do_not_flip() {
+        // The model's two ends differ less than a frame from its own tiles:
+        // whichever end is better learned wins a frame, the mirror says nothing.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(lead_with(&mut c, 0.0, &[(Some(0.3), Some(1.2)); 30]).is_empty());
+        // Where the model tells the ends apart the same frames flip.
+        assert_eq!(
+            lead_with(&mut c, 3.0, &[(Some(0.3), Some(8.0)); 30]),
+            vec![Command::FlipPose]
+        );
+        // The team's word does not need the frames.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let state = RobotState {
+            team_mirrored_support: 1.0,
+            ..RobotState::default()
+        };
+        let flipped = (0..10)
+            .filter_map(|k| {
+                c.update_with_contrast(0.1 * f64::from(k), MIRRORED, None, Some(1.0), &state)
+                    .command
+            })
+            .collect::<Vec<_>>();
+        assert_eq!(flipped, vec![Command::FlipPose]);
     }
 }

@@ -329,4 +329,34 @@ mod tests {
         assert!(best < 1e-3);
         assert_eq!(best_in_window(&d, 0, 1).map(|(s, _)| s.abs() <= 1), Some(true));
     }
+
+    #[test]
+    fn the_mirror_distance_is_zero_in_a_hall_whose_ends_are_alike_and_large_where_they_differ() {
+        let g = TileParams::default();
+        let half = i32::from(g.columns / 2);
+        let tile = |column: u16, bin: usize| Percept {
+            tile: column,
+            histogram: one_hot(bin),
+            pixels: 500,
+            view_angle: 0.0,
+        };
+        let in_view: Vec<Percept> = (0..3).map(|c| tile(c, 1)).collect();
+        let mirror = |bin: usize| -> Vec<Percept> { (0..3).map(|c| tile(g.shifted(c, half), bin)).collect() };
+        let p = MatchParams::default();
+        let mut alike = BackgroundModel::new(&g);
+        alike.update(&in_view, &ModelParams::default());
+        assert_eq!(
+            mirror_distance(&p, 50.0, &alike, &in_view, half),
+            None,
+            "the mirror images unknown"
+        );
+        alike.update(&mirror(1), &ModelParams::default());
+        let mut unlike = BackgroundModel::new(&g);
+        unlike.update(&in_view, &ModelParams::default());
+        unlike.update(&mirror(7), &ModelParams::default());
+        let same = mirror_distance(&p, 50.0, &alike, &in_view, half).unwrap();
+        let other = mirror_distance(&p, 50.0, &unlike, &in_view, half).unwrap();
+        assert!(same < 1e-6, "{same}");
+        assert!(other > 1.0, "{other}");
+    }
 }

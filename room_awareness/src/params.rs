@@ -278,6 +278,7 @@ mod tests {
         assert!(c.max_command_heading_spread_rad > 7.5);
         assert!(c.purge_min_reflection_share <= 0.01);
         assert!(c.confirmed_hold_s <= c.hold_s);
+        assert_eq!((c.flip_min_contradiction, c.flip_min_mirror_contrast), (0.0, 0.0));
         // Where the paper is silent, this project's values.
         assert_eq!(
             (paper.tiles, paper.histogram, paper.camera),
