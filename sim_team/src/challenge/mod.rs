@@ -133,6 +133,9 @@ pub struct ChallengeSettings {
     pub crowd_per_metre: f64,
     /// Falls per minute of the robots other than the one under test.
     pub falls_per_minute: f64,
+    /// Every trial's event; `None`: falls, lost poses and substitutes in turn
+    /// (each with every robot under test), condition 2 its own.
+    pub event: Option<EventKind>,
     pub world: WorldParams,
 }
 
@@ -158,6 +161,7 @@ impl Default for ChallengeSettings {
             },
             crowd_per_metre: 2.5,
             falls_per_minute: 0.5,
+            event: None,
             world: WorldParams {
                 disturbances: crate::world::Disturbances::COMPETITION,
                 ..WorldParams::default()

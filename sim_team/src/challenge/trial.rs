@@ -22,9 +22,12 @@ fn subject(index: usize) -> usize {
     1 + index % 4
 }
 
-/// The event of trial `index` in `condition`: falls, lost poses and
-/// substitutes in turn (each with every subject), or condition 2's.
-fn event_of(condition: Condition, index: usize) -> EventKind {
+/// The event of trial `index` in `condition`: the settings', or falls, lost
+/// poses and substitutes in turn (each with every subject), or condition 2's.
+fn event_of(condition: Condition, settings: &ChallengeSettings, index: usize) -> EventKind {
+    if let Some(e) = settings.event {
+        return e;
+    }
     if condition == Condition::LearnedInPlay {
         return EventKind::PlacedFar;
     }
@@ -93,7 +96,7 @@ pub fn run_trial(
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed ^ 0x0C4A_11E6);
     let hall = hall(condition, likeness, settings, venue, index);
     let subject = subject(index);
-    let event = event_of(condition, index);
+    let event = event_of(condition, settings, index);
     let awareness = mode.awareness()?;
     let mut setups = Vec::new();
     for team in 0..2u8 {

@@ -102,3 +102,76 @@ fn a_configuration_layer_for_the_simulated_robots_with_an_unknown_field_is_refus
     }
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn challenge_shards_merged_by_merge_results_give_the_table_of_the_single_run() {
+    let args = [
+        "challenge",
+        "--condition",
+        "heads-on-ball",
+        "--mode",
+        "sl-only",
+        "--trials",
+        "3",
+        "--limit-s",
+        "5",
+        "--json",
+    ];
+    let run = |extra: &[&str]| {
+        let out = sim_team(&[&args[..], extra].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        out.stdout
+    };
+    let whole = run(&[]);
+    let dir = std::env::temp_dir().join(format!("sim_team_shards_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a temporary folder");
+    let mut files = Vec::new();
+    for shard in ["1/2", "2/2"] {
+        let path = dir.join(format!("part{}.json", &shard[..1]));
+        std::fs::write(&path, run(&["--shard", shard])).expect("a part");
+        files.push(path.display().to_string());
+    }
+    let rows: serde_json::Value = serde_json::from_slice(&whole).expect("JSON");
+    let row = &rows[0];
+    assert_eq!(
+        (row["condition"].as_str(), row["mode"].as_str()),
+        (Some("heads-on-ball"), Some("sl-only"))
+    );
+    assert_eq!(row["trials"], 3);
+    assert!(row["robot_hours"].as_f64().is_some_and(|h| h > 0.0), "{row}");
+    let part: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&files[1]).expect("part 2")).expect("JSON");
+    assert_eq!(part[0]["trials"], 1, "shard 2/2 of 3 trials has trial 1 alone");
+
+    let merged = sim_team(&["merge-results", &files[0], &files[1]]);
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    let merged: serde_json::Value = serde_json::from_slice(&merged.stdout).expect("JSON");
+    assert_eq!(merged, rows, "the shards merged are the single run");
+
+    let one = sim_team(&["merge-results", &files[0]]);
+    assert!(!one.status.success());
+    let err = String::from_utf8_lossy(&one.stderr);
+    assert!(err.contains("missing [1]"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn challenge_refuses_a_shard_beyond_its_count_and_merge_results_names_a_file_that_is_not_its_json() {
+    let out = sim_team(&["challenge", "--shard", "3/2"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected I/N"));
+    let path = std::env::temp_dir().join(format!("sim_team_not_rows_{}.json", std::process::id()));
+    std::fs::write(&path, "{\"rows\": 1}").expect("a file");
+    let out = sim_team(&["merge-results", &path.display().to_string()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&path.display().to_string()) && err.contains("sim_team challenge --json"),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(&path);
+}
