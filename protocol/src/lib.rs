@@ -303,6 +303,18 @@ pub struct FrameResult {
     pub confidence_mirrored: f32,
     pub command: Option<CommandKind>,
     pub trained: bool,
+    /// A glance the robot's behaviour is asked for (active gaze), if any.
+    pub look_at: Option<LookAtRequest>,
+}
+
+/// A glance the room awareness asks the robot's behaviour for, between its
+/// looks at the ball: the head to these joint angles (radians; yaw left
+/// positive, pitch down positive) for `hold_s` seconds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LookAtRequest {
+    pub yaw: f32,
+    pub pitch: f32,
+    pub hold_s: f32,
 }
 
 /// The status and ball in the SPL message budget: pose in centimetres and
@@ -570,7 +582,17 @@ pub fn validate(body: &Body) -> Result<(), ProtocolError> {
         }
         Body::FrameResult(r) => {
             check_unit(r.confidence_current, "confidence")?;
-            check_unit(r.confidence_mirrored, "confidence")
+            check_unit(r.confidence_mirrored, "confidence")?;
+            match r.look_at {
+                Some(l)
+                    if !(finite_in(l.yaw, -2.1, 2.1)
+                        && finite_in(l.pitch, -0.7, 0.7)
+                        && finite_in(l.hold_s, 0.0, 10.0)) =>
+                {
+                    Err(invalid("look_at"))
+                }
+                _ => Ok(()),
+            }
         }
         Body::Compact(_) => Ok(()),
     }
@@ -747,6 +769,11 @@ mod tests {
                 confidence_mirrored: 0.5,
                 command: None,
                 trained: true,
+                look_at: Some(LookAtRequest {
+                    yaw: 1.2,
+                    pitch: 0.05,
+                    hold_s: 0.6,
+                }),
             }),
             Body::Compact(CompactStatus::new(&status(), Some(&ball()))),
         ]

@@ -873,6 +873,11 @@ impl Agent {
             confidence_mirrored: out.confidences.mirrored.clamp(0.0, 1.0) as f32,
             command: out.command.map(CommandKind::from),
             trained: out.trained,
+            look_at: out.look_at.map(|l| protocol::LookAtRequest {
+                yaw: l.yaw as f32,
+                pitch: l.pitch as f32,
+                hold_s: l.hold_s as f32,
+            }),
         };
         self.last_input = Some(msg);
         Some(result)

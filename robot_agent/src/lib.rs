@@ -26,7 +26,7 @@ pub mod pictures;
 pub mod record;
 
 pub use room_awareness::{
-    camera, confidence, controller, filter, frames, histogram, matching, model, params, photometric,
+    camera, confidence, controller, filter, frames, gaze, histogram, matching, model, params, photometric,
     pipeline, tiles, yuyv,
 };
 pub use room_awareness::{

@@ -127,8 +127,7 @@ pub struct ControllerParams {
     /// the pose: the geometric mean of their frame margins (how much better a
     /// frame matches the model at the current pose than at the mirrored one)
     /// at most `1 / flip_min_contradiction`, over at least
-    /// `flip_min_scored_frames` frames the model scores at both poses (new
-    /// ground at the current pose does not count). A
+    /// `flip_min_scored_frames` scored frames. A
     /// hall whose two ends look alike leads the view-direction filter one way
     /// or the other by chance; its frames match both poses alike, and then
     /// the robot does nothing. 0 turns it off (the paper has no such rule).
@@ -138,9 +137,12 @@ pub struct ControllerParams {
     /// A frame's margin counts towards `flip_min_contradiction` only where the
     /// model tells the mirror apart: its own distance between the tiles in view
     /// and their mirror images at least this many times the frame's distance to
-    /// its tiles at the current pose. In a hall whose ends look alike a frame
-    /// matches the better-learned end better, whichever it is. 0: every scored
-    /// frame counts.
+    /// its tiles at the current pose (for a frame on ground the model does not
+    /// know at the current pose: between all tiles it knows at both, against
+    /// the frame's distance at the mirrored pose). In a hall whose ends look
+    /// alike a frame matches the better-learned end better, whichever it is,
+    /// and new ground matches the end it resembles. 0: every scored frame
+    /// counts.
     pub flip_min_mirror_contrast: f64,
 }
 
@@ -370,10 +372,8 @@ impl BehaviourController {
         if self.flip_since == Some(now) {
             self.contradiction = (0.0, 0);
         }
-        // A frame the model cannot score at the current pose (new ground: a
-        // margin of 0) says nothing of how alike the hall's ends are.
         let tells_apart = contrast.is_none_or(|c| c >= p.flip_min_mirror_contrast);
-        if let (Some(_), Some(m), true) = (self.flip_since, frame.filter(|m| *m > 0.0), tells_apart) {
+        if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
             self.contradiction.0 += m.clamp(1e-3, 1e3).ln();
             self.contradiction.1 += 1;
         }
@@ -718,8 +718,9 @@ mod tests {
         // the ball, looking at the carpet): nothing.
         let mut c = BehaviourController::new(&ControllerParams::default());
         assert!(lead_with(&mut c, 0.0, &[(None, None); 30]).is_empty());
-        // New ground at the current pose (margin 0) does not count either.
-        assert!(lead_with(&mut c, 3.0, &[(Some(0.0), None); 30]).is_empty());
+        // New ground at the current pose (margin 0) in a hall the model found
+        // alike at both ends does not count either.
+        assert!(lead_with(&mut c, 3.0, &[(Some(0.0), Some(1.0)); 30]).is_empty());
         // Two frames backing it are not enough, the third is.
         let mut c = BehaviourController::new(&ControllerParams::default());
         let mut frames = vec![(None, None); 10];

@@ -22,6 +22,7 @@ pub mod confidence;
 pub mod controller;
 pub mod filter;
 pub mod frames;
+pub mod gaze;
 pub mod histogram;
 pub mod matching;
 pub mod model;

@@ -187,6 +187,19 @@ pub fn mirror_distance(
     (known as f32 >= need).then(|| sum / known as f32)
 }
 
+/// How many tiles the model knows together with their mirror images
+/// `half_turn` columns away (each pair counted from both of its tiles).
+pub fn mirror_pairs(model: &BackgroundModel, half_turn: i32) -> usize {
+    let geometry = model.geometry();
+    (0..geometry.count() as u16)
+        .filter(|&id| model.tile(id).count > 0 && model.tile(geometry.shifted(id, half_turn)).count > 0)
+        .count()
+}
+
+/// Tiles known together with their mirror images from which a model is taken
+/// to know both ends of the hall.
+pub const MIN_MIRROR_PAIRS: usize = 6;
+
 /// The smallest `D(s)` for shifts within `window` columns of `centre`.
 pub fn best_in_window(distances: &[Option<f32>], centre: i32, window: i32) -> Option<(i32, f32)> {
     let c = distances.len() as i32;

@@ -12,6 +12,7 @@ use crate::camera::CameraParams;
 use crate::confidence::ConfidenceParams;
 use crate::controller::ControllerParams;
 use crate::filter::FilterParams;
+use crate::gaze::GazeParams;
 use crate::histogram::HistogramParams;
 use crate::matching::MatchParams;
 use crate::model::ModelParams;
@@ -65,6 +66,7 @@ pub struct RoomAwarenessParams {
     pub filter: FilterParams,
     pub confidence: ConfidenceParams,
     pub controller: ControllerParams,
+    pub gaze: GazeParams,
 }
 
 impl RoomAwarenessParams {
@@ -193,7 +195,8 @@ impl RoomAwarenessParams {
         self.matching.validate()?;
         self.filter.validate()?;
         self.confidence.validate()?;
-        self.controller.validate()
+        self.controller.validate()?;
+        self.gaze.validate()
     }
 
     /// The effective configuration as TOML.

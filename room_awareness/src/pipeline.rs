@@ -11,8 +11,9 @@ use crate::confidence::{ConfidenceTracker, Confidences};
 use crate::controller::{BehaviourController, Command, RobotState};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
+use crate::gaze::{GazePlanner, LookAt};
 use crate::histogram::{HistogramExtractor, PixelRect};
-use crate::matching::{best_in_window, mirror_distance, shift_distances};
+use crate::matching::{best_in_window, mirror_distance, mirror_pairs, shift_distances, MIN_MIRROR_PAIRS};
 use crate::model::BackgroundModel;
 use crate::params::RoomAwarenessParams;
 use crate::photometric::{CarpetTracker, Correction};
@@ -99,6 +100,8 @@ pub struct FrameOutput {
     pub mirror_contrast: Option<f64>,
     /// The photometric correction applied to this frame.
     pub correction: Correction,
+    /// A glance the robot's behaviour is asked for (active gaze), if any.
+    pub look_at: Option<LookAt>,
 }
 
 /// The room-awareness module of one robot.
@@ -114,6 +117,7 @@ pub struct RoomAwareness {
     filter: ViewDirectionFilter,
     confidence: ConfidenceTracker,
     controller: BehaviourController,
+    gaze: GazePlanner,
     distances: Vec<Option<f32>>,
     last_head_yaw: Option<f64>,
     /// Time of the last frame, seconds.
@@ -139,6 +143,7 @@ impl RoomAwareness {
             filter: ViewDirectionFilter::new(&params.filter),
             confidence: ConfidenceTracker::new(&params.confidence),
             controller: BehaviourController::new(&params.controller),
+            gaze: GazePlanner::new(&params.gaze, params.tiles.columns),
             distances: Vec::with_capacity(usize::from(params.tiles.columns)),
             last_head_yaw: None,
             last_time: None,
@@ -333,18 +338,24 @@ impl RoomAwareness {
             _ => None,
         };
         out.frame_margin = frame_margin;
+        let (matching, n_cap) = (&self.params.matching, self.params.model.n);
         let contrast = match (
-            mirror_distance(
-                &self.params.matching,
-                self.params.model.n,
-                &self.model,
-                percepts,
-                half_turn,
-            ),
             self.distances.first().copied().flatten(),
+            self.distances
+                .get(usize::from(self.params.tiles.columns / 2))
+                .copied()
+                .flatten(),
         ) {
-            (Some(mirror), Some(here)) => Some(f64::from(mirror) / f64::from(here).max(1e-9)),
-            _ => None,
+            // The tiles in view against their mirror images, over the frame's
+            // distance to them.
+            (Some(here), _) => mirror_distance(matching, n_cap, &self.model, percepts, half_turn)
+                .map(|mirror| f64::from(mirror) / f64::from(here).max(1e-9)),
+            // New ground at the current pose matches the end it resembles:
+            // once the model knows both ends of the hall it says nothing of the
+            // mirror (a contrast of 0); a model of one end cannot tell how alike
+            // they are and goes by the frame (the paper's way).
+            (None, Some(_)) => (mirror_pairs(&self.model, half_turn) >= MIN_MIRROR_PAIRS).then_some(0.0),
+            (None, None) => None,
         };
         out.mirror_contrast = contrast;
 
@@ -356,6 +367,22 @@ impl RoomAwareness {
             &input.state,
         );
         out.command = decision.command;
+        let c = &self.params.controller;
+        let decided = out.confidences.current >= c.purge_confidence
+            && out.confidences.current - out.confidences.mirrored >= c.min_lead;
+        let decisive =
+            frame_margin.is_some_and(|m| m > 0.0) && contrast.is_none_or(|k| k >= c.flip_min_mirror_contrast);
+        out.look_at = self.gaze.update(
+            input.time,
+            percepts,
+            decisive,
+            decided,
+            !input.state.penalised,
+            &input.pose,
+            &self.model,
+            &self.params.matching,
+            self.params.model.n,
+        );
         if decision.command == Some(Command::FlipPose) {
             self.confidence.swap();
             self.flip_sent_at = Some(input.time);

@@ -200,6 +200,16 @@ typedef struct RaResult {
    * Whether this frame was learned into the model.
    */
   bool trained;
+  /**
+   * Active gaze: whether the robot's behaviour is asked for a glance, and
+   * where: head yaw and pitch (radians; yaw left positive, pitch down
+   * positive) held for `look_at_hold_s` seconds, between its looks at the
+   * ball. Zero when there is none.
+   */
+  bool has_look_at;
+  double look_at_yaw;
+  double look_at_pitch;
+  double look_at_hold_s;
 } RaResult;
 
 #ifdef __cplusplus

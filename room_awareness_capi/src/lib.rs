@@ -322,6 +322,14 @@ pub struct RaResult {
     pub command: RaCommand,
     /// Whether this frame was learned into the model.
     pub trained: bool,
+    /// Active gaze: whether the robot's behaviour is asked for a glance, and
+    /// where: head yaw and pitch (radians; yaw left positive, pitch down
+    /// positive) held for `look_at_hold_s` seconds, between its looks at the
+    /// ball. Zero when there is none.
+    pub has_look_at: bool,
+    pub look_at_yaw: f64,
+    pub look_at_pitch: f64,
+    pub look_at_hold_s: f64,
 }
 
 /// One robot's room awareness (opaque to C).
@@ -494,6 +502,10 @@ pub unsafe extern "C" fn ra_process(
                 Some(Command::ResetOrientation) => RaCommand::ResetOrientation,
             },
             trained: out.trained,
+            has_look_at: out.look_at.is_some(),
+            look_at_yaw: out.look_at.map_or(0.0, |l| l.yaw),
+            look_at_pitch: out.look_at.map_or(0.0, |l| l.pitch),
+            look_at_hold_s: out.look_at.map_or(0.0, |l| l.hold_s),
         };
         // SAFETY: writable per the contract.
         unsafe { *result = r };

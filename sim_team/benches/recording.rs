@@ -154,14 +154,7 @@ fn main() -> anyhow::Result<()> {
                         c.time += start.elapsed();
                     }
                 }
-                answers.push(RemoteAnswer {
-                    robot: f.robot,
-                    command: result.command.map(robot_agent::Command::from),
-                    confidences: [
-                        f64::from(result.confidence_current),
-                        f64::from(result.confidence_mirrored),
-                    ],
-                });
+                answers.push(RemoteAnswer::from_result(f.robot, &result));
             }
             frames += 1;
         }

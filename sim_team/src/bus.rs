@@ -487,11 +487,7 @@ impl InMemoryTeam {
                     Effect::Publish {
                         topic: RobotTopic::Output,
                         body: Body::FrameResult(r),
-                    } => answers.push(RemoteAnswer {
-                        robot,
-                        command: r.command.map(robot_agent::Command::from),
-                        confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
-                    }),
+                    } => answers.push(RemoteAnswer::from_result(robot, &r)),
                     Effect::Publish { topic, body } => {
                         let key = keys::robot(team, player, topic);
                         let member = self.member(team, player)?;

@@ -26,6 +26,14 @@ struct Cli {
     command: Cmd,
 }
 
+/// Which rows of active gaze `challenge` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum GazeRows {
+    Off,
+    On,
+    Both,
+}
+
 /// Disturbance presets.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum DisturbanceLevel {
@@ -388,6 +396,11 @@ enum Cmd {
         /// merge into the whole run (`sim_team merge-results`).
         #[arg(long, value_name = "I/N")]
         shard: Option<sim_team::challenge::Shard>,
+        /// Active gaze (the paper's open issue): `on`, the robots' behaviour
+        /// honours the glances their room awareness asks for between its looks
+        /// at the ball; `off`, it ignores them; `both`, a row of each.
+        #[arg(long, value_enum, default_value_t = GazeRows::Off)]
+        gaze: GazeRows,
         /// Print the rows as JSON on stdout (the table goes to stderr).
         #[arg(long)]
         json: bool,
@@ -940,6 +953,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             trials,
             likeness,
             shard,
+            gaze,
             json,
             jobs,
             seed,
@@ -992,20 +1006,31 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 } else {
                     vec![None]
                 };
+                let gazes: &[bool] = match gaze {
+                    GazeRows::Off => &[false],
+                    GazeRows::On => &[true],
+                    GazeRows::Both => &[false, true],
+                };
                 for &l in &likenesses {
                     for &m in &modes {
-                        let what = match l {
-                            Some(l) => format!("{} {l} {}", c.name(), m.name()),
-                            None => format!("{} {}", c.name(), m.name()),
-                        };
-                        let bar = progress_bar(indices.len() as u64, &what);
-                        let on_done = |_: usize| bar.inc(1);
-                        let trial = |k: usize| {
-                            challenge::run_trial(c, l, m, &settings, venue.as_ref(), &options, indices[k])
-                        };
-                        let outcomes = run_trials(indices.len(), jobs, &trial, &on_done)?;
-                        bar.finish_and_clear();
-                        rows.push(ChallengeRow::new(c, l, m, trials, outcomes));
+                        for &g in gazes {
+                            let what = match l {
+                                Some(l) => format!("{} {l} {}", c.name(), m.name()),
+                                None => format!("{} {}", c.name(), m.name()),
+                            };
+                            let bar = progress_bar(indices.len() as u64, &what);
+                            let on_done = |_: usize| bar.inc(1);
+                            let settings = ChallengeSettings {
+                                active_gaze: g,
+                                ..settings.clone()
+                            };
+                            let trial = |k: usize| {
+                                challenge::run_trial(c, l, m, &settings, venue.as_ref(), &options, indices[k])
+                            };
+                            let outcomes = run_trials(indices.len(), jobs, &trial, &on_done)?;
+                            bar.finish_and_clear();
+                            rows.push(ChallengeRow::new(c, l, (m, g), trials, outcomes));
+                        }
                     }
                 }
             }

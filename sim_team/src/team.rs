@@ -35,7 +35,7 @@ use protocol::keys::{self, RobotTopic};
 use protocol::net::{free_loopback_port, Login, Mode, NetworkArgs, RouterAccess};
 use protocol::{BallObservation, Body, Envelope, FrameInputMsg, Pose, Rect};
 use robot_agent::node::{run as run_agent, AgentConfig, AgentCounters};
-use robot_agent::{Command, RoomAwarenessParams};
+use robot_agent::RoomAwarenessParams;
 use team_server::node::{run as run_server, Counters, ServerConfig};
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
@@ -743,11 +743,7 @@ impl ZenohTeam {
                         ..
                     }) if r.tick == tick => {
                         waiting.remove(&(team, player));
-                        answers.push(RemoteAnswer {
-                            robot,
-                            command: r.command.map(Command::from),
-                            confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
-                        });
+                        answers.push(RemoteAnswer::from_result(robot, &r));
                     }
                     Ok(_) => {}
                     Err(e) => debug!(error = %e, "invalid output"),

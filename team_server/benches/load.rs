@@ -308,6 +308,7 @@ async fn load(
                             confidence_mirrored: 0.05,
                             command: None,
                             trained: true,
+                            look_at: None,
                         };
                         for (topic, body) in [
                             (RobotTopic::Input, Body::FrameInput(frame)),

@@ -146,6 +146,9 @@ pub struct ResultRecord {
     pub view_centre_deg: f64,
     /// Tiles perceived in the frame.
     pub percepts: usize,
+    /// The glance asked for (active gaze); absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub look_at: Option<protocol::LookAtRequest>,
 }
 
 impl ResultRecord {
@@ -156,6 +159,7 @@ impl ResultRecord {
             confidence_mirrored: self.confidence_mirrored,
             command: self.command,
             trained: self.trained,
+            look_at: self.look_at,
         }
     }
 }

@@ -3,7 +3,7 @@
 use serde_json::json;
 
 /// Fields a message may leave out (they are then absent, never null).
-const OPTIONAL_FIELDS: [&str; 2] = ["ball", "command"];
+const OPTIONAL_FIELDS: [&str; 3] = ["ball", "command", "look_at"];
 
 /// A channel's schema as Foxglove's JSON-schema parser takes it: one type per
 /// field (no `["object", "null"]`), every enum typed, the fields every message
@@ -150,7 +150,10 @@ pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
                     "command": {"type": "string", "enum": ["FlipPose", "PurgeReflection", "ResetOrientation"],
                         "description": "absent when there is none"},
                     "trained": {"type": "boolean"}, "view_centre_deg": {"type": "number"},
-                    "percepts": {"type": "integer"}}),
+                    "percepts": {"type": "integer"},
+                    "look_at": {"type": "object", "description": "the glance asked for (active gaze): head yaw and pitch, radians, held hold_s seconds; absent when there is none",
+                        "properties": {"yaw": {"type": "number"}, "pitch": {"type": "number"}, "hold_s": {"type": "number"}},
+                        "required": ["yaw", "pitch", "hold_s"], "additionalProperties": false}}),
             ),
         ),
         (

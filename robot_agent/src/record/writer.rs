@@ -330,6 +330,7 @@ impl Recorder {
             trained: result.trained,
             view_centre_deg: out.view_centre.to_degrees(),
             percepts: out.percepts,
+            look_at: result.look_at,
         };
         self.write(Channel::Result, time_ms, &serde_json::to_vec(&record)?)?;
         if let Some(stamp) = self.annotate.take() {

@@ -133,6 +133,11 @@ pub struct ChallengeSettings {
     pub crowd_per_metre: f64,
     /// Falls per minute of the robots other than the one under test.
     pub falls_per_minute: f64,
+    /// Active gaze: the robots' behaviour honours the glances their room
+    /// awareness asks for, between its looks at the ball (without it, the room
+    /// awareness's requests go unanswered, as on a robot whose behaviour
+    /// ignores them).
+    pub active_gaze: bool,
     /// Every trial's event; `None`: falls, lost poses and substitutes in turn
     /// (each with every robot under test), condition 2 its own.
     pub event: Option<EventKind>,
@@ -161,6 +166,7 @@ impl Default for ChallengeSettings {
             },
             crowd_per_metre: 2.5,
             falls_per_minute: 0.5,
+            active_gaze: false,
             event: None,
             world: WorldParams {
                 disturbances: crate::world::Disturbances::COMPETITION,
@@ -183,9 +189,12 @@ pub struct ChallengeOutcome {
     pub wrong_signals: u32,
     /// Team 0's robot time on the field, seconds.
     pub robot_s: f64,
-    /// Team 0's head time on the ball and of it away (look-arounds, glances), seconds.
+    /// Team 0's head time on the ball and of it away (look-arounds, glances),
+    /// and in the active gaze's glances, seconds.
     pub head_on_ball_s: f64,
     pub head_away_s: f64,
+    #[serde(default)]
+    pub head_glance_s: f64,
     pub simulated_s: f64,
 }
 
@@ -197,6 +206,9 @@ pub struct ChallengeRow {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub likeness: Option<f64>,
     pub mode: Method,
+    /// Whether the behaviour honoured the active gaze's glances.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub active_gaze: bool,
     pub trials: usize,
     pub correct: usize,
     pub median_s: Option<f64>,
@@ -208,21 +220,23 @@ pub struct ChallengeRow {
     /// Share of head time (with the head on the ball as the mode) spent away
     /// from the ball.
     pub head_away_share: f64,
+    /// Of it, the share in the active gaze's glances.
+    pub glance_share: f64,
     /// Trials the run meant this row to have (a merge of too few shards falls short).
     pub planned_trials: usize,
     /// Every trial, in index order: what a merge of shards combines.
     pub outcomes: Vec<ChallengeOutcome>,
 }
 
-/// A row's identity: its condition, likeness and method.
-pub type RowKey = (Condition, Option<u64>, usize);
+/// A row's identity: its condition, likeness, method and gaze.
+pub type RowKey = (Condition, Option<u64>, usize, bool);
 
 impl ChallengeRow {
     /// The row of these outcomes (in any order).
     pub fn new(
         condition: Condition,
         likeness: Option<f64>,
-        mode: Method,
+        (mode, active_gaze): (Method, bool),
         planned_trials: usize,
         mut outcomes: Vec<ChallengeOutcome>,
     ) -> Self {
@@ -232,10 +246,12 @@ impl ChallengeRow {
         let wrong_signals = outcomes.iter().map(|o| o.wrong_signals).sum();
         let on_ball: f64 = outcomes.iter().map(|o| o.head_on_ball_s).sum();
         let away: f64 = outcomes.iter().map(|o| o.head_away_s).sum();
+        let glances: f64 = outcomes.iter().map(|o| o.head_glance_s).sum();
         Self {
             condition,
             likeness,
             mode,
+            active_gaze,
             trials: outcomes.len(),
             correct: times.iter().filter(|t| t.is_some()).count(),
             median_s: percentile(&times, 0.5),
@@ -248,6 +264,7 @@ impl ChallengeRow {
                 0.0
             },
             head_away_share: if on_ball > 0.0 { away / on_ball } else { 0.0 },
+            glance_share: if on_ball > 0.0 { glances / on_ball } else { 0.0 },
             planned_trials,
             outcomes,
         }
@@ -262,6 +279,7 @@ impl ChallengeRow {
                 .iter()
                 .position(|m| *m == self.mode)
                 .unwrap_or(usize::MAX),
+            self.active_gaze,
         )
     }
 }
@@ -326,9 +344,10 @@ pub enum MergeError {
 }
 
 fn row_name(r: &ChallengeRow) -> String {
+    let gaze = if r.active_gaze { " with active gaze" } else { "" };
     match r.likeness {
-        Some(l) => format!("{} {l} {}", r.condition.name(), r.mode.name()),
-        None => format!("{} {}", r.condition.name(), r.mode.name()),
+        Some(l) => format!("{} {l} {}{gaze}", r.condition.name(), r.mode.name()),
+        None => format!("{} {}{gaze}", r.condition.name(), r.mode.name()),
     }
 }
 
@@ -379,7 +398,7 @@ pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeErro
             Ok(ChallengeRow::new(
                 row.condition,
                 row.likeness,
-                row.mode,
+                (row.mode, row.active_gaze),
                 row.planned_trials,
                 outcomes.into_values().collect(),
             ))
@@ -390,10 +409,11 @@ pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeErro
 /// The table for people: one line per row.
 pub fn table(rows: &[ChallengeRow]) -> String {
     let mut s = format!(
-        "{:<20} {:>8} {:<8} {:>6} {:>8} {:>8} {:>6} {:>6} {:>9} {:>9} {:>9}\n",
+        "{:<20} {:>8} {:<8} {:>4} {:>6} {:>8} {:>8} {:>6} {:>6} {:>9} {:>9} {:>9} {:>7}\n",
         "condition",
         "likeness",
         "mode",
+        "gaze",
         "trials",
         "correct",
         "median s",
@@ -401,15 +421,17 @@ pub fn table(rows: &[ChallengeRow]) -> String {
         "wrong",
         "robot-h",
         "wrong/r-h",
-        "head away"
+        "head away",
+        "glances"
     );
     let secs = |v: Option<f64>| v.map_or_else(|| "never".to_string(), |x| format!("{x:.1}"));
     for r in rows {
         s.push_str(&format!(
-            "{:<20} {:>8} {:<8} {:>6} {:>7.1}% {:>8} {:>6} {:>6} {:>9.2} {:>9.2} {:>8.1}%\n",
+            "{:<20} {:>8} {:<8} {:>4} {:>6} {:>7.1}% {:>8} {:>6} {:>6} {:>9.2} {:>9.2} {:>8.1}% {:>6.1}%\n",
             r.condition.name(),
             r.likeness.map_or_else(|| "-".to_string(), |l| format!("{l:.2}")),
             r.mode.name(),
+            if r.active_gaze { "on" } else { "off" },
             r.trials,
             100.0 * r.correct as f64 / r.trials.max(1) as f64,
             secs(r.median_s),
@@ -417,7 +439,8 @@ pub fn table(rows: &[ChallengeRow]) -> String {
             r.wrong_signals,
             r.robot_hours,
             r.wrong_per_robot_hour,
-            100.0 * r.head_away_share
+            100.0 * r.head_away_share,
+            100.0 * r.glance_share
         ));
     }
     s
@@ -436,6 +459,7 @@ mod tests {
             robot_s: 300.0,
             head_on_ball_s: 200.0,
             head_away_s: 20.0,
+            head_glance_s: 5.0,
             simulated_s: 60.0,
         }
     }
@@ -460,7 +484,7 @@ mod tests {
         let whole = vec![ChallengeRow::new(
             Condition::HeadsOnBall,
             None,
-            Method::Solo,
+            (Method::Solo, false),
             4,
             (0..4).map(|i| outcome(i, (i != 2).then_some(i as f64))).collect(),
         )];
@@ -468,7 +492,7 @@ mod tests {
             vec![ChallengeRow::new(
                 Condition::HeadsOnBall,
                 None,
-                Method::Solo,
+                (Method::Solo, false),
                 4,
                 whole[0]
                     .outcomes

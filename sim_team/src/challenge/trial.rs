@@ -198,6 +198,7 @@ pub fn run_trial(
                 };
                 if r.team == 0 {
                     r.head_mode = HeadMode::OnBall;
+                    r.honours_glances = settings.active_gaze;
                 }
             }
         }
@@ -285,10 +286,11 @@ pub fn run_trial(
         .streak_since
         .filter(|_| held(&watch, now))
         .map(|s| (s - t0).max(0.0));
-    let (mut on_ball, mut away) = (0.0, 0.0);
+    let (mut on_ball, mut away, mut glances) = (0.0, 0.0, 0.0);
     for r in world.robots().iter().filter(|r| r.team == 0) {
         on_ball += r.gaze.on_ball_mode_s;
         away += r.gaze.away_s;
+        glances += r.gaze.glance_s;
     }
     drop(step);
     if let Some(l) = link {
@@ -302,6 +304,7 @@ pub fn run_trial(
         robot_s: watch.robot_s,
         head_on_ball_s: on_ball,
         head_away_s: away,
+        head_glance_s: glances,
         simulated_s: now,
     })
 }

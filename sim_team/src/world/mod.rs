@@ -136,6 +136,7 @@ impl World {
                     gaze: GazeState::default(),
                     prev_head: head_scan(0.0),
                     camera_response: CameraResponse::NEUTRAL,
+                    honours_glances: false,
                     kick_ready_at: 0.0,
                     rng,
                 }
@@ -317,6 +318,13 @@ impl World {
                 continue;
             }
             r.confidences = Some(a.confidences);
+            if let (Some(look), true) = (a.look_at, r.honours_glances) {
+                r.ask_glance(Glance {
+                    yaw: look.yaw,
+                    pitch: look.pitch,
+                    until: t + look.hold_s,
+                });
+            }
             if let (Some(command), true) = (a.command, r.on_field()) {
                 let event = command_taken(r, command, t, a.robot);
                 self.events.push(event);
@@ -646,6 +654,13 @@ impl World {
         let out = ra.update(&frame.input());
         r.last_output = Some(out);
         r.confidences = Some([out.confidences.current, out.confidences.mirrored]);
+        if let (Some(look), true) = (out.look_at, r.honours_glances) {
+            r.ask_glance(Glance {
+                yaw: look.yaw,
+                pitch: look.pitch,
+                until: t + look.hold_s,
+            });
+        }
         if let (Some(command), true) = (out.command, r.on_field()) {
             let event = command_taken(r, command, t, i);
             self.events.push(event);

@@ -146,6 +146,9 @@ pub struct SimRobot {
     pub(super) prev_head: HeadAngles,
     /// How this robot's camera responds, against the nominal.
     pub camera_response: CameraResponse,
+    /// Whether its behaviour honours the glances its room awareness asks for
+    /// (between its looks at the ball).
+    pub honours_glances: bool,
     pub(super) kick_ready_at: f64,
     pub(super) rng: ChaCha8Rng,
 }

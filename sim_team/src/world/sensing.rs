@@ -72,6 +72,24 @@ pub struct RemoteAnswer {
     pub command: Option<Command>,
     /// Confidence in the current and in the mirrored pose.
     pub confidences: [f64; 2],
+    /// A glance the room awareness asks for (active gaze).
+    pub look_at: Option<robot_agent::gaze::LookAt>,
+}
+
+impl RemoteAnswer {
+    /// Robot `robot`'s answer as its agent sent it.
+    pub fn from_result(robot: usize, r: &protocol::FrameResult) -> Self {
+        Self {
+            robot,
+            command: r.command.map(Command::from),
+            confidences: [f64::from(r.confidence_current), f64::from(r.confidence_mirrored)],
+            look_at: r.look_at.map(|l| robot_agent::gaze::LookAt {
+                yaw: f64::from(l.yaw),
+                pitch: f64::from(l.pitch),
+                hold_s: f64::from(l.hold_s),
+            }),
+        }
+    }
 }
 
 /// Metres that a radian of heading error weighs against position error when a
