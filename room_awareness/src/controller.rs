@@ -165,7 +165,7 @@ impl Default for ControllerParams {
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
             flip_min_scored_frames: 3,
-            flip_min_mirror_contrast: 2.0,
+            flip_min_mirror_contrast: 5.0,
         }
     }
 }

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::camera::{
     camera_pose_at_height, cylinder_azimuth, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt,
 };
-use crate::confidence::{ConfidenceTracker, Confidences};
+use crate::confidence::{share_per_frame, ConfidenceTracker, Confidences};
 use crate::controller::{BehaviourController, Command, RobotState};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
@@ -37,6 +37,9 @@ const FLIP_APPLIED_WITHIN_S: f64 = 1.0;
 
 /// Least spread of the view-direction particles set from a new belief, radians.
 const RESET_MIN_SPREAD_RAD: f64 = 0.1;
+
+/// Time constant of the usual frame distance, seconds.
+const USUAL_DISTANCE_TIME_S: f64 = 10.0;
 
 /// What one frame brings.
 #[derive(Clone, Copy, Debug)]
@@ -94,9 +97,9 @@ pub struct FrameOutput {
     /// [`crate::controller::FrameMargin`]).
     pub frame_margin: Option<f64>,
     /// How differently the model sees the tiles in view and their mirror
-    /// images, against how the frame differs from its tiles at the current
-    /// pose (`None`: the model knows too few of both); near 1 in a hall
-    /// whose ends look alike.
+    /// images, against a frame's usual distance to its own tiles while the
+    /// room confirms the pose (`None`: not known); a few in a hall whose ends
+    /// look alike, tens where they differ.
     pub mirror_contrast: Option<f64>,
     /// The photometric correction applied to this frame.
     pub correction: Correction,
@@ -126,6 +129,10 @@ pub struct RoomAwareness {
     /// (whose jump to the mirrored pose is then expected).
     last_pose: Option<RobotPose>,
     flip_sent_at: Option<f64>,
+    /// A frame's usual distance to its own tiles while the room confirms the
+    /// pose (a moving average): the matching's noise, against which the
+    /// model's two ends are told apart.
+    usual_distance: Option<f64>,
     was_fallen: bool,
     training_enabled: bool,
 }
@@ -149,6 +156,7 @@ impl RoomAwareness {
             last_time: None,
             last_pose: None,
             flip_sent_at: None,
+            usual_distance: None,
             was_fallen: false,
             training_enabled: true,
         }
@@ -346,10 +354,12 @@ impl RoomAwareness {
                 .copied()
                 .flatten(),
         ) {
-            // The tiles in view against their mirror images, over the frame's
-            // distance to them.
-            (Some(here), _) => mirror_distance(matching, n_cap, &self.model, percepts, half_turn)
-                .map(|mirror| f64::from(mirror) / f64::from(here).max(1e-9)),
+            // The tiles in view against their mirror images, over a frame's
+            // usual distance to its own tiles (not known before the room first
+            // confirmed the pose: the frame goes by its margin).
+            (Some(_), _) => mirror_distance(matching, n_cap, &self.model, percepts, half_turn)
+                .zip(self.usual_distance)
+                .map(|(mirror, usual)| f64::from(mirror) / usual.max(1e-9)),
             // New ground at the current pose matches the end it resembles:
             // once the model knows both ends of the hall it says nothing of the
             // mirror (a contrast of 0); a model of one end cannot tell how alike
@@ -358,6 +368,14 @@ impl RoomAwareness {
             (None, None) => None,
         };
         out.mirror_contrast = contrast;
+        let c = &self.params.controller;
+        let confirmed = out.confidences.current >= c.purge_confidence
+            && out.confidences.current - out.confidences.mirrored >= c.min_lead;
+        if let (true, Some(here)) = (confirmed, self.distances.first().copied().flatten()) {
+            let a = share_per_frame(dt, USUAL_DISTANCE_TIME_S);
+            let here = f64::from(here);
+            self.usual_distance = Some(self.usual_distance.map_or(here, |u| u + a * (here - u)));
+        }
 
         let decision = self.controller.update_with_contrast(
             input.time,
@@ -367,9 +385,7 @@ impl RoomAwareness {
             &input.state,
         );
         out.command = decision.command;
-        let c = &self.params.controller;
-        let decided = out.confidences.current >= c.purge_confidence
-            && out.confidences.current - out.confidences.mirrored >= c.min_lead;
+        let decided = confirmed;
         let decisive =
             frame_margin.is_some_and(|m| m > 0.0) && contrast.is_none_or(|k| k >= c.flip_min_mirror_contrast);
         out.look_at = self.gaze.update(

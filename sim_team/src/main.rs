@@ -422,6 +422,10 @@ enum Cmd {
         /// Longest time measured after the event, simulated seconds.
         #[arg(long, default_value_t = 60.0)]
         limit_s: f64,
+        /// Room-awareness configuration of the simulated robots (TOML, repeat
+        /// for layers), over each mode's own.
+        #[arg(long, value_name = "FILE")]
+        config: Vec<PathBuf>,
     },
     /// Combines the JSON of `sim_team challenge --shard I/N --json` runs (or
     /// of whole runs) into the table a single run gives: each row's trials
@@ -960,6 +964,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             venue,
             rate_hz,
             limit_s,
+            config,
         } => {
             use sim_team::challenge::{self, ChallengeRow, ChallengeSettings, Condition, Shard};
             if !(1..=100_000).contains(&trials) {
@@ -985,8 +990,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 mode
             };
             let venue = venue.map(|p| sim_team::venue_file::load(&p)).transpose()?;
+            let mut layers = Vec::with_capacity(config.len());
+            for path in &config {
+                let text =
+                    std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                layers.push((text, path.display().to_string()));
+            }
             let settings = ChallengeSettings {
                 hall_seed: seed,
+                layers,
                 limit_s,
                 world: WorldParams {
                     rate_hz,

@@ -141,6 +141,9 @@ pub struct ChallengeSettings {
     /// Every trial's event; `None`: falls, lost poses and substitutes in turn
     /// (each with every robot under test), condition 2 its own.
     pub event: Option<EventKind>,
+    /// Room-awareness configuration layers (TOML text, origin) over the
+    /// mode's own parameters.
+    pub layers: Vec<(String, String)>,
     pub world: WorldParams,
 }
 
@@ -168,6 +171,7 @@ impl Default for ChallengeSettings {
             falls_per_minute: 0.5,
             active_gaze: false,
             event: None,
+            layers: Vec::new(),
             world: WorldParams {
                 disturbances: crate::world::Disturbances::COMPETITION,
                 ..WorldParams::default()

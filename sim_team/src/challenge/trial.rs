@@ -97,7 +97,15 @@ pub fn run_trial(
     let hall = hall(condition, likeness, settings, venue, index);
     let subject = subject(index);
     let event = event_of(condition, settings, index);
-    let awareness = mode.awareness()?;
+    let layers: Vec<(&str, &str)> = settings
+        .layers
+        .iter()
+        .map(|(t, o)| (t.as_str(), o.as_str()))
+        .collect();
+    let awareness = match mode.awareness()? {
+        Some(p) if !layers.is_empty() => Some(robot_agent::RoomAwarenessParams::layered(&p, &layers)?),
+        p => p,
+    };
     let mut setups = Vec::new();
     for team in 0..2u8 {
         for (k, home) in HOMES.iter().enumerate() {
