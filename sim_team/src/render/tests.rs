@@ -334,3 +334,42 @@ fn the_mirrored_pose_sees_the_same_field_but_another_room() {
     assert_eq!(row(&a, 119), row(&b, 119));
     assert!((0..20).any(|v| row(&a, v) != row(&b, v)));
 }
+
+/// The colour of the centre pixel of a 160 x 120 image of `venue` from a
+/// camera at `pose` with `head`.
+fn centre_pixel(venue: &Venue, pose: RobotPose, head: HeadAngles, bodies: &[SceneObject]) -> [u8; 3] {
+    let params = CameraParams::default();
+    let mut r = Renderer::new(Intrinsics::from_params(&params).scaled_to(160, 120));
+    let cam = camera_pose(&pose, head, TorsoTilt::default(), &params);
+    let mut out = YuyvBuffer::filled(2, 2, [0, 0, 0]).expect("an image");
+    r.render(venue, &cam, bodies, &Effects::default(), &mut out);
+    out.view().pixel(80, 60)
+}
+
+#[test]
+fn beyond_the_border_lies_the_neighbouring_fields_carpet_and_a_person_hides_what_is_behind() {
+    // From the touchline, looking across the gap at the ground 3 m away: our
+    // hall's floor, or a neighbouring field's carpet.
+    let pose = RobotPose::new(1.0, 3.0, std::f64::consts::FRAC_PI_2);
+    let down = HeadAngles { yaw: 0.0, pitch: 0.12 };
+    let carpet = rgb_to_ycbcr_u8([40, 120, 50]);
+    let plain = Venue::procedural_hall(1, [9.0, 13.0]);
+    let crowded = Venue::with_neighbours(1);
+    assert_eq!(centre_pixel(&plain, pose, down, &[])[0], plain.floor[0]);
+    let seen = centre_pixel(&crowded, pose, down, &[]);
+    let line = rgb_to_ycbcr_u8([235, 240, 235]);
+    assert!(seen == carpet || seen == line, "{seen:?}");
+    let shirt = rgb_to_ycbcr_u8([200, 40, 40]);
+    let person = SceneObject::Person {
+        x: 1.0,
+        y: 4.5,
+        shirt,
+        trousers: rgb_to_ycbcr_u8([30, 30, 35]),
+    };
+    let up = HeadAngles { yaw: 0.0, pitch: -0.3 };
+    assert_eq!(centre_pixel(&crowded, pose, up, &[person]), shirt, "the person's shirt");
+    let post = SceneObject::Post { x: 1.0, y: 4.5 };
+    let white = rgb_to_ycbcr_u8([245, 245, 245]);
+    let low = HeadAngles { yaw: 0.0, pitch: 0.15 };
+    assert_eq!(centre_pixel(&crowded, pose, low, &[post]), white, "a goal post");
+}

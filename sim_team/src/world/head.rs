@@ -177,4 +177,75 @@ mod tests {
         assert_eq!(pitch_to(0.0), 0.5);
         assert_eq!(pitch_to(100.0), 0.05);
     }
+
+    fn one_robot() -> World {
+        let start = RobotPose::new(-2.0, 0.0, 0.0);
+        let mut w = World::new(
+            &WorldParams::default(),
+            crate::venue::Venue::procedural(1),
+            &[RobotSetup {
+                team: 0,
+                player: 2,
+                start,
+                believed_start: start,
+                plan: Plan::Stand,
+                awareness: Awareness::None,
+                accidents: false,
+            }],
+        );
+        w.set_ball([0.0, 2.0]);
+        w
+    }
+
+    #[test]
+    fn a_head_on_the_ball_looks_at_it_looks_around_now_and_then_and_takes_a_glance_between() {
+        let mut w = one_robot();
+        if let Some(r) = w.robot_mut(0) {
+            r.head_mode = HeadMode::OnBall;
+        }
+        w.step();
+        let r = &w.robots()[0];
+        let bearing = 2.0f64.atan2(2.0);
+        assert!((r.head.yaw - bearing).abs() < 1e-9, "{:?}", r.head);
+        assert!((r.head.pitch - pitch_to(8f64.sqrt())).abs() < 1e-9);
+        // Over a minute a supporter looks around every 6 s or so, 1.5 s each.
+        for _ in 0..600 {
+            w.step();
+        }
+        let g = w.robots()[0].gaze;
+        let share = g.away_s / g.on_ball_mode_s;
+        assert!((0.15..0.35).contains(&share), "away {share:.2} of the time");
+        assert_eq!(g.glance_s, 0.0);
+        // A glance between ball looks is taken and held.
+        let t = w.time();
+        let asked = (0..100).any(|_| {
+            let taken = w.robot_mut(0).is_some_and(|r| {
+                r.ask_glance(Glance {
+                    yaw: -1.0,
+                    pitch: 0.05,
+                    until: t + 100.0,
+                })
+            });
+            w.step();
+            taken
+        });
+        assert!(asked, "a glance is taken once no look-around lasts");
+        w.step();
+        let r = &w.robots()[0];
+        assert_eq!((r.head.yaw, r.head.pitch), (-1.0, 0.05));
+        assert!(r.gaze.glance_s > 0.0);
+    }
+
+    #[test]
+    fn a_scanning_head_takes_no_glance() {
+        let mut w = one_robot();
+        let taken = w.robot_mut(0).is_some_and(|r| {
+            r.ask_glance(Glance {
+                yaw: 1.0,
+                pitch: 0.0,
+                until: 10.0,
+            })
+        });
+        assert!(!taken);
+    }
 }
