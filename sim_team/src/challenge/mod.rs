@@ -515,7 +515,7 @@ mod tests {
         assert_eq!(whole[0].wrong_signals, 1);
         assert!((whole[0].robot_hours - 1200.0 / 3600.0).abs() < 1e-12);
         assert!(
-            matches!(merge(&[a.clone()]), Err(MergeError::Missing { missing, .. }) if missing == vec![1, 3])
+            matches!(merge(std::slice::from_ref(&a)), Err(MergeError::Missing { missing, .. }) if missing == vec![1, 3])
         );
         let mut changed = b.clone();
         changed[0].outcomes[0].time_s = Some(9.0);

@@ -300,7 +300,6 @@ pub fn run_trial(
         away += r.gaze.away_s;
         glances += r.gaze.glance_s;
     }
-    drop(step);
     if let Some(l) = link {
         l.stop()?;
     }

@@ -351,7 +351,10 @@ fn beyond_the_border_lies_the_neighbouring_fields_carpet_and_a_person_hides_what
     // From the touchline, looking across the gap at the ground 3 m away: our
     // hall's floor, or a neighbouring field's carpet.
     let pose = RobotPose::new(1.0, 3.0, std::f64::consts::FRAC_PI_2);
-    let down = HeadAngles { yaw: 0.0, pitch: 0.12 };
+    let down = HeadAngles {
+        yaw: 0.0,
+        pitch: 0.12,
+    };
     let carpet = rgb_to_ycbcr_u8([40, 120, 50]);
     let plain = Venue::procedural_hall(1, [9.0, 13.0]);
     let crowded = Venue::with_neighbours(1);
@@ -366,10 +369,20 @@ fn beyond_the_border_lies_the_neighbouring_fields_carpet_and_a_person_hides_what
         shirt,
         trousers: rgb_to_ycbcr_u8([30, 30, 35]),
     };
-    let up = HeadAngles { yaw: 0.0, pitch: -0.3 };
-    assert_eq!(centre_pixel(&crowded, pose, up, &[person]), shirt, "the person's shirt");
+    let up = HeadAngles {
+        yaw: 0.0,
+        pitch: -0.3,
+    };
+    assert_eq!(
+        centre_pixel(&crowded, pose, up, &[person]),
+        shirt,
+        "the person's shirt"
+    );
     let post = SceneObject::Post { x: 1.0, y: 4.5 };
     let white = rgb_to_ycbcr_u8([245, 245, 245]);
-    let low = HeadAngles { yaw: 0.0, pitch: 0.15 };
+    let low = HeadAngles {
+        yaw: 0.0,
+        pitch: 0.15,
+    };
     assert_eq!(centre_pixel(&crowded, pose, low, &[post]), white, "a goal post");
 }

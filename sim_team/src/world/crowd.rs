@@ -27,13 +27,25 @@ impl Bystander {
     }
 }
 
+/// A robot of a neighbouring field, walking a loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Walker {
+    /// Centre of the loop (world frame) and its radius, metres.
+    pub centre: [f64; 2],
+    pub radius: f64,
+    /// Period of the loop, seconds, and its phase, radians.
+    pub period: f64,
+    pub phase: f64,
+    /// Jersey colour (YCbCr).
+    pub jersey: [u8; 3],
+}
+
 /// Everything of a crowded hall beyond the game.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Crowd {
     pub people: Vec<Bystander>,
-    /// Robots of neighbouring fields: each walks a loop around a centre (world
-    /// frame): centre, radius, period (s), phase, jersey.
-    pub robots: Vec<([f64; 2], f64, f64, f64, [u8; 3])>,
+    /// Robots of neighbouring fields.
+    pub robots: Vec<Walker>,
     /// Goal posts of neighbouring fields (world frame).
     pub posts: Vec<[f64; 2]>,
 }
@@ -115,16 +127,16 @@ impl Crowd {
             }
             for k in 0..6 {
                 let jersey = if k < 3 { [76, 85, 255] } else { [150, 200, 60] };
-                robots.push((
-                    [
+                robots.push(Walker {
+                    centre: [
                         c[0] + rng.random_range(-3.5..3.5),
                         c[1] + rng.random_range(-2.0..2.0),
                     ],
-                    rng.random_range(0.3..1.5),
-                    rng.random_range(20.0..60.0),
-                    rng.random_range(0.0..TAU),
+                    radius: rng.random_range(0.3..1.5),
+                    period: rng.random_range(20.0..60.0),
+                    phase: rng.random_range(0.0..TAU),
                     jersey,
-                ));
+                });
             }
         }
         Self {
@@ -145,12 +157,12 @@ impl Crowd {
                 trousers: p.trousers,
             });
         }
-        for &(c, radius, period, phase, colour) in &self.robots {
-            let a = TAU * t / period + phase;
+        for w in &self.robots {
+            let a = TAU * t / w.period + w.phase;
             out.push(SceneObject::Robot {
-                x: c[0] + radius * a.cos(),
-                y: c[1] + radius * a.sin(),
-                colour,
+                x: w.centre[0] + w.radius * a.cos(),
+                y: w.centre[1] + w.radius * a.sin(),
+                colour: w.jersey,
                 fallen: false,
             });
         }
