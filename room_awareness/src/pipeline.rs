@@ -135,6 +135,11 @@ pub struct RoomAwareness {
     usual_distance: Option<f64>,
     was_fallen: bool,
     training_enabled: bool,
+    /// Since a fall, a penalty, a reset or jump of the self-localization or a
+    /// flip, until the room confirms the pose: what the robot learns then may be
+    /// the mirror image, so it goes into its working model only, not into what
+    /// it teaches the team ([`Self::own_model`]).
+    in_doubt: bool,
 }
 
 impl RoomAwareness {
@@ -159,6 +164,7 @@ impl RoomAwareness {
             usual_distance: None,
             was_fallen: false,
             training_enabled: true,
+            in_doubt: false,
         }
     }
 
@@ -175,6 +181,13 @@ impl RoomAwareness {
     /// team, so that the team hears each robot's own view and not its own echo.
     pub fn own_model(&self) -> &BackgroundModel {
         &self.own
+    }
+
+    /// Whether the pose is in doubt: since a fall, a penalty, a reset or jump of
+    /// the self-localization or a flip, until the room confirms the pose. Frames
+    /// learned meanwhile stay out of [`Self::own_model`].
+    pub fn in_doubt(&self) -> bool {
+        self.in_doubt
     }
 
     /// Replaces the model (a venue's saved model, or the team's merged one).
@@ -248,6 +261,9 @@ impl RoomAwareness {
             self.confidence.reset();
         }
         self.was_fallen = input.state.fallen;
+        if input.state.fallen || input.state.penalised || input.state.localization_reset {
+            self.in_doubt = true;
+        }
         // A jump of the pose that no command asked for: the self-localization
         // moved its estimate to another cluster. To its mirror image, what was
         // the mirrored pose is now the current one (as after a flip); elsewhere
@@ -262,6 +278,7 @@ impl RoomAwareness {
                 let expected = self
                     .flip_sent_at
                     .is_some_and(|t| (0.0..=FLIP_APPLIED_WITHIN_S).contains(&(input.time - t)));
+                self.in_doubt = true;
                 match (to_mirror, expected) {
                     // The flip this module asked for: already accounted for.
                     (true, true) => {}
@@ -402,6 +419,9 @@ impl RoomAwareness {
         if decision.command == Some(Command::FlipPose) {
             self.confidence.swap();
             self.flip_sent_at = Some(input.time);
+            self.in_doubt = true;
+        } else if self.controller.pose_confirmed() {
+            self.in_doubt = false;
         }
         if decision.train && self.training_enabled {
             if self.model.carpet().is_none() && self.params.photometric.enabled {
@@ -409,8 +429,10 @@ impl RoomAwareness {
                 self.model.set_carpet(measured);
             }
             self.model.update(self.extractor.percepts(), &self.params.model);
-            self.own.set_carpet(self.model.carpet());
-            self.own.update(self.extractor.percepts(), &self.params.model);
+            if !self.in_doubt {
+                self.own.set_carpet(self.model.carpet());
+                self.own.update(self.extractor.percepts(), &self.params.model);
+            }
             out.trained = true;
         }
         out

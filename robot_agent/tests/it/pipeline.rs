@@ -135,3 +135,53 @@ fn training_can_be_stopped_and_resumed() {
     assert!(out.trained && out.percepts > 0);
     assert_eq!(ra.model().known_tiles(), out.percepts);
 }
+
+#[test]
+fn what_a_robot_learns_after_a_fall_stays_out_of_what_it_teaches_until_the_room_confirms_its_pose() {
+    let params = RoomAwarenessParams::default();
+    let room = Room::asymmetric(7);
+    let mut ra = RoomAwareness::new(&params);
+    let before_fall = RobotPose::new(-1.0, 0.5, 0.3);
+    let mut t = 0.0;
+    while t < 12.0 {
+        step(&mut ra, &room, &before_fall, &before_fall, t);
+        t += 0.1;
+    }
+    assert!(!ra.in_doubt(), "nothing happened yet");
+    let taught = ra.own_model().known_tiles();
+    assert_eq!(
+        taught,
+        ra.model().known_tiles(),
+        "alone, all it knows it learned itself"
+    );
+
+    // A fall; it gets up facing the other way, where it has seen nothing.
+    let after_fall = RobotPose::new(-1.0, 0.5, 0.3 + std::f64::consts::PI);
+    let fallen = |ra: &mut RoomAwareness, t: f64| {
+        let head = head_at(t);
+        let img = room.render(&ra.params().camera, &after_fall, head, 320, 240);
+        let mut input = FrameInput::new(t, img.view(), after_fall, head);
+        input.state.fallen = true;
+        ra.update(&input);
+    };
+    while t < 13.0 {
+        fallen(&mut ra, t);
+        t += 0.1;
+    }
+    assert!(ra.in_doubt());
+    let mut learned_in_doubt = false;
+    while t < 45.0 && ra.in_doubt() {
+        let out = step(&mut ra, &room, &after_fall, &after_fall, t);
+        learned_in_doubt |= out.trained;
+        if ra.in_doubt() {
+            assert_eq!(
+                ra.own_model().known_tiles(),
+                taught,
+                "learned in doubt went into what it teaches at {t:.1} s"
+            );
+        }
+        t += 0.1;
+    }
+    assert!(learned_in_doubt, "it went on learning for itself");
+    assert!(ra.model().known_tiles() > taught, "its working model grew");
+}
