@@ -673,11 +673,17 @@ impl Agent {
         }
     }
 
-    /// A merged-model delta of the team server (the envelope's bytes): the
-    /// team's statistics fill the tiles this robot knows nothing of, with little
-    /// weight (a tile looks a little different from every place on the field,
-    /// and once the robot sees it, its own view should win quickly).
+    /// A merged-model delta of the team server (the envelope's bytes): for a
+    /// robot that knows no tile yet, the team's statistics, with little weight.
+    /// A robot with a model of its own takes none: a tile looks different from
+    /// every place on the field, and tiles its teammates learned elsewhere made
+    /// robots flip right poses when they first looked there (`sim_team
+    /// challenge --mode team`, `docs/challenge.md`); the team's whole model
+    /// still comes after a fall or a penalty (the merged-model query).
     fn merged_delta(&mut self, payload: &[u8]) {
+        if self.ra.model().known_tiles() > 0 {
+            return;
+        }
         let Ok(Envelope {
             body: Body::ModelDelta(d),
             ..
@@ -1177,6 +1183,42 @@ mod tests {
         assert_eq!(agent.handle(Event::MergedDelta(b"not an envelope")), vec![]);
         assert_eq!(agent.counters().dropped_invalid, 1);
         assert_eq!(agent.counters().frames, 0);
+    }
+
+    #[test]
+    fn the_teams_tiles_fill_a_robot_that_knows_none_and_not_one_with_a_model_of_its_own() {
+        let params = RoomAwarenessParams::default();
+        let delta = |index: u16| {
+            protocol::encode(&Envelope::new(
+                TEAM,
+                protocol::auth::SERVER,
+                500,
+                Body::ModelDelta(protocol::ModelDelta {
+                    geometry: protocol::model_wire::geometry_msg(&params.tiles),
+                    version: 1,
+                    carpet: None,
+                    tiles: vec![protocol::TileUpdate {
+                        index,
+                        count: 5,
+                        mean: [1.0 / protocol::BINS as f32; protocol::BINS],
+                        variance: [0.01; protocol::BINS],
+                    }],
+                }),
+            ))
+            .unwrap()
+        };
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, params.clone()));
+        let _ = agent.handle(Event::Start);
+        let _ = agent.handle(Event::NoModel);
+        let _ = agent.handle(Event::MergedDelta(&delta(0)));
+        assert_eq!(
+            agent.counters().merged_deltas_applied,
+            1,
+            "an empty model takes the team's tiles"
+        );
+        // Now it knows a tile: tiles its teammates learned elsewhere stay out.
+        let _ = agent.handle(Event::MergedDelta(&delta(1)));
+        assert_eq!(agent.counters().merged_deltas_applied, 1);
     }
 
     fn match_control(budget: u16) -> Vec<u8> {
