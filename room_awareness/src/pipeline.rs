@@ -177,8 +177,10 @@ impl RoomAwareness {
     }
 
     /// What this robot learned itself (since it started, or since its model was
-    /// found mirrored), without the tiles it was given: what it contributes to a
-    /// team, so that the team hears each robot's own view and not its own echo.
+    /// found mirrored), without the tiles it was given and without the frames
+    /// learned while its pose was in doubt ([`Self::in_doubt`]): what it
+    /// contributes to a team, so that the team hears each robot's own view, not
+    /// its own echo nor a mirror image.
     pub fn own_model(&self) -> &BackgroundModel {
         &self.own
     }
