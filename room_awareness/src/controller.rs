@@ -76,7 +76,9 @@ pub struct RobotState {
 
 /// What the current frame alone says: the ratio of the model distance at the
 /// mirrored pose to the one at the current pose (above 1: the frame supports the
-/// current pose); `None` where the model cannot score both.
+/// current pose); 0 for a frame on ground the model does not know at the
+/// current pose that matches the mirrored pose best (new ground); `None` where
+/// the model cannot score both.
 pub type FrameMargin = Option<f64>;
 
 /// Controller parameters.
@@ -134,6 +136,14 @@ pub struct ControllerParams {
     pub flip_min_contradiction: f64,
     /// See `flip_min_contradiction`.
     pub flip_min_scored_frames: u32,
+    /// Of the frames counted towards `flip_min_contradiction`, at least this
+    /// many must score both poses (a margin above 0): frames on new ground
+    /// alone carry no flip. New ground that matches the mirrored pose best is
+    /// what a mirrored robot sees, and also what a right one sees turning to
+    /// a part of the hall it never learned that resembles the part opposite;
+    /// only a frame of tiles known at both poses tells them apart. 0 turns it
+    /// off.
+    pub flip_min_frames_scoring_both: u32,
     /// A frame's margin counts towards `flip_min_contradiction` only where the
     /// model tells the mirror apart: its own distance between the tiles in view
     /// and their mirror images at least this many times the frame's distance to
@@ -165,6 +175,7 @@ impl Default for ControllerParams {
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
             flip_min_scored_frames: 3,
+            flip_min_frames_scoring_both: 1,
             flip_min_mirror_contrast: 5.0,
         }
     }
@@ -235,8 +246,9 @@ pub struct BehaviourController {
     /// a robot (see [`ControllerParams::confirmed_hold_s`]).
     confirmed: bool,
     /// Over the frames of the mirrored pose's lead so far: the sum of the
-    /// logarithms of their frame margins, and how many were scored.
-    contradiction: (f64, u32),
+    /// logarithms of their frame margins, how many were scored, and how many
+    /// of those scored both poses.
+    contradiction: (f64, u32, u32),
 }
 
 impl BehaviourController {
@@ -251,7 +263,7 @@ impl BehaviourController {
             suspended_at: None,
             confirm_since: None,
             confirmed: false,
-            contradiction: (0.0, 0),
+            contradiction: (0.0, 0, 0),
         }
     }
 
@@ -370,17 +382,19 @@ impl BehaviourController {
             None
         };
         if self.flip_since == Some(now) {
-            self.contradiction = (0.0, 0);
+            self.contradiction = (0.0, 0, 0);
         }
         let tells_apart = contrast.is_none_or(|c| c >= p.flip_min_mirror_contrast);
         if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
             self.contradiction.0 += m.clamp(1e-3, 1e3).ln();
             self.contradiction.1 += 1;
+            self.contradiction.2 += u32::from(m > 0.0);
         }
         // The frames of the hold contradict the pose (or the gate is off).
         let contradicted = p.flip_min_contradiction <= 0.0 || {
-            let (sum, n) = self.contradiction;
+            let (sum, n, both) = self.contradiction;
             n >= p.flip_min_scored_frames.max(1)
+                && both >= p.flip_min_frames_scoring_both
                 && sum / f64::from(n) <= -p.flip_min_contradiction.max(1e-9).ln()
         };
         self.purge_since = if current_leads {
@@ -733,6 +747,29 @@ mod tests {
         // Frames that match both poses alike do not back it.
         let mut c = BehaviourController::new(&ControllerParams::default());
         assert!(lead_with(&mut c, 0.0, &[(Some(0.95), Some(10.0)); 30]).is_empty());
+    }
+
+    #[test]
+    fn frames_on_new_ground_alone_do_not_flip_a_pose_but_back_a_frame_that_scores_both_poses() {
+        // Every frame of the lead on ground the model does not know at the
+        // current pose, matching the mirrored pose best, in a model that
+        // cannot yet tell how alike the ends are (no contrast): nothing.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(lead_with(&mut c, 0.0, &[(Some(0.0), None); 30]).is_empty());
+        // One frame of tiles known at both poses that favours the mirror
+        // mildly: with the new ground's frames the lead flips.
+        let mut frames = vec![(Some(0.0), None); 5];
+        frames.push((Some(0.9), Some(10.0)));
+        assert_eq!(lead_with(&mut c, 5.0, &frames), vec![Command::FlipPose]);
+        // Off, new ground alone flips as before.
+        let mut c = BehaviourController::new(&ControllerParams {
+            flip_min_frames_scoring_both: 0,
+            ..ControllerParams::default()
+        });
+        assert_eq!(
+            lead_with(&mut c, 0.0, &[(Some(0.0), None); 10]),
+            vec![Command::FlipPose]
+        );
     }
 
     #[test]
