@@ -76,9 +76,10 @@ pub struct RobotState {
 
 /// What the current frame alone says: the ratio of the model distance at the
 /// mirrored pose to the one at the current pose (above 1: the frame supports the
-/// current pose); 0 for a frame on ground the model does not know at the
-/// current pose that matches the mirrored pose best (new ground); `None` where
-/// the model cannot score both.
+/// current pose); for a frame on ground the model does not know at the current
+/// pose that matches the mirrored pose best (new ground), its distance there
+/// over a frame's usual distance to its own tiles where it matches as closely
+/// as that, else 0; `None` where the model cannot score both.
 pub type FrameMargin = Option<f64>;
 
 /// Controller parameters.
@@ -141,8 +142,9 @@ pub struct ControllerParams {
     /// alone carry no flip. New ground that matches the mirrored pose best is
     /// what a mirrored robot sees, and also what a right one sees turning to
     /// a part of the hall it never learned that resembles the part opposite;
-    /// only a frame of tiles known at both poses tells them apart. 0 turns it
-    /// off.
+    /// a frame of tiles known at both poses tells them apart, and so does new
+    /// ground that matches the mirrored pose's tiles as closely as a frame
+    /// usually matches its own (see [`FrameMargin`]). 0 turns it off.
     pub flip_min_frames_scoring_both: u32,
     /// A frame's margin counts towards `flip_min_contradiction` only where the
     /// model tells the mirror apart: its own distance between the tiles in view

@@ -360,8 +360,15 @@ impl RoomAwareness {
         ) {
             (Some((_, here)), Some((_, there))) => Some(f64::from(there) / f64::from(here).max(1e-9)),
             // The model cannot score the current pose (new ground) but the best of
-            // all shifts is the half turn: the frame contradicts the pose.
-            (None, Some(_)) if out.best_shift.is_some_and(|s| (s.abs() - half_turn).abs() <= 1) => Some(0.0),
+            // all shifts is the half turn: the frame contradicts the pose. Where
+            // it matches the mirrored pose's tiles as closely as a frame usually
+            // matches its own, the usual distance stands in for the one at the
+            // current pose (a margin of at most 1, scoring both poses); a looser
+            // match is only new ground (0), which carries no flip alone
+            // (`controller.flip_min_frames_scoring_both`).
+            (None, Some((_, there))) if out.best_shift.is_some_and(|s| (s.abs() - half_turn).abs() <= 1) => {
+                Some(new_ground_margin(f64::from(there), self.usual_distance))
+            }
             _ => None,
         };
         out.frame_margin = frame_margin;
@@ -438,5 +445,39 @@ impl RoomAwareness {
             out.trained = true;
         }
         out
+    }
+}
+
+/// Tile distances below this are rounding: the histograms are the same.
+const SAME_HISTOGRAMS_DISTANCE: f64 = 1e-6;
+
+/// The margin of a frame on new ground whose best match is the mirrored pose
+/// at distance `there`: `there` over the frame's usual distance to its own
+/// tiles where that is at most 1 (at least 1e-3, the controller's bound), else
+/// 0 (see [`crate::controller::FrameMargin`]).
+fn new_ground_margin(there: f64, usual: Option<f64>) -> f64 {
+    match usual.map(|u| u.max(SAME_HISTOGRAMS_DISTANCE)) {
+        Some(u) if there <= u => (there / u).clamp(1e-3, 1.0),
+        _ => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn new_ground_scores_both_poses_only_where_it_matches_the_mirror_as_closely_as_frames_match_their_own_tiles(
+    ) {
+        // As close as usual or closer: a margin of at most 1 that the
+        // controller counts as scoring both poses.
+        assert!((new_ground_margin(2.0, Some(4.0)) - 0.5).abs() < 1e-12);
+        assert_eq!(new_ground_margin(4.0, Some(4.0)), 1.0);
+        // Looser than usual, or no usual distance yet: only new ground.
+        assert_eq!(new_ground_margin(4.1, Some(4.0)), 0.0);
+        assert_eq!(new_ground_margin(0.1, None), 0.0);
+        // The same histograms (distances of rounding): the strongest margin
+        // the controller takes, not 0.
+        assert_eq!(new_ground_margin(1e-11, Some(5e-13)), 1e-3);
     }
 }
