@@ -146,6 +146,13 @@ pub struct ControllerParams {
     /// ground that matches the mirrored pose's tiles as closely as a frame
     /// usually matches its own (see [`FrameMargin`]). 0 turns it off.
     pub flip_min_frames_scoring_both: u32,
+    /// The team's support for this robot being mirrored at or above this
+    /// stands in for the frames scoring both poses of
+    /// `flip_min_frames_scoring_both`: new ground that matches the mirrored
+    /// pose is then what the team's own evidence says it is (a robot that
+    /// learned the room turned, whose team knows little of the end it
+    /// believes it faces).
+    pub team_new_ground_support: f64,
     /// A frame's margin counts towards `flip_min_contradiction` only where the
     /// model tells the mirror apart: its own distance between the tiles in view
     /// and their mirror images at least this many times the frame's distance to
@@ -178,6 +185,7 @@ impl Default for ControllerParams {
             flip_min_contradiction: 1.25,
             flip_min_scored_frames: 3,
             flip_min_frames_scoring_both: 1,
+            team_new_ground_support: 0.5,
             flip_min_mirror_contrast: 5.0,
         }
     }
@@ -192,6 +200,7 @@ impl ControllerParams {
             ("purge_min_reflection_share", self.purge_min_reflection_share),
             ("post_fall_confidence", self.post_fall_confidence),
             ("team_flip_support", self.team_flip_support),
+            ("team_new_ground_support", self.team_new_ground_support),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(ParamError::Invalid(format!(
@@ -396,7 +405,8 @@ impl BehaviourController {
         let contradicted = p.flip_min_contradiction <= 0.0 || {
             let (sum, n, both) = self.contradiction;
             n >= p.flip_min_scored_frames.max(1)
-                && both >= p.flip_min_frames_scoring_both
+                && (both >= p.flip_min_frames_scoring_both
+                    || state.team_mirrored_support >= p.team_new_ground_support)
                 && sum / f64::from(n) <= -p.flip_min_contradiction.max(1e-9).ln()
         };
         self.purge_since = if current_leads {
@@ -772,6 +782,28 @@ mod tests {
             lead_with(&mut c, 0.0, &[(Some(0.0), None); 10]),
             vec![Command::FlipPose]
         );
+    }
+
+    #[test]
+    fn the_teams_support_for_a_mirror_lets_frames_on_new_ground_flip_a_pose() {
+        let lead = |support: f64| {
+            let mut c = BehaviourController::new(&ControllerParams::default());
+            let state = RobotState {
+                team_mirrored_support: support,
+                ..RobotState::default()
+            };
+            (0..30)
+                .filter_map(|k| {
+                    c.update_with_contrast(0.1 * f64::from(k), MIRRORED, Some(0.0), None, &state)
+                        .command
+                })
+                .collect::<Vec<_>>()
+        };
+        // Below the team's word (0.8), above the stand-in (0.5): the new
+        // ground's frames carry the flip.
+        assert_eq!(lead(0.6), vec![Command::FlipPose]);
+        // Too little support: new ground alone does not.
+        assert!(lead(0.3).is_empty());
     }
 
     #[test]
