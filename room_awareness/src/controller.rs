@@ -82,6 +82,11 @@ pub struct RobotState {
 /// as that, else 0; `None` where the model cannot score both.
 pub type FrameMargin = Option<f64>;
 
+/// The strongest contradiction one frame can bring: margins below this count
+/// as this (and above its inverse as its inverse), so that no single frame
+/// outweighs a hold.
+pub const MIN_FRAME_MARGIN: f64 = 1e-3;
+
 /// Controller parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -397,7 +402,7 @@ impl BehaviourController {
         }
         let tells_apart = contrast.is_none_or(|c| c >= p.flip_min_mirror_contrast);
         if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
-            self.contradiction.0 += m.clamp(1e-3, 1e3).ln();
+            self.contradiction.0 += m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
             self.contradiction.1 += 1;
             self.contradiction.2 += u32::from(m > 0.0);
         }

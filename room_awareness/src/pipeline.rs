@@ -8,7 +8,7 @@ use crate::camera::{
     camera_pose_at_height, cylinder_azimuth, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt,
 };
 use crate::confidence::{share_per_frame, ConfidenceTracker, Confidences};
-use crate::controller::{BehaviourController, Command, RobotState};
+use crate::controller::{BehaviourController, Command, RobotState, MIN_FRAME_MARGIN};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
 use crate::gaze::{GazePlanner, LookAt};
@@ -453,11 +453,11 @@ const SAME_HISTOGRAMS_DISTANCE: f64 = 1e-6;
 
 /// The margin of a frame on new ground whose best match is the mirrored pose
 /// at distance `there`: `there` over the frame's usual distance to its own
-/// tiles where that is at most 1 (at least 1e-3, the controller's bound), else
+/// tiles where that is at most 1 (at least [`MIN_FRAME_MARGIN`]), else
 /// 0 (see [`crate::controller::FrameMargin`]).
 fn new_ground_margin(there: f64, usual: Option<f64>) -> f64 {
     match usual.map(|u| u.max(SAME_HISTOGRAMS_DISTANCE)) {
-        Some(u) if there <= u => (there / u).clamp(1e-3, 1.0),
+        Some(u) if there <= u => (there / u).clamp(MIN_FRAME_MARGIN, 1.0),
         _ => 0.0,
     }
 }
