@@ -87,6 +87,11 @@ pub type FrameMargin = Option<f64>;
 /// outweighs a hold.
 pub const MIN_FRAME_MARGIN: f64 = 1e-3;
 
+/// See [`BehaviourController::frame_tells_apart`]: a mirrored robot's frame
+/// matches its tiles about as much worse as the model's two ends differ
+/// (margin about 1 / contrast).
+pub const IN_DOUBT_MAX_MARGIN_CONTRAST: f64 = 1.0;
+
 /// Controller parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -168,6 +173,14 @@ pub struct ControllerParams {
     /// and new ground matches the end it resembles. 0: every scored frame
     /// counts.
     pub flip_min_mirror_contrast: f64,
+    /// [`Self::flip_min_mirror_contrast`] while the room has not confirmed the
+    /// current pose since the last event that can mirror a robot (a fall, a
+    /// penalty, a reset or jump of the self-localization, a flip, a replaced
+    /// model, or the start), for a frame that matches the mirrored pose
+    /// better by at least as much as the model's ends differ (see
+    /// [`BehaviourController::frame_tells_apart`]): after such an event a
+    /// mirror is likelier than in a pose the room confirmed.
+    pub flip_min_mirror_contrast_in_doubt: f64,
 }
 
 impl Default for ControllerParams {
@@ -192,6 +205,7 @@ impl Default for ControllerParams {
             flip_min_frames_scoring_both: 1,
             team_new_ground_support: 0.5,
             flip_min_mirror_contrast: 5.0,
+            flip_min_mirror_contrast_in_doubt: 3.0,
         }
     }
 }
@@ -222,6 +236,10 @@ impl ControllerParams {
             ("train_min_frame_margin", self.train_min_frame_margin),
             ("flip_min_contradiction", self.flip_min_contradiction),
             ("flip_min_mirror_contrast", self.flip_min_mirror_contrast),
+            (
+                "flip_min_mirror_contrast_in_doubt",
+                self.flip_min_mirror_contrast_in_doubt,
+            ),
             (
                 "max_command_heading_spread_rad",
                 self.max_command_heading_spread_rad,
@@ -299,6 +317,27 @@ impl BehaviourController {
         self.flip_since = None;
         self.purge_since = None;
         self.forget_confirmation();
+    }
+
+    /// Whether a frame of this margin and mirror contrast counts towards a
+    /// flip's contradiction now: without a contrast (not known yet) it goes by
+    /// its margin; at [`ControllerParams::flip_min_mirror_contrast`] or more
+    /// it counts; while the pose is in doubt (not confirmed since the last
+    /// event that can mirror a robot) a contrast of
+    /// [`ControllerParams::flip_min_mirror_contrast_in_doubt`] will do for a
+    /// frame that matches the mirrored pose better by at least as much as the
+    /// model's two ends differ there (margin × contrast at most
+    /// [`IN_DOUBT_MAX_MARGIN_CONTRAST`]): what a mirrored robot sees, where a
+    /// right one's frames favour the mirror by chance only a little.
+    pub fn frame_tells_apart(&self, margin: FrameMargin, contrast: Option<f64>) -> bool {
+        let p = &self.params;
+        let Some(c) = contrast else {
+            return true;
+        };
+        c >= p.flip_min_mirror_contrast
+            || (!self.confirmed
+                && c >= p.flip_min_mirror_contrast_in_doubt
+                && margin.is_some_and(|m| m > 0.0 && m * c <= IN_DOUBT_MAX_MARGIN_CONTRAST))
     }
 
     /// Whether the room has confirmed the current pose since the last event
@@ -400,7 +439,8 @@ impl BehaviourController {
         if self.flip_since == Some(now) {
             self.contradiction = (0.0, 0, 0);
         }
-        let tells_apart = contrast.is_none_or(|c| c >= p.flip_min_mirror_contrast);
+        let tells_apart = self.frame_tells_apart(frame, contrast);
+        let p = &self.params;
         if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
             self.contradiction.0 += m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
             self.contradiction.1 += 1;
@@ -835,5 +875,42 @@ mod tests {
             })
             .collect::<Vec<_>>();
         assert_eq!(flipped, vec![Command::FlipPose]);
+    }
+
+    #[test]
+    fn frames_of_middling_contrast_flip_a_pose_in_doubt_only_where_they_favour_the_mirror_strongly() {
+        // Frames favouring the mirror 5 times where the model tells its ends
+        // apart 4 times a frame's usual distance: between the two gates (3 and
+        // 5), and decisive (0.2 × 4 ≤ 1).
+        let strong = [(Some(0.2), Some(4.0)); 60];
+        // Never confirmed (the start): the pose is in doubt, they flip it.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(c.frame_tells_apart(Some(0.2), Some(4.0)));
+        assert_eq!(lead_with(&mut c, 0.0, &strong[..10]), vec![Command::FlipPose]);
+        // Frames favouring it twice only, as a right robot's do by chance in
+        // a hall whose ends look alike: they do not.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(!c.frame_tells_apart(Some(0.5), Some(4.0)));
+        assert!(lead_with(&mut c, 0.0, &[(Some(0.5), Some(4.0)); 60]).is_empty());
+        // Confirmed, with nothing since that can mirror a robot: the strong
+        // frames do not either.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 1.0, CORRECT, RobotState::default()).is_empty());
+        assert!(c.pose_confirmed());
+        assert!(!c.frame_tells_apart(Some(0.2), Some(4.0)));
+        assert!(lead_with(&mut c, 1.0, &strong).is_empty());
+        // After a penalty the same pose is in doubt again, and they do.
+        let penalised = RobotState {
+            penalised: true,
+            ..RobotState::default()
+        };
+        c.update(7.0, MIRRORED, None, &penalised);
+        assert!(!c.pose_confirmed());
+        assert_eq!(lead_with(&mut c, 7.1, &strong[..10]), vec![Command::FlipPose]);
+        // Below the gate in doubt, or on new ground (margin 0), nothing.
+        let c = BehaviourController::new(&ControllerParams::default());
+        assert!(!c.frame_tells_apart(Some(0.2), Some(2.9)));
+        assert!(!c.frame_tells_apart(Some(0.0), Some(4.0)));
+        assert!(c.frame_tells_apart(Some(0.9), Some(5.0)));
     }
 }

@@ -412,8 +412,8 @@ impl RoomAwareness {
         );
         out.command = decision.command;
         let decided = confirmed;
-        let decisive =
-            frame_margin.is_some_and(|m| m > 0.0) && contrast.is_none_or(|k| k >= c.flip_min_mirror_contrast);
+        let decisive = frame_margin.is_some_and(|m| m > 0.0)
+            && self.controller.frame_tells_apart(frame_margin, contrast);
         out.look_at = self.gaze.update(
             input.time,
             percepts,
