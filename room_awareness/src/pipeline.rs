@@ -373,26 +373,17 @@ impl RoomAwareness {
         };
         out.frame_margin = frame_margin;
         let (matching, n_cap) = (&self.params.matching, self.params.model.n);
-        let contrast = match (
-            self.distances.first().copied().flatten(),
+        let contrast = frame_mirror_contrast(
+            self.distances.first().copied().flatten().is_some(),
             self.distances
                 .get(usize::from(self.params.tiles.columns / 2))
                 .copied()
-                .flatten(),
-        ) {
-            // The tiles in view against their mirror images, over a frame's
-            // usual distance to its own tiles (not known before the room first
-            // confirmed the pose: the frame goes by its margin).
-            (Some(_), _) => mirror_distance(matching, n_cap, &self.model, percepts, half_turn)
-                .zip(self.usual_distance)
-                .map(|(mirror, usual)| f64::from(mirror) / usual.max(1e-9)),
-            // New ground at the current pose matches the end it resembles:
-            // once the model knows both ends of the hall it says nothing of the
-            // mirror (a contrast of 0); a model of one end cannot tell how alike
-            // they are and goes by the frame (the paper's way).
-            (None, Some(_)) => (mirror_pairs(&self.model, half_turn) >= MIN_MIRROR_PAIRS).then_some(0.0),
-            (None, None) => None,
-        };
+                .flatten()
+                .is_some(),
+            || mirror_distance(matching, n_cap, &self.model, percepts, half_turn),
+            || mirror_pairs(&self.model, half_turn),
+            self.usual_distance,
+        );
         out.mirror_contrast = contrast;
         let c = &self.params.controller;
         let confirmed = out.confidences.current >= c.purge_confidence
@@ -448,6 +439,40 @@ impl RoomAwareness {
     }
 }
 
+/// A frame's mirror contrast (see [`FrameOutput::mirror_contrast`]) from
+/// whether the model scored it at the current pose (`here`) and at the
+/// mirrored one (`there`), the model's own distance between the tiles in view
+/// and their mirror images (`in_view`; `None`: too few of them known with
+/// theirs), how many tiles the model knows with their mirror images (`pairs`)
+/// and a frame's usual distance to its own tiles (`usual`).
+fn frame_mirror_contrast(
+    here: bool,
+    there: bool,
+    in_view: impl FnOnce() -> Option<f32>,
+    pairs: impl FnOnce() -> usize,
+    usual: Option<f64>,
+) -> Option<f64> {
+    match (here, there) {
+        // The tiles in view against their mirror images, over a frame's usual
+        // distance to its own tiles (not known before the room first
+        // confirmed the pose: the frame goes by its margin).
+        (true, _) => match in_view() {
+            Some(mirror) => usual.map(|u| f64::from(mirror) / u.max(1e-9)),
+            // Too few of the tiles in view known with their mirror images:
+            // the frame's margin compares different tiles at the two poses.
+            // Once the model knows both ends that says nothing of the mirror
+            // (0); a model of one end goes by the frame.
+            None => (pairs() >= MIN_MIRROR_PAIRS).then_some(0.0),
+        },
+        // New ground at the current pose matches the end it resembles: once
+        // the model knows both ends of the hall it says nothing of the mirror
+        // (a contrast of 0); a model of one end cannot tell how alike they are
+        // and goes by the frame (the paper's way).
+        (false, true) => (pairs() >= MIN_MIRROR_PAIRS).then_some(0.0),
+        (false, false) => None,
+    }
+}
+
 /// Tile distances below this are rounding: the histograms are the same.
 const SAME_HISTOGRAMS_DISTANCE: f64 = 1e-6;
 
@@ -479,5 +504,45 @@ mod tests {
         // The same histograms (distances of rounding): the strongest margin
         // the controller takes, not 0.
         assert_eq!(new_ground_margin(1e-11, Some(5e-13)), 1e-3);
+    }
+
+    #[test]
+    fn a_frame_whose_tiles_the_model_knows_too_little_with_their_mirror_images_tells_nothing_of_the_mirror_once_the_model_knows_both_ends(
+    ) {
+        let both_ends = || MIN_MIRROR_PAIRS;
+        let one_end = || MIN_MIRROR_PAIRS - 1;
+        // Known with their mirror images: their distance over the usual one.
+        assert_eq!(
+            frame_mirror_contrast(true, true, || Some(6.0), both_ends, Some(2.0)),
+            Some(3.0)
+        );
+        // No usual distance yet: not known, the frame goes by its margin.
+        assert_eq!(
+            frame_mirror_contrast(true, true, || Some(6.0), both_ends, None),
+            None
+        );
+        // Scored at both poses over different tiles: nothing of the mirror
+        // once the model knows both ends, its margin alone for a model of one.
+        assert_eq!(
+            frame_mirror_contrast(true, true, || None, both_ends, Some(2.0)),
+            Some(0.0)
+        );
+        assert_eq!(
+            frame_mirror_contrast(true, true, || None, one_end, Some(2.0)),
+            None
+        );
+        // New ground at the current pose likewise.
+        assert_eq!(
+            frame_mirror_contrast(false, true, || Some(6.0), both_ends, Some(2.0)),
+            Some(0.0)
+        );
+        assert_eq!(
+            frame_mirror_contrast(false, true, || Some(6.0), one_end, Some(2.0)),
+            None
+        );
+        assert_eq!(
+            frame_mirror_contrast(false, false, || Some(6.0), both_ends, Some(2.0)),
+            None
+        );
     }
 }
