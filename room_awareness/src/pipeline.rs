@@ -383,6 +383,7 @@ impl RoomAwareness {
             || mirror_distance(matching, n_cap, &self.model, percepts, half_turn),
             || mirror_pairs(&self.model, half_turn),
             self.usual_distance,
+            input.state.team_mirrored_support >= self.params.controller.team_new_ground_support,
         );
         out.mirror_contrast = contrast;
         let c = &self.params.controller;
@@ -444,13 +445,16 @@ impl RoomAwareness {
 /// mirrored one (`there`), the model's own distance between the tiles in view
 /// and their mirror images (`in_view`; `None`: too few of them known with
 /// theirs), how many tiles the model knows with their mirror images (`pairs`)
-/// and a frame's usual distance to its own tiles (`usual`).
+/// and a frame's usual distance to its own tiles (`usual`), and whether the
+/// team's support for a mirror stands in for the frames' own evidence
+/// (`team_backs_mirror`, see `controller.team_new_ground_support`).
 fn frame_mirror_contrast(
     here: bool,
     there: bool,
     in_view: impl FnOnce() -> Option<f32>,
     pairs: impl FnOnce() -> usize,
     usual: Option<f64>,
+    team_backs_mirror: bool,
 ) -> Option<f64> {
     match (here, there) {
         // The tiles in view against their mirror images, over a frame's usual
@@ -461,8 +465,10 @@ fn frame_mirror_contrast(
             // Too few of the tiles in view known with their mirror images:
             // the frame's margin compares different tiles at the two poses.
             // Once the model knows both ends that says nothing of the mirror
-            // (0); a model of one end goes by the frame.
-            None => (pairs() >= MIN_MIRROR_PAIRS).then_some(0.0),
+            // (0); a model of one end goes by the frame, and so does a robot
+            // whose team backs a mirror (a robot that learned mirrored, given
+            // the team's model of ends it saw little of).
+            None => (pairs() >= MIN_MIRROR_PAIRS && !team_backs_mirror).then_some(0.0),
         },
         // New ground at the current pose matches the end it resembles: once
         // the model knows both ends of the hall it says nothing of the mirror
@@ -513,35 +519,40 @@ mod tests {
         let one_end = || MIN_MIRROR_PAIRS - 1;
         // Known with their mirror images: their distance over the usual one.
         assert_eq!(
-            frame_mirror_contrast(true, true, || Some(6.0), both_ends, Some(2.0)),
+            frame_mirror_contrast(true, true, || Some(6.0), both_ends, Some(2.0), false),
             Some(3.0)
         );
         // No usual distance yet: not known, the frame goes by its margin.
         assert_eq!(
-            frame_mirror_contrast(true, true, || Some(6.0), both_ends, None),
+            frame_mirror_contrast(true, true, || Some(6.0), both_ends, None, false),
             None
         );
         // Scored at both poses over different tiles: nothing of the mirror
         // once the model knows both ends, its margin alone for a model of one.
         assert_eq!(
-            frame_mirror_contrast(true, true, || None, both_ends, Some(2.0)),
+            frame_mirror_contrast(true, true, || None, both_ends, Some(2.0), false),
             Some(0.0)
         );
         assert_eq!(
-            frame_mirror_contrast(true, true, || None, one_end, Some(2.0)),
+            frame_mirror_contrast(true, true, || None, one_end, Some(2.0), false),
+            None
+        );
+        // Unless the team backs a mirror: the frame goes by its margin.
+        assert_eq!(
+            frame_mirror_contrast(true, true, || None, both_ends, Some(2.0), true),
             None
         );
         // New ground at the current pose likewise.
         assert_eq!(
-            frame_mirror_contrast(false, true, || Some(6.0), both_ends, Some(2.0)),
+            frame_mirror_contrast(false, true, || Some(6.0), both_ends, Some(2.0), false),
             Some(0.0)
         );
         assert_eq!(
-            frame_mirror_contrast(false, true, || Some(6.0), one_end, Some(2.0)),
+            frame_mirror_contrast(false, true, || Some(6.0), one_end, Some(2.0), false),
             None
         );
         assert_eq!(
-            frame_mirror_contrast(false, false, || Some(6.0), both_ends, Some(2.0)),
+            frame_mirror_contrast(false, false, || Some(6.0), both_ends, Some(2.0), false),
             None
         );
     }
