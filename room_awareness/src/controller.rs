@@ -440,7 +440,6 @@ impl BehaviourController {
             self.contradiction = (0.0, 0, 0);
         }
         let tells_apart = self.frame_tells_apart(frame, contrast);
-        let p = &self.params;
         if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
             self.contradiction.0 += m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
             self.contradiction.1 += 1;
