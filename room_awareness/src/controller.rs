@@ -118,6 +118,21 @@ pub struct ControllerParams {
     pub train_only_when_consistent: bool,
     /// See `train_only_when_consistent`.
     pub train_min_frame_margin: f64,
+    /// While the pose is in doubt (since a fall, a penalty, a reset or jump of
+    /// the self-localization or a flip, until the room confirms the pose; for
+    /// at most `post_fall_pause_s`), a frame is learned only where it supports
+    /// the current pose: scored at both poses, it must match the current one
+    /// at least `train_min_frame_margin` times better; on ground known at the
+    /// current pose only, its distance there must be at most this many times a
+    /// frame's usual distance to its own tiles; ground the model does not know
+    /// at the current pose is not learned. A mirrored robot sees, where it
+    /// believes it looks, the other end (or, from a place the model was not
+    /// learned from, something like nothing it knows): learning that writes
+    /// the room's mirror image into the model, which then confirms the wrong
+    /// pose and makes the two ends alike. Before the room first confirmed a
+    /// pose (held it for `hold_s`) there is nothing to judge by, and every
+    /// frame goes by the usual rules. 0 turns it off (the paper has no such rule).
+    pub train_in_doubt_distance_ratio: f64,
     /// After getting up, no learning until the current pose's confidence reaches
     /// this (or `post_fall_pause_s` passed).
     pub post_fall_confidence: f64,
@@ -195,6 +210,7 @@ impl Default for ControllerParams {
             max_train_spread_m: 0.6,
             train_only_when_consistent: true,
             train_min_frame_margin: 1.05,
+            train_in_doubt_distance_ratio: 3.0,
             post_fall_confidence: 0.5,
             post_fall_pause_s: 20.0,
             max_command_heading_spread_rad: 0.35,
@@ -234,6 +250,10 @@ impl ControllerParams {
             ("max_train_spread_m", self.max_train_spread_m),
             ("post_fall_pause_s", self.post_fall_pause_s),
             ("train_min_frame_margin", self.train_min_frame_margin),
+            (
+                "train_in_doubt_distance_ratio",
+                self.train_in_doubt_distance_ratio,
+            ),
             ("flip_min_contradiction", self.flip_min_contradiction),
             ("flip_min_mirror_contrast", self.flip_min_mirror_contrast),
             (

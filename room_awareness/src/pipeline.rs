@@ -137,9 +137,17 @@ pub struct RoomAwareness {
     training_enabled: bool,
     /// Since a fall, a penalty, a reset or jump of the self-localization or a
     /// flip, until the room confirms the pose: what the robot learns then may be
-    /// the mirror image, so it goes into its working model only, not into what
-    /// it teaches the team ([`Self::own_model`]).
+    /// the mirror image, so it learns only frames that support its pose
+    /// (`controller.train_in_doubt_distance_ratio`), and those go into its
+    /// working model only, not into what it teaches the team
+    /// ([`Self::own_model`]).
     in_doubt: bool,
+    /// The time of the last event that put the pose in doubt.
+    doubt_since: f64,
+    /// The room has confirmed a pose at some time: until then what is learned
+    /// in doubt is not judged (nothing to judge it by; a robot whose software
+    /// reports a reset on its first frame learns its room as any other).
+    ever_confirmed: bool,
 }
 
 impl RoomAwareness {
@@ -165,6 +173,8 @@ impl RoomAwareness {
             was_fallen: false,
             training_enabled: true,
             in_doubt: false,
+            doubt_since: f64::NEG_INFINITY,
+            ever_confirmed: false,
         }
     }
 
@@ -190,6 +200,12 @@ impl RoomAwareness {
     /// learned meanwhile stay out of [`Self::own_model`].
     pub fn in_doubt(&self) -> bool {
         self.in_doubt
+    }
+
+    /// An event that can mirror a robot at `now`: the pose is in doubt.
+    fn doubt(&mut self, now: f64) {
+        self.in_doubt = true;
+        self.doubt_since = now;
     }
 
     /// Replaces the model (a venue's saved model, or the team's merged one).
@@ -264,7 +280,7 @@ impl RoomAwareness {
         }
         self.was_fallen = input.state.fallen;
         if input.state.fallen || input.state.penalised || input.state.localization_reset {
-            self.in_doubt = true;
+            self.doubt(input.time);
         }
         // A jump of the pose that no command asked for: the self-localization
         // moved its estimate to another cluster. To its mirror image, what was
@@ -280,7 +296,7 @@ impl RoomAwareness {
                 let expected = self
                     .flip_sent_at
                     .is_some_and(|t| (0.0..=FLIP_APPLIED_WITHIN_S).contains(&(input.time - t)));
-                self.in_doubt = true;
+                self.doubt(input.time);
                 match (to_mirror, expected) {
                     // The flip this module asked for: already accounted for.
                     (true, true) => {}
@@ -421,10 +437,22 @@ impl RoomAwareness {
             self.confidence.swap();
             self.flip_sent_at = Some(input.time);
             self.in_doubt = true;
+            self.doubt_since = input.time;
         } else if self.controller.pose_confirmed() {
             self.in_doubt = false;
+            self.ever_confirmed = true;
         }
-        if decision.train && self.training_enabled {
+        let strict =
+            self.in_doubt && self.ever_confirmed && input.time - self.doubt_since < c.post_fall_pause_s;
+        let learnable = !strict
+            || learnable_in_doubt(
+                best_in_window(&self.distances, 0, 1).map(|(_, d)| f64::from(d)),
+                best_in_window(&self.distances, half_turn, 1).map(|(_, d)| f64::from(d)),
+                self.usual_distance,
+                c.train_min_frame_margin,
+                c.train_in_doubt_distance_ratio,
+            );
+        if decision.train && self.training_enabled && learnable {
             if self.model.carpet().is_none() && self.params.photometric.enabled {
                 // The first frame learned sets the lighting the model is kept in.
                 self.model.set_carpet(measured);
@@ -479,6 +507,29 @@ fn frame_mirror_contrast(
     }
 }
 
+/// Whether a frame may be learned while the pose is in doubt (see
+/// [`crate::controller::ControllerParams::train_in_doubt_distance_ratio`]),
+/// from its distances to the model's tiles at the current pose (`here`) and
+/// at the mirrored one (`there`), `None` where the model does not know them,
+/// and a frame's usual distance to its own tiles (`usual`; `None`: the room
+/// never confirmed a pose, nothing to judge by).
+fn learnable_in_doubt(
+    here: Option<f64>,
+    there: Option<f64>,
+    usual: Option<f64>,
+    min_margin: f64,
+    ratio: f64,
+) -> bool {
+    let Some(u) = usual.filter(|_| ratio > 0.0) else {
+        return true;
+    };
+    match (here, there) {
+        (Some(h), Some(t)) => t >= min_margin * h,
+        (Some(h), None) => h <= ratio * u,
+        (None, _) => false,
+    }
+}
+
 /// Tile distances below this are rounding: the histograms are the same.
 const SAME_HISTOGRAMS_DISTANCE: f64 = 1e-6;
 
@@ -496,6 +547,27 @@ fn new_ground_margin(there: f64, usual: Option<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn in_doubt_a_frame_is_learned_only_where_it_supports_the_current_pose() {
+        let learn = |here, there, usual| learnable_in_doubt(here, there, usual, 1.05, 3.0);
+        // Scored at both poses: it must match the current one better.
+        assert!(learn(Some(1.0), Some(1.1), Some(1.0)));
+        assert!(!learn(Some(1.0), Some(1.0), Some(1.0)));
+        // Known at the current pose only: the tiles it believes it sees.
+        assert!(learn(Some(3.0), None, Some(1.0)));
+        assert!(!learn(Some(3.1), None, Some(1.0)));
+        // Ground the model does not know at the current pose: not learned,
+        // however unlike the mirror image it is.
+        assert!(!learn(None, Some(0.5), Some(1.0)));
+        assert!(!learn(None, Some(30.0), Some(1.0)));
+        assert!(!learn(None, None, Some(1.0)));
+        // The room never confirmed a pose: nothing to judge by.
+        assert!(learn(None, Some(0.1), None));
+        assert!(learn(Some(2.0), Some(1.0), None));
+        // Off: everything.
+        assert!(learnable_in_doubt(Some(2.0), Some(1.0), Some(1.0), 1.05, 0.0));
+    }
 
     #[test]
     fn new_ground_scores_both_poses_only_where_it_matches_the_mirror_as_closely_as_frames_match_their_own_tiles(

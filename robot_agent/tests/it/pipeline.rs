@@ -185,3 +185,57 @@ fn what_a_robot_learns_after_a_fall_stays_out_of_what_it_teaches_until_the_room_
     assert!(learned_in_doubt, "it went on learning for itself");
     assert!(ra.model().known_tiles() > taught, "its working model grew");
 }
+
+/// A robot that learned its room facing one way is set to its mirrored pose
+/// (a substitute put down wrong) facing ground it never saw, and turns back.
+/// Returns its flips and the frames it learned until its first flip (or
+/// 30 s).
+fn set_mirrored(params: &RoomAwarenessParams) -> (usize, usize) {
+    let room = Room::asymmetric(11);
+    let mut ra = RoomAwareness::new(params);
+    let at = |heading: f64| RobotPose::new(-2.0, 1.0, heading);
+    let mut t = 0.0;
+    while t < 12.0 {
+        step(&mut ra, &room, &at(0.4), &at(0.4), t);
+        t += 0.1;
+    }
+    let reset_at = t;
+    // Put down turned by 2.6 rad from the way it learned, facing ground it
+    // never saw, for 5 s; then it turns back within 2 s.
+    let heading = |t: f64| 0.4 + 2.6 * ((reset_at + 7.0 - t) / 2.0).clamp(0.0, 1.0);
+    let mut sl = PoseOnly {
+        pose: at(heading(t)).mirrored(),
+        flips: 0,
+    };
+    let head = head_at(t);
+    let img = room.render(&ra.params().camera, &at(heading(t)), head, 320, 240);
+    let mut input = FrameInput::new(t, img.view(), sl.pose, head);
+    input.state.localization_reset = true;
+    let out = ra.update(&input);
+    assert!(ra.in_doubt());
+    let mut learned = usize::from(out.trained);
+    t += 0.1;
+    while t < reset_at + 30.0 && sl.flips == 0 {
+        let truth = at(heading(t));
+        // Its self-localization follows the turn, mirrored.
+        sl.pose = truth.mirrored();
+        let out = step(&mut ra, &room, &truth, &sl.pose, t);
+        learned += usize::from(out.trained);
+        if let Some(c) = out.command {
+            sl.apply(c);
+        }
+        t += 0.1;
+    }
+    (sl.flips, learned)
+}
+
+#[test]
+fn a_robot_set_to_its_mirrored_pose_learns_nothing_of_the_mirror_image_before_its_flip() {
+    let params = RoomAwarenessParams::default();
+    assert_eq!(set_mirrored(&params), (1, 0), "(flips, frames learned mirrored)");
+    // Without the rule it learns the mirror image.
+    let mut without = params.clone();
+    without.controller.train_in_doubt_distance_ratio = 0.0;
+    let (_, learned) = set_mirrored(&without);
+    assert!(learned > 0, "{learned} frames learned without the rule");
+}
