@@ -6,6 +6,23 @@ use super::*;
 /// NAO head yaw limit, radians (±119.5°).
 pub const HEAD_YAW_LIMIT: f64 = 2.08;
 
+/// The fastest a NAO's head joints turn, rad/s: yaw and pitch at their motors'
+/// no-load speed through their gears (Aldebaran's motor tables: 11 900 rpm
+/// through 150.27 and 173.22, 474°/s and 412°/s). A ball-tracking head cannot
+/// jump to a new bearing; it turns there at most this fast. A head under load
+/// and a team's head-motion engine are slower still.
+pub const HEAD_MAX_SPEED_RAD_S: [f64; 2] = [8.27, 7.19];
+
+/// The head `dt` seconds after `from`, turned towards `target` no faster than
+/// [`HEAD_MAX_SPEED_RAD_S`].
+pub fn turn_head(from: HeadAngles, target: HeadAngles, dt: f64) -> HeadAngles {
+    let step = |a: f64, b: f64, max: f64| a + (b - a).clamp(-max * dt, max * dt);
+    HeadAngles {
+        yaw: step(from.yaw, target.yaw, HEAD_MAX_SPEED_RAD_S[0]),
+        pitch: step(from.pitch, target.pitch, HEAD_MAX_SPEED_RAD_S[1]),
+    }
+}
+
 /// How a robot moves its head.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum HeadMode {
@@ -86,8 +103,26 @@ pub fn pitch_to(d: f64) -> f64 {
 impl SimRobot {
     /// Moves the head for the tick at `t` (`dt` long): where it points now; the
     /// ball relative to the robot (truth: its ball model is good enough for
-    /// the head). Scan mode draws no random number.
+    /// the head). A head on the ball turns towards where the behaviour wants
+    /// it no faster than a NAO's ([`turn_head`]); the scan (1 rad/s at most)
+    /// is followed as it is. Scan mode draws no random number.
     pub(super) fn move_head(
+        &mut self,
+        t: f64,
+        dt: f64,
+        ball_rel: Point2<robot_agent::frames::Robot>,
+        striker: bool,
+    ) -> HeadAngles {
+        let wanted = self.wanted_head(t, dt, ball_rel, striker);
+        if self.head_mode == HeadMode::Scan {
+            wanted
+        } else {
+            turn_head(self.head, wanted, dt)
+        }
+    }
+
+    /// Where the behaviour wants the head at `t`.
+    fn wanted_head(
         &mut self,
         t: f64,
         dt: f64,
@@ -203,7 +238,10 @@ mod tests {
         if let Some(r) = w.robot_mut(0) {
             r.head_mode = HeadMode::OnBall;
         }
-        w.step();
+        // From the scan's start (yaw -1.5) to the ball's bearing in 3 ticks.
+        for _ in 0..3 {
+            w.step();
+        }
         let r = &w.robots()[0];
         let bearing = 2.0f64.atan2(2.0);
         assert!((r.head.yaw - bearing).abs() < 1e-9, "{:?}", r.head);
@@ -230,10 +268,74 @@ mod tests {
             taken
         });
         assert!(asked, "a glance is taken once no look-around lasts");
-        w.step();
+        // The head turns there at a NAO's speed, in a few ticks, and holds.
+        for _ in 0..5 {
+            w.step();
+        }
         let r = &w.robots()[0];
         assert_eq!((r.head.yaw, r.head.pitch), (-1.0, 0.05));
         assert!(r.gaze.glance_s > 0.0);
+    }
+
+    #[test]
+    fn a_head_on_the_ball_turns_no_faster_than_a_naos_even_when_the_ball_passes_behind() {
+        let mut w = one_robot();
+        if let Some(r) = w.robot_mut(0) {
+            r.head_mode = HeadMode::OnBallWith(BallGaze {
+                every_s: f64::INFINITY,
+                look_s: 1.5,
+                sweep_rad: 1.2,
+            });
+        }
+        let dt = 1.0 / w.params().rate_hz;
+        // Behind the robot, left: the head goes to its left limit.
+        w.set_ball([-3.0, 0.05]);
+        for _ in 0..10 {
+            w.step();
+        }
+        assert!((w.robots()[0].head.yaw - HEAD_YAW_LIMIT).abs() < 1e-9);
+        // The ball crosses to behind the right: the bearing jumps by 4.2 rad,
+        // the head turns in ticks of at most 0.83 rad and gets there.
+        w.set_ball([-3.0, -0.05]);
+        let mut yaws = vec![w.robots()[0].head.yaw];
+        for _ in 0..10 {
+            w.step();
+            yaws.push(w.robots()[0].head.yaw);
+        }
+        for pair in yaws.windows(2) {
+            let speed = (pair[1] - pair[0]).abs() / dt;
+            assert!(
+                speed <= HEAD_MAX_SPEED_RAD_S[0] + 1e-9,
+                "{speed:.2} rad/s in {yaws:?}"
+            );
+        }
+        assert!(
+            (yaws[1] - yaws[0]).abs() > 0.8,
+            "it turns at full speed: {yaws:?}"
+        );
+        assert!(
+            (yaws[10] + HEAD_YAW_LIMIT).abs() < 1e-9,
+            "and gets there: {yaws:?}"
+        );
+    }
+
+    #[test]
+    fn turning_the_head_stops_at_the_target_and_limits_yaw_and_pitch_apart() {
+        let from = HeadAngles { yaw: 0.0, pitch: 0.0 };
+        let near = HeadAngles {
+            yaw: 0.3,
+            pitch: -0.2,
+        };
+        assert_eq!(turn_head(from, near, 0.1), near);
+        let far = HeadAngles {
+            yaw: -2.0,
+            pitch: 0.5,
+        };
+        let got = turn_head(from, far, 0.1);
+        assert!(
+            (got.yaw + 0.827).abs() < 1e-12 && (got.pitch - 0.5).abs() < 1e-12,
+            "{got:?}"
+        );
     }
 
     #[test]
