@@ -9,7 +9,10 @@
 //!   fall, a penalty, a reset or jump of the self-localization, a flip, a model
 //!   replaced): a self-localization that has been tracking a confirmed pose all
 //!   along does not turn by half a circle, so a short contrary view (a wall seen
-//!   from close by, unlike where it was learned) is not taken for a mirror;
+//!   from close by, unlike where it was learned) is not taken for a mirror; the
+//!   frames of the lead must contradict the pose where the model tells its ends
+//!   apart (`flip_min_contradiction`, `flip_min_mirror_contrast`), or, in
+//!   doubt, favour the mirror clearly for `flip_lasting_s`;
 //! * *purge reflection* when the current pose has held a clear lead and the
 //!   self-localization still keeps particles in the reflection;
 //! * *reset orientation* when the robot gets up after a fall.
@@ -196,6 +199,25 @@ pub struct ControllerParams {
     /// [`BehaviourController::frame_tells_apart`]): after such an event a
     /// mirror is likelier than in a pose the room confirmed.
     pub flip_min_mirror_contrast_in_doubt: f64,
+    /// A mirrored lead that has held this long, seconds, while the pose is in
+    /// doubt (not confirmed since the last event that can mirror a robot),
+    /// flips the pose even where too few of its frames passed the mirror
+    /// contrast gates: when its frames that score both poses (where the model
+    /// tells its ends apart at least `flip_lasting_min_mirror_contrast` times
+    /// a frame's usual distance; 0: every such frame) match the mirrored pose
+    /// at least `flip_lasting_min_contradiction` times better (geometric
+    /// mean), over at least `flip_lasting_min_frames` of them. A mirrored robot whose
+    /// head stays on the part of the hall its model tells apart only a little
+    /// sees frame after frame favour the mirror; one frame of that says
+    /// little, seconds of it say more. 0 turns it off (the paper has no such
+    /// rule).
+    pub flip_lasting_s: f64,
+    /// See `flip_lasting_s`.
+    pub flip_lasting_min_contradiction: f64,
+    /// See `flip_lasting_s`.
+    pub flip_lasting_min_mirror_contrast: f64,
+    /// See `flip_lasting_s`.
+    pub flip_lasting_min_frames: u32,
 }
 
 impl Default for ControllerParams {
@@ -222,6 +244,10 @@ impl Default for ControllerParams {
             team_new_ground_support: 0.5,
             flip_min_mirror_contrast: 5.0,
             flip_min_mirror_contrast_in_doubt: 3.0,
+            flip_lasting_s: 5.0,
+            flip_lasting_min_contradiction: 4.0,
+            flip_lasting_min_mirror_contrast: 0.0,
+            flip_lasting_min_frames: 20,
         }
     }
 }
@@ -259,6 +285,15 @@ impl ControllerParams {
             (
                 "flip_min_mirror_contrast_in_doubt",
                 self.flip_min_mirror_contrast_in_doubt,
+            ),
+            ("flip_lasting_s", self.flip_lasting_s),
+            (
+                "flip_lasting_min_contradiction",
+                self.flip_lasting_min_contradiction,
+            ),
+            (
+                "flip_lasting_min_mirror_contrast",
+                self.flip_lasting_min_mirror_contrast,
             ),
             (
                 "max_command_heading_spread_rad",
@@ -303,6 +338,10 @@ pub struct BehaviourController {
     /// logarithms of their frame margins, how many were scored, and how many
     /// of those scored both poses.
     contradiction: (f64, u32, u32),
+    /// Over the frames of the lead so far that count towards
+    /// [`ControllerParams::flip_lasting_s`]: the sum of the logarithms of
+    /// their frame margins, and how many.
+    lasting: (f64, u32),
 }
 
 impl BehaviourController {
@@ -318,6 +357,7 @@ impl BehaviourController {
             confirm_since: None,
             confirmed: false,
             contradiction: (0.0, 0, 0),
+            lasting: (0.0, 0),
         }
     }
 
@@ -458,6 +498,7 @@ impl BehaviourController {
         };
         if self.flip_since == Some(now) {
             self.contradiction = (0.0, 0, 0);
+            self.lasting = (0.0, 0);
         }
         let tells_apart = self.frame_tells_apart(frame, contrast);
         if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
@@ -465,6 +506,19 @@ impl BehaviourController {
             self.contradiction.1 += 1;
             self.contradiction.2 += u32::from(m > 0.0);
         }
+        if let (Some(_), Some(m)) = (self.flip_since, frame) {
+            if m > 0.0 && contrast.is_none_or(|c| c >= p.flip_lasting_min_mirror_contrast) {
+                self.lasting.0 += m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
+                self.lasting.1 += 1;
+            }
+        }
+        // A lasting lead in doubt whose frames favour the mirror clearly.
+        let lasting = p.flip_lasting_s > 0.0 && !self.confirmed && {
+            let (sum, n) = self.lasting;
+            self.flip_since.is_some_and(|t| now - t >= p.flip_lasting_s)
+                && n >= p.flip_lasting_min_frames.max(1)
+                && sum / f64::from(n) <= -p.flip_lasting_min_contradiction.max(1.0).ln()
+        };
         // The frames of the hold contradict the pose (or the gate is off).
         let contradicted = p.flip_min_contradiction <= 0.0 || {
             let (sum, n, both) = self.contradiction;
@@ -480,7 +534,8 @@ impl BehaviourController {
         };
         let mut command = None;
         if now >= self.cooldown_until {
-            if self.flip_since.is_some_and(|t| now - t >= flip_hold_s) && (contradicted || team_says_mirrored)
+            if self.flip_since.is_some_and(|t| now - t >= flip_hold_s)
+                && (contradicted || team_says_mirrored || lasting)
             {
                 command = Some(Command::FlipPose);
             } else if self.purge_since.is_some_and(|t| now - t >= p.hold_s) {
@@ -894,6 +949,59 @@ mod tests {
             })
             .collect::<Vec<_>>();
         assert_eq!(flipped, vec![Command::FlipPose]);
+    }
+
+    #[test]
+    fn seconds_of_frames_that_favour_the_mirror_clearly_flip_a_pose_in_doubt_below_the_contrast_gates() {
+        // A substitute whose head stays on a part of the hall the model tells
+        // apart only 2.5 times a frame's usual distance: every frame favours
+        // the mirror ten times, none passes the gates (3 in doubt, 5).
+        let clear = [(Some(0.1), Some(2.5)); 80];
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(!c.frame_tells_apart(Some(0.1), Some(2.5)));
+        let flips = |c: &mut BehaviourController, frames: &[(FrameMargin, Option<f64>)]| {
+            let state = RobotState::default();
+            frames
+                .iter()
+                .enumerate()
+                .filter_map(|(k, (m, contrast))| {
+                    let t = 0.1 * k as f64;
+                    c.update_with_contrast(t, MIRRORED, *m, *contrast, &state)
+                        .command
+                        .map(|cmd| (cmd, t))
+                })
+                .collect::<Vec<_>>()
+        };
+        // Five seconds of it flip, not before.
+        let got = flips(&mut c, &clear);
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert_eq!(got[0].0, Command::FlipPose);
+        assert!((got[0].1 - 5.0).abs() < 1e-9, "{got:?}");
+        // Frames favouring it only three times do not, nor new ground
+        // (margin 0).
+        for weak in [(Some(0.33), Some(2.5)), (Some(0.0), Some(2.5))] {
+            let mut c = BehaviourController::new(&ControllerParams::default());
+            assert!(flips(&mut c, &[weak; 80]).is_empty(), "{weak:?}");
+        }
+        // With a floor on the model's contrast, frames below it do not count.
+        let floor = ControllerParams {
+            flip_lasting_min_mirror_contrast: 3.0,
+            ..ControllerParams::default()
+        };
+        let mut c = BehaviourController::new(&floor);
+        assert!(flips(&mut c, &clear).is_empty());
+        // A pose the room confirmed, with nothing since that can mirror a
+        // robot, is not flipped by them.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 1.0, CORRECT, RobotState::default()).is_empty());
+        assert!(c.pose_confirmed());
+        assert!(lead_with(&mut c, 1.0, &clear).is_empty());
+        // Off, nothing.
+        let mut c = BehaviourController::new(&ControllerParams {
+            flip_lasting_s: 0.0,
+            ..ControllerParams::default()
+        });
+        assert!(flips(&mut c, &clear).is_empty());
     }
 
     #[test]
