@@ -206,11 +206,11 @@ pub struct ControllerParams {
     /// tells its ends apart at least `flip_lasting_min_mirror_contrast` times
     /// a frame's usual distance; 0: every such frame) match the mirrored pose
     /// at least `flip_lasting_min_contradiction` times better (geometric
-    /// mean), over at least `flip_lasting_min_frames` of them. A mirrored robot whose
-    /// head stays on the part of the hall its model tells apart only a little
-    /// sees frame after frame favour the mirror; one frame of that says
-    /// little, seconds of it say more. 0 turns it off (the paper has no such
-    /// rule).
+    /// mean), over at least `flip_lasting_min_frames` of them. A mirrored
+    /// robot whose head stays on a part of the hall its model tells apart
+    /// only a little sees frame after frame favour the mirror; one frame of
+    /// that says little, seconds of it say more. 0 turns it off (the paper
+    /// has no such rule).
     pub flip_lasting_s: f64,
     /// See `flip_lasting_s`.
     pub flip_lasting_min_contradiction: f64,
