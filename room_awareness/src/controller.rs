@@ -501,14 +501,15 @@ impl BehaviourController {
             self.lasting = (0.0, 0);
         }
         let tells_apart = self.frame_tells_apart(frame, contrast);
-        if let (Some(_), Some(m), true) = (self.flip_since, frame, tells_apart) {
-            self.contradiction.0 += m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
-            self.contradiction.1 += 1;
-            self.contradiction.2 += u32::from(m > 0.0);
-        }
         if let (Some(_), Some(m)) = (self.flip_since, frame) {
+            let ln_m = m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
+            if tells_apart {
+                self.contradiction.0 += ln_m;
+                self.contradiction.1 += 1;
+                self.contradiction.2 += u32::from(m > 0.0);
+            }
             if m > 0.0 && contrast.is_none_or(|c| c >= p.flip_lasting_min_mirror_contrast) {
-                self.lasting.0 += m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
+                self.lasting.0 += ln_m;
                 self.lasting.1 += 1;
             }
         }
