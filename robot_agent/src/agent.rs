@@ -824,6 +824,7 @@ impl Agent {
         // No learning while penalised or while the game is not being played.
         self.ra
             .set_training_enabled(!msg.penalised && !self.gc_penalised && self.gc_playing);
+        let in_doubt_before = self.ra.in_doubt();
         let out = self.ra.update(&input);
         self.counters.frames += 1;
         tracing::trace!(
@@ -847,6 +848,14 @@ impl Agent {
                 player = self.config.player,
                 time_s,
                 ?command,
+                flip_reason = ?out.flip_reason,
+                flip_held_s = out.flip_evidence.map(|e| e.held_s),
+                flip_frames = out.flip_evidence.map(|e| e.frames),
+                flip_contradiction = out.flip_evidence.map(|e| e.contradiction),
+                flip_lasting_frames = out.flip_evidence.map(|e| e.lasting_frames),
+                flip_lasting_contradiction = out.flip_evidence.map(|e| e.lasting_contradiction),
+                flip_pose_confirmed = out.flip_evidence.map(|e| e.confirmed),
+                in_doubt_before,
                 current = out.confidences.current,
                 mirrored = out.confidences.mirrored,
                 frame_margin = ?out.frame_margin,

@@ -36,6 +36,43 @@ pub enum Command {
     ResetOrientation,
 }
 
+/// Why a flip was sent: which of the controller's rules found the mirrored
+/// pose's lead enough (logged with the command, so a team can tell a flip on
+/// clear frames from one on seconds of weak ones or on the team's word).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum FlipReason {
+    /// The frames of the hold contradicted the pose where the model tells its
+    /// ends apart ([`ControllerParams::flip_min_contradiction`]), or that gate is
+    /// off.
+    Contradicted,
+    /// A lasting lead in doubt whose frames favoured the mirror clearly
+    /// ([`ControllerParams::flip_lasting_s`]).
+    Lasting,
+    /// The team said the robot is mirrored
+    /// ([`ControllerParams::team_flip_support`]).
+    Team,
+}
+
+/// What a flip's lead held when it was sent: how long, and how strongly its
+/// frames favoured the mirrored pose (geometric mean of the frame margins,
+/// inverted: 4 means the frames matched the mirrored pose 4 times better).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlipEvidence {
+    /// Since when the mirrored pose led, seconds before the flip.
+    pub held_s: f64,
+    /// Frames that counted towards [`ControllerParams::flip_min_contradiction`].
+    pub frames: u32,
+    /// Their geometric-mean contradiction (1 when there were none).
+    pub contradiction: f64,
+    /// Frames that counted towards [`ControllerParams::flip_lasting_s`].
+    pub lasting_frames: u32,
+    /// Their geometric-mean contradiction (1 when there were none).
+    pub lasting_contradiction: f64,
+    /// Whether the room had confirmed the pose since the last event that can
+    /// mirror a robot.
+    pub confirmed: bool,
+}
+
 /// What the room awareness can tell a self-localization to do.
 pub trait SelfLocalization {
     fn flip_pose(&mut self);
@@ -314,6 +351,10 @@ impl ControllerParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Decision {
     pub command: Option<Command>,
+    /// For a flip, the rule that sent it.
+    pub flip_reason: Option<FlipReason>,
+    /// For a flip, what its lead held.
+    pub flip_evidence: Option<FlipEvidence>,
     /// Whether this frame may be learned.
     pub train: bool,
 }
@@ -458,6 +499,8 @@ impl BehaviourController {
             self.got_up_at = Some(now);
             return Decision {
                 command: Some(Command::ResetOrientation),
+                flip_reason: None,
+                flip_evidence: None,
                 train: false,
             };
         }
@@ -534,11 +577,29 @@ impl BehaviourController {
             None
         };
         let mut command = None;
+        let mut flip_reason = None;
+        let mut flip_evidence = None;
         if now >= self.cooldown_until {
             if self.flip_since.is_some_and(|t| now - t >= flip_hold_s)
                 && (contradicted || team_says_mirrored || lasting)
             {
                 command = Some(Command::FlipPose);
+                flip_reason = Some(if contradicted {
+                    FlipReason::Contradicted
+                } else if team_says_mirrored {
+                    FlipReason::Team
+                } else {
+                    FlipReason::Lasting
+                });
+                let mean = |sum: f64, n: u32| if n == 0 { 1.0 } else { (-sum / f64::from(n)).exp() };
+                flip_evidence = Some(FlipEvidence {
+                    held_s: self.flip_since.map_or(0.0, |t| now - t),
+                    frames: self.contradiction.1,
+                    contradiction: mean(self.contradiction.0, self.contradiction.1),
+                    lasting_frames: self.lasting.1,
+                    lasting_contradiction: mean(self.lasting.0, self.lasting.1),
+                    confirmed: self.confirmed,
+                });
             } else if self.purge_since.is_some_and(|t| now - t >= p.hold_s) {
                 command = Some(Command::PurgeReflection);
             }
@@ -574,7 +635,12 @@ impl BehaviourController {
             && self.suspended_at.is_none()
             && state.localization_spread <= p.max_train_spread_m
             && consistent;
-        Decision { command, train }
+        Decision {
+            command,
+            flip_reason,
+            flip_evidence,
+            train,
+        }
     }
 }
 
@@ -950,6 +1016,65 @@ mod tests {
             })
             .collect::<Vec<_>>();
         assert_eq!(flipped, vec![Command::FlipPose]);
+    }
+
+    #[test]
+    fn a_flip_names_the_rule_that_sent_it() {
+        let reason = |c: &mut BehaviourController, frame: (FrameMargin, Option<f64>), state: RobotState| {
+            (0..80)
+                .find_map(|k| {
+                    let d = c.update_with_contrast(0.1 * f64::from(k), MIRRORED, frame.0, frame.1, &state);
+                    d.command.map(|cmd| (cmd, d.flip_reason))
+                })
+                .expect("a flip")
+        };
+        let alone = RobotState::default();
+        // Frames that tell the mirror apart clearly.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert_eq!(
+            reason(&mut c, (Some(0.2), Some(8.0)), alone),
+            (Command::FlipPose, Some(FlipReason::Contradicted))
+        );
+        // Seconds of frames below the contrast gates.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert_eq!(
+            reason(&mut c, (Some(0.1), Some(2.5)), alone),
+            (Command::FlipPose, Some(FlipReason::Lasting))
+        );
+        // What the lasting lead held: five seconds of frames ten times for the mirror.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let e = (0..80)
+            .find_map(|k| {
+                c.update_with_contrast(0.1 * f64::from(k), MIRRORED, Some(0.1), Some(2.5), &alone)
+                    .flip_evidence
+            })
+            .expect("a flip");
+        assert!((e.held_s - 5.0).abs() < 1e-9, "{e:?}");
+        assert_eq!((e.frames, e.lasting_frames, e.confirmed), (0, 51, false), "{e:?}");
+        assert!((e.contradiction - 1.0).abs() < 1e-12, "{e:?}");
+        assert!((e.lasting_contradiction - 10.0).abs() < 1e-9, "{e:?}");
+        // The team's word, with frames that tell nothing.
+        let team = RobotState {
+            team_mirrored_support: 1.0,
+            ..RobotState::default()
+        };
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert_eq!(
+            reason(&mut c, (Some(1.0), Some(1.0)), team),
+            (Command::FlipPose, Some(FlipReason::Team))
+        );
+        // Other commands name none.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        let fallen = RobotState {
+            fallen: true,
+            ..RobotState::default()
+        };
+        c.update(0.0, CORRECT, None, &fallen);
+        let up = c.update(0.1, CORRECT, None, &alone);
+        assert_eq!(
+            (up.command, up.flip_reason),
+            (Some(Command::ResetOrientation), None)
+        );
     }
 
     #[test]

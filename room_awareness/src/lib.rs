@@ -32,6 +32,6 @@ pub mod pipeline;
 pub mod tiles;
 pub mod yuyv;
 
-pub use controller::{Command, RobotState, SelfLocalization};
+pub use controller::{Command, FlipEvidence, FlipReason, RobotState, SelfLocalization};
 pub use params::{ParamError, RoomAwarenessParams};
 pub use pipeline::{FrameInput, FrameOutput, RoomAwareness};

@@ -8,7 +8,9 @@ use crate::camera::{
     camera_pose_at_height, cylinder_azimuth, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt,
 };
 use crate::confidence::{share_per_frame, ConfidenceTracker, Confidences};
-use crate::controller::{BehaviourController, Command, RobotState, MIN_FRAME_MARGIN};
+use crate::controller::{
+    BehaviourController, Command, FlipEvidence, FlipReason, RobotState, MIN_FRAME_MARGIN,
+};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
 use crate::gaze::{GazePlanner, LookAt};
@@ -85,6 +87,12 @@ impl<'a> FrameInput<'a> {
 pub struct FrameOutput {
     pub confidences: Confidences,
     pub command: Option<Command>,
+    /// For a flip, the controller's rule that sent it.
+    #[serde(default)]
+    pub flip_reason: Option<FlipReason>,
+    /// For a flip, what its lead held.
+    #[serde(default)]
+    pub flip_evidence: Option<FlipEvidence>,
     /// Whether this frame was learned.
     pub trained: bool,
     /// The view centre the pose predicts, radians.
@@ -419,6 +427,8 @@ impl RoomAwareness {
             &input.state,
         );
         out.command = decision.command;
+        out.flip_reason = decision.flip_reason;
+        out.flip_evidence = decision.flip_evidence;
         let decided = confirmed;
         let decisive = frame_margin.is_some_and(|m| m > 0.0)
             && self.controller.frame_tells_apart(frame_margin, contrast);

@@ -97,6 +97,15 @@ pub fn run_trial(
     let hall = hall(condition, likeness, settings, venue, index);
     let subject = subject(index);
     let event = event_of(condition, settings, index);
+    tracing::debug!(
+        ?condition,
+        ?likeness,
+        ?mode,
+        index,
+        subject,
+        ?event,
+        "challenge: a trial starts"
+    );
     let layers: Vec<(&str, &str)> = settings
         .layers
         .iter()

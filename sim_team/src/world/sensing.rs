@@ -133,6 +133,13 @@ pub(super) fn command_taken(r: &mut SimRobot, command: Command, t: f64, i: usize
                     believed_theta = estimate.theta(),
                     "a wrong flip: the pose was right"
                 );
+            } else {
+                tracing::debug!(
+                    team = r.team,
+                    player = r.player,
+                    t,
+                    "a flip: the pose was mirrored"
+                );
             }
         }
         Command::PurgeReflection => r.stats.purges += 1,
