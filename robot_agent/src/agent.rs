@@ -855,6 +855,7 @@ impl Agent {
                 flip_lasting_frames = out.flip_evidence.map(|e| e.lasting_frames),
                 flip_lasting_contradiction = out.flip_evidence.map(|e| e.lasting_contradiction),
                 flip_pose_confirmed = out.flip_evidence.map(|e| e.confirmed),
+                flip_confirmed_s = out.flip_evidence.map(|e| e.confirmed_s),
                 in_doubt_before,
                 current = out.confidences.current,
                 mirrored = out.confidences.mirrored,

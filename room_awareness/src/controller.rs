@@ -12,7 +12,9 @@
 //!   from close by, unlike where it was learned) is not taken for a mirror; the
 //!   frames of the lead must contradict the pose where the model tells its ends
 //!   apart (`flip_min_contradiction`, `flip_min_mirror_contrast`), or, in
-//!   doubt, favour the mirror clearly for `flip_lasting_s`;
+//!   doubt, favour the mirror clearly for `flip_lasting_s`; once the room has
+//!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
+//!   event, only the team's word flips it;
 //! * *purge reflection* when the current pose has held a clear lead and the
 //!   self-localization still keeps particles in the reflection;
 //! * *reset orientation* when the robot gets up after a fall.
@@ -71,6 +73,9 @@ pub struct FlipEvidence {
     /// Whether the room had confirmed the pose since the last event that can
     /// mirror a robot.
     pub confirmed: bool,
+    /// How long in all the room had confirmed the current pose since that
+    /// event, seconds.
+    pub confirmed_s: f64,
 }
 
 /// What the room awareness can tell a self-localization to do.
@@ -200,6 +205,14 @@ pub struct ControllerParams {
     /// or the other by chance; its frames match both poses alike, and then
     /// the robot does nothing. 0 turns it off (the paper has no such rule).
     pub flip_min_contradiction: f64,
+    /// Once the room has confirmed the current pose this long in all since the
+    /// last event that can mirror a robot, seconds, its own lead no longer
+    /// flips the pose (the team's word still does): a self-localization that
+    /// tracked a pose the room kept confirming does not turn by half a circle
+    /// unseen, so a lead against it is the room's error. A robot that an event
+    /// left mirrored and whose room confirmed the mirror image by mistake does
+    /// so for moments, not for this long. 0 turns it off.
+    pub flip_confirmed_lock_s: f64,
     /// See `flip_min_contradiction`.
     pub flip_min_scored_frames: u32,
     /// Of the frames counted towards `flip_min_contradiction`, at least this
@@ -276,6 +289,7 @@ impl Default for ControllerParams {
             team_flip_support: 0.8,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
+            flip_confirmed_lock_s: 25.0,
             flip_min_scored_frames: 3,
             flip_min_frames_scoring_both: 1,
             team_new_ground_support: 0.5,
@@ -318,6 +332,7 @@ impl ControllerParams {
                 self.train_in_doubt_distance_ratio,
             ),
             ("flip_min_contradiction", self.flip_min_contradiction),
+            ("flip_confirmed_lock_s", self.flip_confirmed_lock_s),
             ("flip_min_mirror_contrast", self.flip_min_mirror_contrast),
             (
                 "flip_min_mirror_contrast_in_doubt",
@@ -375,6 +390,10 @@ pub struct BehaviourController {
     /// The room confirmed the current pose since the last event that can mirror
     /// a robot (see [`ControllerParams::confirmed_hold_s`]).
     confirmed: bool,
+    /// How long in all the room confirmed the current pose since that event,
+    /// seconds, and the time of the last cycle.
+    confirmed_s: f64,
+    last_now: Option<f64>,
     /// Over the frames of the mirrored pose's lead so far: the sum of the
     /// logarithms of their frame margins, how many were scored, and how many
     /// of those scored both poses.
@@ -397,6 +416,8 @@ impl BehaviourController {
             suspended_at: None,
             confirm_since: None,
             confirmed: false,
+            confirmed_s: 0.0,
+            last_now: None,
             contradiction: (0.0, 0, 0),
             lasting: (0.0, 0),
         }
@@ -451,6 +472,7 @@ impl BehaviourController {
     /// given before no longer counts.
     fn forget_confirmation(&mut self) {
         self.confirm_since = None;
+        self.confirmed_s = 0.0;
         self.confirmed = false;
     }
 
@@ -484,6 +506,9 @@ impl BehaviourController {
         contrast: Option<f64>,
         state: &RobotState,
     ) -> Decision {
+        // Cycles at most a second apart count for their time.
+        let dt = self.last_now.map_or(0.0, |t| (now - t).clamp(0.0, 1.0));
+        self.last_now = Some(now);
         if state.fallen || state.penalised || state.localization_reset {
             self.forget_confirmation();
         }
@@ -527,6 +552,12 @@ impl BehaviourController {
         if self.confirm_since.is_some_and(|t| now - t >= p.hold_s) {
             self.confirmed = true;
         }
+        if current_confirmed {
+            self.confirmed_s += dt;
+        }
+        // A pose the room kept confirming: its own lead does not flip it.
+        let locked =
+            p.flip_confirmed_lock_s > 0.0 && self.confirmed && self.confirmed_s >= p.flip_confirmed_lock_s;
         // The team's word needs no more than the usual hold; the room's own lead
         // against a pose it confirmed needs a longer one.
         let flip_hold_s = if self.confirmed && !team_says_mirrored {
@@ -581,10 +612,10 @@ impl BehaviourController {
         let mut flip_evidence = None;
         if now >= self.cooldown_until {
             if self.flip_since.is_some_and(|t| now - t >= flip_hold_s)
-                && (contradicted || team_says_mirrored || lasting)
+                && (((contradicted || lasting) && !locked) || team_says_mirrored)
             {
                 command = Some(Command::FlipPose);
-                flip_reason = Some(if contradicted {
+                flip_reason = Some(if contradicted && !locked {
                     FlipReason::Contradicted
                 } else if team_says_mirrored {
                     FlipReason::Team
@@ -599,6 +630,7 @@ impl BehaviourController {
                     lasting_frames: self.lasting.1,
                     lasting_contradiction: mean(self.lasting.0, self.lasting.1),
                     confirmed: self.confirmed,
+                    confirmed_s: self.confirmed_s,
                 });
             } else if self.purge_since.is_some_and(|t| now - t >= p.hold_s) {
                 command = Some(Command::PurgeReflection);
@@ -612,6 +644,7 @@ impl BehaviourController {
         if command == Some(Command::FlipPose) {
             self.confirm_since = None;
             self.confirmed = false;
+            self.confirmed_s = 0.0;
         }
         if let Some(t) = self.got_up_at {
             let confirmed = conf.current >= p.post_fall_confidence && conf.current > conf.mirrored;
@@ -691,6 +724,62 @@ mod tests {
             Some(Command::FlipPose),
             "{later:?}"
         );
+    }
+
+    #[test]
+    fn a_pose_the_room_kept_confirming_is_flipped_by_the_teams_word_only() {
+        let state = RobotState::default();
+        let clear = |c: &mut BehaviourController, from: f64, to: f64, state: &RobotState| {
+            let mut flips = Vec::new();
+            let mut t = from;
+            while t < to {
+                if let Some(cmd) = c
+                    .update_with_contrast(t, MIRRORED, Some(0.1), Some(20.0), state)
+                    .command
+                {
+                    flips.push((t, cmd));
+                }
+                t += 0.1;
+            }
+            flips
+        };
+        let lock = ControllerParams::default().flip_confirmed_lock_s;
+        assert!(lock > 0.0);
+        // Confirmed for longer than the lock: frames ten times for the mirror do nothing.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, lock + 1.0, CORRECT, state).is_empty());
+        assert!(clear(&mut c, lock + 1.0, lock + 20.0, &state).is_empty());
+        // The team saying mirrored still flips it.
+        let team = RobotState {
+            team_mirrored_support: 1.0,
+            ..RobotState::default()
+        };
+        let got = clear(&mut c, lock + 20.0, lock + 21.0, &team);
+        assert_eq!(got.len(), 1, "{got:?}");
+        // Confirmed for less: the same frames flip it after the confirmed hold.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, lock - 5.0, CORRECT, state).is_empty());
+        let got = clear(&mut c, lock - 5.0, lock, &state);
+        assert_eq!(got.len(), 1, "{got:?}");
+        // A fall starts the count again: after it, the room's lead flips again.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, lock + 1.0, CORRECT, state).is_empty());
+        let fallen = RobotState {
+            fallen: true,
+            ..RobotState::default()
+        };
+        c.update(lock + 1.0, CORRECT, None, &fallen);
+        c.update(lock + 1.1, CORRECT, None, &state);
+        let got = clear(&mut c, lock + 1.2, lock + 3.0, &state);
+        assert_eq!(got.len(), 1, "{got:?}");
+        // Off, it flips after the confirmed hold.
+        let off = ControllerParams {
+            flip_confirmed_lock_s: 0.0,
+            ..ControllerParams::default()
+        };
+        let mut c = BehaviourController::new(&off);
+        assert!(run(&mut c, 0.0, lock + 1.0, CORRECT, state).is_empty());
+        assert_eq!(clear(&mut c, lock + 1.0, lock + 5.0, &state).len(), 1);
     }
 
     #[test]
