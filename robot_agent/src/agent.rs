@@ -824,7 +824,6 @@ impl Agent {
         // No learning while penalised or while the game is not being played.
         self.ra
             .set_training_enabled(!msg.penalised && !self.gc_penalised && self.gc_playing);
-        let in_doubt_before = self.ra.in_doubt();
         let out = self.ra.update(&input);
         self.counters.frames += 1;
         tracing::trace!(
@@ -856,7 +855,6 @@ impl Agent {
                 flip_lasting_contradiction = out.flip_evidence.map(|e| e.lasting_contradiction),
                 flip_pose_confirmed = out.flip_evidence.map(|e| e.confirmed),
                 flip_confirmed_s = out.flip_evidence.map(|e| e.confirmed_s),
-                in_doubt_before,
                 current = out.confidences.current,
                 mirrored = out.confidences.mirrored,
                 frame_margin = ?out.frame_margin,

@@ -641,11 +641,6 @@ impl BehaviourController {
             self.flip_since = None;
             self.purge_since = None;
         }
-        if command == Some(Command::FlipPose) {
-            self.confirm_since = None;
-            self.confirmed = false;
-            self.confirmed_s = 0.0;
-        }
         if let Some(t) = self.got_up_at {
             let confirmed = conf.current >= p.post_fall_confidence && conf.current > conf.mirrored;
             if confirmed || now - t >= p.post_fall_pause_s {
@@ -668,6 +663,9 @@ impl BehaviourController {
             && self.suspended_at.is_none()
             && state.localization_spread <= p.max_train_spread_m
             && consistent;
+        if command == Some(Command::FlipPose) {
+            self.forget_confirmation();
+        }
         Decision {
             command,
             flip_reason,
