@@ -847,7 +847,7 @@ impl Agent {
                 player = self.config.player,
                 time_s,
                 ?command,
-                flip_reason = ?out.flip_reason,
+                flip_reason = ?out.flip_evidence.map(|e| e.reason),
                 flip_held_s = out.flip_evidence.map(|e| e.held_s),
                 flip_frames = out.flip_evidence.map(|e| e.frames),
                 flip_contradiction = out.flip_evidence.map(|e| e.contradiction),

@@ -55,11 +55,14 @@ pub enum FlipReason {
     Team,
 }
 
-/// What a flip's lead held when it was sent: how long, and how strongly its
-/// frames favoured the mirrored pose (geometric mean of the frame margins,
-/// inverted: 4 means the frames matched the mirrored pose 4 times better).
+/// Why a flip was sent: the rule, and what the mirrored pose's lead held
+/// then: how long, and how strongly its frames favoured the mirrored pose
+/// (geometric mean of the frame margins, inverted: 4 means the frames matched
+/// the mirrored pose 4 times better).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FlipEvidence {
+    /// The rule that sent the flip.
+    pub reason: FlipReason,
     /// Since when the mirrored pose led, seconds before the flip.
     pub held_s: f64,
     /// Frames that counted towards [`ControllerParams::flip_min_contradiction`].
@@ -209,9 +212,11 @@ pub struct ControllerParams {
     /// last event that can mirror a robot, seconds, its own lead no longer
     /// flips the pose (the team's word still does): a self-localization that
     /// tracked a pose the room kept confirming does not turn by half a circle
-    /// unseen, so a lead against it is the room's error. A robot that an event
-    /// left mirrored and whose room confirmed the mirror image by mistake does
-    /// so for moments, not for this long. 0 turns it off.
+    /// unseen, so a lead against it is likelier the room's error. A robot that
+    /// an event left mirrored and whose room confirmed the mirror image by
+    /// mistake mostly does so for seconds; one whose room confirmed it this
+    /// long stays mirrored until the team says so (what that costs is in
+    /// `docs/challenge.md`). 0 turns it off.
     pub flip_confirmed_lock_s: f64,
     /// See `flip_min_contradiction`.
     pub flip_min_scored_frames: u32,
@@ -366,9 +371,7 @@ impl ControllerParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Decision {
     pub command: Option<Command>,
-    /// For a flip, the rule that sent it.
-    pub flip_reason: Option<FlipReason>,
-    /// For a flip, what its lead held.
+    /// For a flip, the rule that sent it and what its lead held.
     pub flip_evidence: Option<FlipEvidence>,
     /// Whether this frame may be learned.
     pub train: bool,
@@ -524,7 +527,6 @@ impl BehaviourController {
             self.got_up_at = Some(now);
             return Decision {
                 command: Some(Command::ResetOrientation),
-                flip_reason: None,
                 flip_evidence: None,
                 train: false,
             };
@@ -608,22 +610,22 @@ impl BehaviourController {
             None
         };
         let mut command = None;
-        let mut flip_reason = None;
         let mut flip_evidence = None;
         if now >= self.cooldown_until {
             if self.flip_since.is_some_and(|t| now - t >= flip_hold_s)
                 && (((contradicted || lasting) && !locked) || team_says_mirrored)
             {
                 command = Some(Command::FlipPose);
-                flip_reason = Some(if contradicted && !locked {
+                let reason = if contradicted && !locked {
                     FlipReason::Contradicted
                 } else if team_says_mirrored {
                     FlipReason::Team
                 } else {
                     FlipReason::Lasting
-                });
+                };
                 let mean = |sum: f64, n: u32| if n == 0 { 1.0 } else { (-sum / f64::from(n)).exp() };
                 flip_evidence = Some(FlipEvidence {
+                    reason,
                     held_s: self.flip_since.map_or(0.0, |t| now - t),
                     frames: self.contradiction.1,
                     contradiction: mean(self.contradiction.0, self.contradiction.1),
@@ -668,7 +670,6 @@ impl BehaviourController {
         }
         Decision {
             command,
-            flip_reason,
             flip_evidence,
             train,
         }
@@ -1111,7 +1112,7 @@ mod tests {
             (0..80)
                 .find_map(|k| {
                     let d = c.update_with_contrast(0.1 * f64::from(k), MIRRORED, frame.0, frame.1, &state);
-                    d.command.map(|cmd| (cmd, d.flip_reason))
+                    d.command.map(|cmd| (cmd, d.flip_evidence.map(|e| e.reason)))
                 })
                 .expect("a flip")
         };
@@ -1159,7 +1160,7 @@ mod tests {
         c.update(0.0, CORRECT, None, &fallen);
         let up = c.update(0.1, CORRECT, None, &alone);
         assert_eq!(
-            (up.command, up.flip_reason),
+            (up.command, up.flip_evidence),
             (Some(Command::ResetOrientation), None)
         );
     }

@@ -8,9 +8,7 @@ use crate::camera::{
     camera_pose_at_height, cylinder_azimuth, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt,
 };
 use crate::confidence::{share_per_frame, ConfidenceTracker, Confidences};
-use crate::controller::{
-    BehaviourController, Command, FlipEvidence, FlipReason, RobotState, MIN_FRAME_MARGIN,
-};
+use crate::controller::{BehaviourController, Command, FlipEvidence, RobotState, MIN_FRAME_MARGIN};
 use crate::filter::ViewDirectionFilter;
 use crate::frames::{normalize_angle, RobotPose};
 use crate::gaze::{GazePlanner, LookAt};
@@ -87,10 +85,7 @@ impl<'a> FrameInput<'a> {
 pub struct FrameOutput {
     pub confidences: Confidences,
     pub command: Option<Command>,
-    /// For a flip, the controller's rule that sent it.
-    #[serde(default)]
-    pub flip_reason: Option<FlipReason>,
-    /// For a flip, what its lead held.
+    /// For a flip, the controller's rule that sent it and what its lead held.
     #[serde(default)]
     pub flip_evidence: Option<FlipEvidence>,
     /// Whether this frame was learned.
@@ -427,7 +422,6 @@ impl RoomAwareness {
             &input.state,
         );
         out.command = decision.command;
-        out.flip_reason = decision.flip_reason;
         out.flip_evidence = decision.flip_evidence;
         let decided = confirmed;
         let decisive = frame_margin.is_some_and(|m| m > 0.0)
