@@ -23,7 +23,11 @@
 //! the merge and it is flagged. Seen turned by a single other robot it is
 //! *undecided*: not merged until a third one says which is right. A merged tile is
 //! published only when at least `min_support` accepted contributors know it, so
-//! no single robot's view reaches its teammates unconfirmed.
+//! no single robot's view reaches its teammates unconfirmed. A robot counts as
+//! seen turned only while the team's model tells the hall's two ends apart
+//! ([`MergeParams::mirror_min_hall_contrast`]): in a hall whose ends look
+//! alike, which end a robot's tiles match better says where it stood, not
+//! whether it is mirrored.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -54,6 +58,21 @@ pub struct MergeParams {
     /// Accepted contributors (the stored model counts as this many) a merged tile
     /// needs before it is part of the merged model.
     pub min_support: usize,
+    /// A contributor that matches another turned by half a circle counts as
+    /// seen turned only while the others' models tell the hall's ends apart:
+    /// pooled (every contributor but the one judged), the mean distance
+    /// between a pooled tile and the pooled tile half a circle round at least
+    /// this many times the mean distance between each of them's tiles and the
+    /// pool's (over at least `min_shared_tiles` tiles each); otherwise the
+    /// pair is unclear. A tile is seen differently from every place (the
+    /// model is a cylinder; the hall is not), so in a hall whose two ends look
+    /// alike two right robots on opposite sides of the field can match each
+    /// other better turned; a robot flagged then takes the team's model in
+    /// place of its own and flips a right pose (`sim_team challenge
+    /// --condition near-symmetric --mode team`, `docs/challenge.md`). Judges
+    /// standing on one side only see such differences as the ends' and cannot
+    /// tell. 0 turns it off.
+    pub mirror_min_hall_contrast: f32,
 }
 
 impl Default for MergeParams {
@@ -65,6 +84,7 @@ impl Default for MergeParams {
             min_shared_tiles: 4,
             mirror_margin: 1.2,
             min_support: 2,
+            mirror_min_hall_contrast: 8.0,
         }
     }
 }
@@ -341,13 +361,15 @@ impl Merger {
         let Some(tiles) = self.contributions.get(&player) else {
             return Standing::Undecided;
         };
+        let ends_apart = self.hall_ends_apart(player);
         let (mut same, mut turned, mut unclear) = (0usize, 0usize, 0usize);
         for (&other, theirs) in &self.contributions {
             if other == player {
                 continue;
             }
             match self.relation(tiles, theirs) {
-                Some(Relation::Turned) => turned += self.weight(other),
+                Some(Relation::Turned) if ends_apart => turned += self.weight(other),
+                Some(Relation::Turned) => unclear += self.weight(other),
                 Some(Relation::Same) => same += self.weight(other),
                 Some(Relation::Unclear) => unclear += self.weight(other),
                 None => {}
@@ -365,6 +387,53 @@ impl Merger {
         } else {
             Standing::Undecided
         }
+    }
+
+    /// Whether the others' models tell the hall's two ends apart when `player`
+    /// is judged, see [`MergeParams::mirror_min_hall_contrast`]: the pool of
+    /// every contributor but `player`, false while it knows too few tiles at
+    /// both ends to say. A flagged robot stays in the pool: its turned tiles
+    /// can only blur the ends, which makes the vote on the others more
+    /// careful, never less.
+    fn hall_ends_apart(&self, player: u8) -> bool {
+        let k = f64::from(self.params.mirror_min_hall_contrast);
+        if k <= 0.0 {
+            return true;
+        }
+        let n = self.params.n_cap;
+        let others: Vec<&Vec<TileStats>> = self
+            .contributions
+            .iter()
+            .filter(|(p, _)| **p != player)
+            .map(|(_, t)| t)
+            .collect();
+        let pooled: Vec<Option<TileStats>> = (0..self.geometry.count())
+            .map(|i| pool(others.iter().map(|t| t.get(i).copied().unwrap_or_default()), n))
+            .collect();
+        let (mut contrast, mut nc) = (0.0f64, 0usize);
+        for (i, t) in pooled.iter().enumerate() {
+            let there = pooled.get(usize::from(self.geometry.mirrored(i as TileId)));
+            if let (Some(t), Some(Some(there))) = (t, there) {
+                contrast += f64::from(tile_distance(&self.match_params, n, &t.mean, there));
+                nc += 1;
+            }
+        }
+        let (mut agreement, mut na) = (0.0f64, 0usize);
+        for own in &others {
+            for (t, pooled) in own.iter().zip(&pooled) {
+                if let (true, Some(pooled)) = (t.count > 0, pooled) {
+                    agreement += f64::from(tile_distance(&self.match_params, n, &t.mean, pooled));
+                    na += 1;
+                }
+            }
+        }
+        let least = self.params.min_shared_tiles.max(1);
+        if nc < least || na < least {
+            return false;
+        }
+        let (contrast, agreement) = (contrast / nc as f64, agreement / na as f64);
+        tracing::trace!(player, contrast, agreement, "hall contrast");
+        contrast >= k * agreement
     }
 
     fn remerge_all(&mut self) {
@@ -539,6 +608,66 @@ mod tests {
             Outcome::Accepted(_)
         ));
         assert!(!m.flagged().contains(&3));
+    }
+
+    /// A hall whose two ends look alike (column c as c + 18), seen by a robot
+    /// on one side of the field (`left`) or the other: the near end of it
+    /// through one tint, the far end through another, as a cylinder of tiles
+    /// sees a hall from different places.
+    fn alike_ends(g: &TileParams, left: bool) -> ModelDelta {
+        let tiles = (0..10)
+            .chain(18..28)
+            .map(|c: u16| {
+                let near = (c < g.columns / 2) == left;
+                let mut mean = room_tile(c % (g.columns / 2));
+                for b in &mut mean {
+                    *b *= 0.7;
+                }
+                mean[if near { BINS - 2 } else { BINS - 1 }] += 0.3;
+                TileUpdate {
+                    index: c,
+                    count: 20,
+                    mean,
+                    variance: [0.001; BINS],
+                }
+            })
+            .collect();
+        ModelDelta {
+            geometry: geometry_msg(g),
+            version: 1,
+            carpet: None,
+            tiles,
+        }
+    }
+
+    #[test]
+    fn robots_on_both_sides_of_a_hall_whose_ends_look_alike_flag_none_of_them() {
+        let g = TileParams::default();
+        let vote = |params: &MergeParams| {
+            let mut m = Merger::new(params, &g);
+            for (player, left) in [(1, true), (2, true), (3, false)] {
+                m.contribute(player, &alike_ends(&g, left), Some(&confident()));
+            }
+            // Robots 1 and 2 alone judge robot 3, from one side: its far end is
+            // their near one. What they see is what a mirrored robot shows.
+            assert_eq!(m.flagged().iter().copied().collect::<Vec<_>>(), vec![3]);
+            m.contribute(4, &alike_ends(&g, false), Some(&confident()));
+            m.flagged().clone()
+        };
+        assert_eq!(
+            vote(&MergeParams::default()),
+            BTreeSet::new(),
+            "with the team on both sides its model shows the ends alike"
+        );
+        let blind = MergeParams {
+            mirror_min_hall_contrast: 0.0,
+            ..MergeParams::default()
+        };
+        assert_eq!(
+            vote(&blind),
+            BTreeSet::from([1, 2, 3, 4]),
+            "the vote without the hall's contrast: everybody"
+        );
     }
 
     #[test]
