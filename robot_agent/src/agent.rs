@@ -839,6 +839,9 @@ impl Agent {
             theta = msg.pose.theta,
             head_yaw = msg.head_yaw,
             known = self.ra.model().known_tiles(),
+            team_mirrored_support = input.state.team_mirrored_support,
+            team_confirms_pose = input.state.team_confirms_pose,
+            heading_spread = msg.heading_spread,
             "frame"
         );
         if let Some(command) = out.command {

@@ -191,8 +191,24 @@ pub struct ControllerParams {
     /// reset) a mismatch of the view says nothing about the mirror.
     pub max_command_heading_spread_rad: f64,
     /// The team's support for a mirror that stands for a lead of the mirrored pose
-    /// while the robot's own confidence in its pose is below `flip_confidence`.
+    /// while the robot's own confidence in its pose is below `flip_confidence`
+    /// (or, with `team_flip_until_room_tells`, while the room has not told the
+    /// pose from its mirror since the last event that can mirror a robot).
     pub team_flip_support: f64,
+    /// The team's word (`team_flip_support`) flips the pose however confident
+    /// the room is in it, until a frame since the last event that can mirror
+    /// a robot (a fall, a penalty, a reset or jump of the self-localization, a
+    /// flip, a replaced model, or the start) told the pose from its mirror: it
+    /// matched the current pose at least `flip_min_contradiction` times
+    /// better where the model tells its two ends apart (see
+    /// [`BehaviourController::frame_tells_apart`]). A robot that lost its pose
+    /// by the opponent goal, its head on the ball, sees ground the model knows
+    /// at the mirrored pose only, or nothing that tells the ends apart: its
+    /// room's confidence in the wrong pose rises on frames that cannot tell
+    /// and used to hold the team's word off for tens of seconds
+    /// (`docs/challenge.md`, fourteenth session). false: the room's
+    /// confidence always holds it off (the paper has no team).
+    pub team_flip_until_room_tells: bool,
     /// How long the mirrored pose's own lead must hold for a flip once the room
     /// has confirmed the current pose (its confidence at `purge_confidence` with
     /// a lead of `min_lead` for `hold_s`) and nothing happened since that can
@@ -292,6 +308,7 @@ impl Default for ControllerParams {
             post_fall_pause_s: 20.0,
             max_command_heading_spread_rad: 0.35,
             team_flip_support: 0.8,
+            team_flip_until_room_tells: true,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
             flip_confirmed_lock_s: 25.0,
@@ -396,6 +413,9 @@ pub struct BehaviourController {
     /// How long in all the room confirmed the current pose since that event,
     /// seconds, and the time of the last cycle.
     confirmed_s: f64,
+    /// A frame told the current pose from its mirror since that event (see
+    /// [`ControllerParams::team_flip_until_room_tells`]).
+    told_apart: bool,
     last_now: Option<f64>,
     /// Over the frames of the mirrored pose's lead so far: the sum of the
     /// logarithms of their frame margins, how many were scored, and how many
@@ -420,6 +440,7 @@ impl BehaviourController {
             confirm_since: None,
             confirmed: false,
             confirmed_s: 0.0,
+            told_apart: false,
             last_now: None,
             contradiction: (0.0, 0, 0),
             lasting: (0.0, 0),
@@ -477,6 +498,14 @@ impl BehaviourController {
         self.confirm_since = None;
         self.confirmed_s = 0.0;
         self.confirmed = false;
+        self.told_apart = false;
+    }
+
+    /// Whether a frame told the current pose from its mirror since the last
+    /// event that can mirror a robot (see
+    /// [`ControllerParams::team_flip_until_room_tells`]).
+    pub fn pose_told_apart(&self) -> bool {
+        self.told_apart
     }
 
     pub fn suspend_training(&mut self, now: f64) {
@@ -537,8 +566,14 @@ impl BehaviourController {
             return Decision::default();
         }
         let settled = state.heading_spread <= p.max_command_heading_spread_rad;
-        let team_says_mirrored =
-            state.team_mirrored_support >= p.team_flip_support && conf.current < p.flip_confidence;
+        if frame.is_some_and(|m| m >= p.flip_min_contradiction.max(1.0))
+            && self.frame_tells_apart(frame, contrast)
+        {
+            self.told_apart = true;
+        }
+        let p = &self.params;
+        let team_says_mirrored = state.team_mirrored_support >= p.team_flip_support
+            && (conf.current < p.flip_confidence || (p.team_flip_until_room_tells && !self.told_apart));
         let mirrored_leads = settled
             && !state.team_confirms_pose
             && ((conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead)
@@ -903,6 +938,47 @@ mod tests {
         assert_eq!(run(&mut c, 0.0, 1.0, unsure, team).len(), 1);
         let mut c = BehaviourController::new(&ControllerParams::default());
         assert!(run(&mut c, 0.0, 3.0, CORRECT, team).is_empty());
+    }
+
+    #[test]
+    fn the_teams_word_flips_a_sure_robot_until_a_frame_since_the_last_event_told_its_pose_from_the_mirror() {
+        let team = RobotState {
+            team_mirrored_support: 0.9,
+            ..RobotState::default()
+        };
+        // Sure of its pose on frames that cannot score the mirrored one.
+        let blind = |c: &mut BehaviourController, from: f64, to: f64| {
+            let mut out = Vec::new();
+            let mut t = from;
+            while t < to {
+                out.extend(c.update_with_contrast(t, CORRECT, None, None, &team).command);
+                t += 0.1;
+            }
+            out
+        };
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert_eq!(blind(&mut c, 0.0, 1.0), vec![Command::FlipPose]);
+        assert!(!c.pose_told_apart());
+
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        // One frame that matches the pose 2 times better where the model's
+        // ends differ 10 times a frame's distance.
+        let told = c.update_with_contrast(0.0, CORRECT, Some(2.0), Some(10.0), &RobotState::default());
+        assert_eq!(told.command, None);
+        assert!(c.pose_told_apart());
+        assert!(blind(&mut c, 0.1, 3.0).is_empty(), "the room told its pose apart");
+        // A frame that favours it where the ends look alike tells nothing.
+        c.pose_jumped();
+        c.update_with_contrast(3.0, CORRECT, Some(2.0), Some(1.0), &RobotState::default());
+        assert!(!c.pose_told_apart());
+        assert_eq!(blind(&mut c, 3.1, 4.0), vec![Command::FlipPose]);
+
+        let off = ControllerParams {
+            team_flip_until_room_tells: false,
+            ..ControllerParams::default()
+        };
+        let mut c = BehaviourController::new(&off);
+        assert!(blind(&mut c, 0.0, 3.0).is_empty());
     }
 
     #[test]
