@@ -200,10 +200,11 @@ pub struct ControllerParams {
     /// a robot (a fall, a penalty, a reset or jump of the self-localization, a
     /// flip, a replaced model, or the start) told the pose from its mirror: it
     /// matched the current pose at least `flip_min_contradiction` times
-    /// better where the model tells its two ends apart (see
-    /// [`BehaviourController::frame_tells_apart`]). A robot that lost its pose
-    /// by the opponent goal, its head on the ball, sees ground the model knows
-    /// at the mirrored pose only, or nothing that tells the ends apart: its
+    /// better where the model tells its two ends apart, or where their
+    /// contrast is not known (see [`BehaviourController::frame_tells_apart`]).
+    /// A robot that lost its pose by the opponent goal, its head on the ball,
+    /// sees ground the model knows at one of the two poses only, or nothing
+    /// that tells the ends apart: its
     /// room's confidence in the wrong pose rises on frames that cannot tell
     /// and used to hold the team's word off for tens of seconds
     /// (`docs/challenge.md`, fourteenth session). false: the room's
@@ -571,7 +572,6 @@ impl BehaviourController {
         {
             self.told_apart = true;
         }
-        let p = &self.params;
         let team_says_mirrored = state.team_mirrored_support >= p.team_flip_support
             && (conf.current < p.flip_confidence || (p.team_flip_until_room_tells && !self.told_apart));
         let mirrored_leads = settled
