@@ -527,28 +527,36 @@ mod tests {
         h
     }
 
-    fn delta(g: &TileParams, columns: impl Iterator<Item = u16>, mirrored: bool, count: u32) -> ModelDelta {
-        let tiles = columns
-            .map(|c| {
-                let seen = if mirrored {
-                    (c + g.columns / 2) % g.columns
-                } else {
-                    c
-                };
-                TileUpdate {
-                    index: c,
-                    count,
-                    mean: room_tile(seen),
-                    variance: [0.001; BINS],
-                }
-            })
-            .collect();
+    /// A delta of these tiles (column, mean), each seen `count` times.
+    fn tiles_delta(
+        g: &TileParams,
+        tiles: impl Iterator<Item = (u16, [f32; BINS])>,
+        count: u32,
+    ) -> ModelDelta {
         ModelDelta {
             geometry: geometry_msg(g),
             version: 1,
             carpet: None,
-            tiles,
+            tiles: tiles
+                .map(|(index, mean)| TileUpdate {
+                    index,
+                    count,
+                    mean,
+                    variance: [0.001; BINS],
+                })
+                .collect(),
         }
+    }
+
+    fn delta(g: &TileParams, columns: impl Iterator<Item = u16>, mirrored: bool, count: u32) -> ModelDelta {
+        let seen = |c: u16| {
+            if mirrored {
+                (c + g.columns / 2) % g.columns
+            } else {
+                c
+            }
+        };
+        tiles_delta(g, columns.map(|c| (c, room_tile(seen(c)))), count)
     }
 
     #[test]
@@ -615,29 +623,17 @@ mod tests {
     /// through one tint, the far end through another, as a cylinder of tiles
     /// sees a hall from different places.
     fn alike_ends(g: &TileParams, left: bool) -> ModelDelta {
-        let tiles = (0..10)
-            .chain(18..28)
-            .map(|c: u16| {
-                let near = (c < g.columns / 2) == left;
-                let mut mean = room_tile(c % (g.columns / 2));
-                for b in &mut mean {
-                    *b *= 0.7;
-                }
-                mean[if near { BINS - 2 } else { BINS - 1 }] += 0.3;
-                TileUpdate {
-                    index: c,
-                    count: 20,
-                    mean,
-                    variance: [0.001; BINS],
-                }
-            })
-            .collect();
-        ModelDelta {
-            geometry: geometry_msg(g),
-            version: 1,
-            carpet: None,
-            tiles,
-        }
+        let half = g.columns / 2;
+        let seen = |c: u16| {
+            let mut mean = room_tile(c % half);
+            for b in &mut mean {
+                *b *= 0.7;
+            }
+            let near = (c < half) == left;
+            mean[if near { BINS - 2 } else { BINS - 1 }] += 0.3;
+            (c, mean)
+        };
+        tiles_delta(g, (0..10).chain(18..28).map(seen), 20)
     }
 
     #[test]
