@@ -361,13 +361,18 @@ impl Merger {
         let Some(tiles) = self.contributions.get(&player) else {
             return Standing::Undecided;
         };
-        let ends_apart = self.hall_ends_apart(player);
+        let relations: Vec<(u8, Option<Relation>)> = self
+            .contributions
+            .iter()
+            .filter(|(other, _)| **other != player)
+            .map(|(&other, theirs)| (other, self.relation(tiles, theirs)))
+            .collect();
+        // The hall's contrast matters only to a robot somebody sees turned.
+        let ends_apart =
+            relations.iter().any(|(_, r)| *r == Some(Relation::Turned)) && self.hall_ends_apart(player);
         let (mut same, mut turned, mut unclear) = (0usize, 0usize, 0usize);
-        for (&other, theirs) in &self.contributions {
-            if other == player {
-                continue;
-            }
-            match self.relation(tiles, theirs) {
+        for (other, relation) in relations {
+            match relation {
                 Some(Relation::Turned) if ends_apart => turned += self.weight(other),
                 Some(Relation::Turned) => unclear += self.weight(other),
                 Some(Relation::Same) => same += self.weight(other),
