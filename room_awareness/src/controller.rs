@@ -204,11 +204,10 @@ pub struct ControllerParams {
     /// contrast is not known (see [`BehaviourController::frame_tells_apart`]).
     /// A robot that lost its pose by the opponent goal, its head on the ball,
     /// sees ground the model knows at one of the two poses only, or nothing
-    /// that tells the ends apart: its
-    /// room's confidence in the wrong pose rises on frames that cannot tell
-    /// and used to hold the team's word off for tens of seconds
-    /// (`docs/challenge.md`, fourteenth session). false: the room's
-    /// confidence always holds it off (the paper has no team).
+    /// that tells the ends apart: its room's confidence in the wrong pose
+    /// rises on frames that cannot tell and used to hold the team's word off
+    /// for tens of seconds (`docs/challenge.md`, fourteenth session). false:
+    /// the room's confidence always holds it off (the paper has no team).
     pub team_flip_until_room_tells: bool,
     /// How long the mirrored pose's own lead must hold for a flip once the room
     /// has confirmed the current pose (its confidence at `purge_confidence` with
