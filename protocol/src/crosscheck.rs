@@ -160,9 +160,14 @@ impl CrossCheck {
         })
     }
 
+    /// Robot `player`'s ball, if it is fresh at `now_ms`.
+    pub fn fresh_ball(&self, player: u8, now_ms: u64) -> Option<[f32; 2]> {
+        self.fresh(now_ms).find(|(p, _)| *p == player).map(|(_, b)| b)
+    }
+
     /// The verdict on one robot: its ball against its teammates' ball.
     pub fn verdict(&self, player: u8, now_ms: u64, model_mirrored: bool) -> Verdict {
-        let own = self.fresh(now_ms).find(|(p, _)| *p == player).map(|(_, b)| b);
+        let own = self.fresh_ball(player, now_ms);
         let team = self.team_ball(now_ms, Some(player));
         let ball = match (own, team) {
             (Some(own), Some(team)) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {

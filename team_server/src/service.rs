@@ -15,7 +15,7 @@ use protocol::auth::{Opener, Refused, Sealer, SERVER};
 use protocol::keys::{self, RobotTopic};
 use protocol::model_wire::{snapshot, DeltaTracker};
 use protocol::{Body, ProtocolError};
-use tracing::{debug, info, warn};
+use tracing::{debug, info, trace, warn};
 
 use crate::crosscheck::CrossCheck;
 use crate::merge::{Merger, Outcome};
@@ -269,6 +269,14 @@ impl TeamService {
         let players: Vec<u8> = self.present.iter().copied().collect();
         for player in players {
             let v = self.crosscheck.verdict(player, now_ms, flagged.contains(&player));
+            trace!(
+                player,
+                ball = ?v.ball,
+                mirrored_support = v.mirrored_support,
+                own_ball = ?self.crosscheck.fresh_ball(player, now_ms),
+                team_ball = ?self.crosscheck.team_ball(now_ms, Some(player)).map(|b| b.field),
+                "verdict"
+            );
             out.push((keys::crosscheck(team, player), Body::Verdict(v)));
         }
         let mut sealed = Vec::with_capacity(out.len());
