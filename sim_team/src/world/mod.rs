@@ -647,6 +647,19 @@ impl World {
         let dt = 1.0 / self.params.rate_hz;
         let t = self.time;
         let r = &mut self.robots[i];
+        // For the analysis of a run only (never given to the room awareness):
+        // where the robot truly looks and where its self-localization thinks.
+        tracing::trace!(
+            team = r.team,
+            player = r.player,
+            t,
+            truth_x = r.truth.x(),
+            truth_y = r.truth.y(),
+            truth_theta = r.truth.theta(),
+            believed_theta = r.localization.estimate().theta(),
+            mirrored = r.is_mirrored(),
+            "truth"
+        );
         if r.remote {
             return Some(frame);
         }
