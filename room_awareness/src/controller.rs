@@ -209,6 +209,26 @@ pub struct ControllerParams {
     /// for tens of seconds (`docs/challenge.md`, fourteenth session). false:
     /// the room's confidence always holds it off (the paper has no team).
     pub team_flip_until_room_tells: bool,
+    /// After an event that can mirror a robot (a fall, a penalty, a reset or
+    /// jump of the self-localization, a flip, a replaced model; not the
+    /// start, where the robot stands where the rules put it), the room
+    /// confirms the current pose (see `confirmed_hold_s`) only once a frame
+    /// since the event told the pose from its mirror (as for
+    /// `team_flip_until_room_tells`): a confidence lead alone does not
+    /// confirm it. A robot that lost its pose facing its
+    /// own end, which the model knows little of, sees frames that score the
+    /// believed pose only; the view-direction filter then settles there and
+    /// the room's confidence rises on frames that cannot tell (a
+    /// confirmation that used to end the in-doubt rules: `flip_lasting_s`,
+    /// `flip_min_mirror_contrast_in_doubt`). false: the confidences alone
+    /// confirm (the paper has no such rule).
+    pub confirm_only_when_told_apart: bool,
+    /// With `confirm_only_when_told_apart`: a confidence lead held `hold_s`
+    /// since the event on frames that did not tell the pose from its mirror
+    /// (which does not confirm it) still makes the room's own flip of that
+    /// pose wait `confirmed_hold_s`; the in-doubt gates stay. false: such a
+    /// pose's flips wait `hold_s`, as for any pose in doubt.
+    pub untold_lead_holds_flip: bool,
     /// How long the mirrored pose's own lead must hold for a flip once the room
     /// has confirmed the current pose (its confidence at `purge_confidence` with
     /// a lead of `min_lead` for `hold_s`) and nothing happened since that can
@@ -309,6 +329,8 @@ impl Default for ControllerParams {
             max_command_heading_spread_rad: 0.35,
             team_flip_support: 0.8,
             team_flip_until_room_tells: true,
+            confirm_only_when_told_apart: true,
+            untold_lead_holds_flip: false,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
             flip_confirmed_lock_s: 25.0,
@@ -416,6 +438,12 @@ pub struct BehaviourController {
     /// A frame told the current pose from its mirror since that event (see
     /// [`ControllerParams::team_flip_until_room_tells`]).
     told_apart: bool,
+    /// An event that can mirror a robot happened since the start.
+    evented: bool,
+    /// The room's confidence led for the current pose for `hold_s` since the
+    /// last event without a frame telling it apart (see
+    /// [`ControllerParams::untold_lead_holds_flip`]).
+    untold_lead: bool,
     last_now: Option<f64>,
     /// Over the frames of the mirrored pose's lead so far: the sum of the
     /// logarithms of their frame margins, how many were scored, and how many
@@ -441,6 +469,8 @@ impl BehaviourController {
             confirmed: false,
             confirmed_s: 0.0,
             told_apart: false,
+            evented: false,
+            untold_lead: false,
             last_now: None,
             contradiction: (0.0, 0, 0),
             lasting: (0.0, 0),
@@ -462,7 +492,7 @@ impl BehaviourController {
     pub fn pose_jumped(&mut self) {
         self.flip_since = None;
         self.purge_since = None;
-        self.forget_confirmation();
+        self.event_happened();
     }
 
     /// Whether a frame of this margin and mirror contrast counts towards a
@@ -499,6 +529,15 @@ impl BehaviourController {
         self.confirmed_s = 0.0;
         self.confirmed = false;
         self.told_apart = false;
+        self.untold_lead = false;
+    }
+
+    /// An event that can mirror a robot happened: see
+    /// [`Self::forget_confirmation`] and
+    /// [`ControllerParams::confirm_only_when_told_apart`].
+    fn event_happened(&mut self) {
+        self.forget_confirmation();
+        self.evented = true;
     }
 
     /// Whether a frame told the current pose from its mirror since the last
@@ -511,7 +550,7 @@ impl BehaviourController {
     pub fn suspend_training(&mut self, now: f64) {
         self.suspended_at = Some(now);
         // The model it was confirmed with is gone.
-        self.forget_confirmation();
+        self.event_happened();
     }
 
     /// One cycle at time `now` (seconds), every scored frame's margin telling
@@ -540,9 +579,15 @@ impl BehaviourController {
     ) -> Decision {
         // Cycles at most a second apart count for their time.
         let dt = self.last_now.map_or(0.0, |t| (now - t).clamp(0.0, 1.0));
+        let first_cycle = self.last_now.is_none();
         self.last_now = Some(now);
         if state.fallen || state.penalised || state.localization_reset {
             self.forget_confirmation();
+            // A self-localization set at the start has the robot where the
+            // rules put it: not an event that can mirror it.
+            if state.fallen || state.penalised || !first_cycle {
+                self.evented = true;
+            }
         }
         let p = &self.params;
         if state.fallen {
@@ -585,10 +630,15 @@ impl BehaviourController {
         } else {
             None
         };
+        let confirmation_counts = !p.confirm_only_when_told_apart || !self.evented || self.told_apart;
         if self.confirm_since.is_some_and(|t| now - t >= p.hold_s) {
-            self.confirmed = true;
+            if confirmation_counts {
+                self.confirmed = true;
+            } else {
+                self.untold_lead = true;
+            }
         }
-        if current_confirmed {
+        if current_confirmed && confirmation_counts {
             self.confirmed_s += dt;
         }
         // A pose the room kept confirming: its own lead does not flip it.
@@ -596,7 +646,8 @@ impl BehaviourController {
             p.flip_confirmed_lock_s > 0.0 && self.confirmed && self.confirmed_s >= p.flip_confirmed_lock_s;
         // The team's word needs no more than the usual hold; the room's own lead
         // against a pose it confirmed needs a longer one.
-        let flip_hold_s = if self.confirmed && !team_says_mirrored {
+        let held_off = self.confirmed || (p.untold_lead_holds_flip && self.untold_lead);
+        let flip_hold_s = if held_off && !team_says_mirrored {
             p.confirmed_hold_s.max(p.hold_s)
         } else {
             p.hold_s
@@ -700,7 +751,7 @@ impl BehaviourController {
             && state.localization_spread <= p.max_train_spread_m
             && consistent;
         if command == Some(Command::FlipPose) {
-            self.forget_confirmation();
+            self.event_happened();
         }
         Decision {
             command,
@@ -1295,6 +1346,115 @@ mod tests {
             ..ControllerParams::default()
         });
         assert!(flips(&mut c, &clear).is_empty());
+    }
+
+    #[test]
+    fn a_confidence_lead_on_frames_that_cannot_tell_the_pose_from_its_mirror_does_not_confirm_it() {
+        // A robot whose pose was reset facing the end its model knows little
+        // of: its frames score the believed pose only (no margin, the model's
+        // contrast 0), and the room's confidence in that pose rises.
+        let blind = |c: &mut BehaviourController, from: f64, to: f64| {
+            // A cycle before: the reset below is not the start's.
+            let _ = c.update_with_contrast(from - 0.1, CORRECT, None, Some(0.0), &RobotState::default());
+            let mut k = 0;
+            while from + 0.1 * f64::from(k) < to {
+                let state = RobotState {
+                    localization_reset: k == 0,
+                    ..RobotState::default()
+                };
+                let t = from + 0.1 * f64::from(k);
+                assert_eq!(
+                    c.update_with_contrast(t, CORRECT, None, Some(0.0), &state)
+                        .command,
+                    None
+                );
+                k += 1;
+            }
+        };
+        let clear = [(Some(0.1), Some(2.5)); 80];
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        blind(&mut c, 0.0, 3.0);
+        assert!(!c.pose_confirmed(), "a lead alone confirms nothing after a reset");
+        // So the pose is still in doubt: seconds of frames favouring the
+        // mirror clearly flip it after the in-doubt hold.
+        let got = lead_with(&mut c, 3.0, &clear);
+        assert_eq!(got, vec![Command::FlipPose]);
+
+        // One frame that tells the pose apart, and the lead confirms it: the
+        // same frames then do not flip it.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        blind(&mut c, 0.0, 3.0);
+        let state = RobotState::default();
+        let _ = c.update_with_contrast(3.0, CORRECT, Some(2.0), Some(6.0), &state);
+        let mut t = 3.1;
+        while t < 4.0 {
+            let _ = c.update_with_contrast(t, CORRECT, None, Some(0.0), &state);
+            t += 0.1;
+        }
+        assert!(c.pose_confirmed());
+        assert!(lead_with(&mut c, 4.0, &clear).is_empty());
+
+        // At the start, where the rules put the robot (its
+        // self-localization set with the first frame), the lead confirms.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        for k in 0..30 {
+            let state = RobotState {
+                localization_reset: k == 0,
+                ..RobotState::default()
+            };
+            let _ = c.update_with_contrast(0.1 * f64::from(k), CORRECT, None, Some(0.0), &state);
+        }
+        assert!(c.pose_confirmed());
+
+        // Off, the confidences alone confirm (the paper's way).
+        let mut c = BehaviourController::new(&ControllerParams {
+            confirm_only_when_told_apart: false,
+            ..ControllerParams::default()
+        });
+        blind(&mut c, 0.0, 3.0);
+        assert!(c.pose_confirmed());
+        assert!(lead_with(&mut c, 3.0, &clear).is_empty());
+    }
+
+    #[test]
+    fn a_lead_on_frames_that_cannot_tell_makes_the_rooms_own_flip_wait_the_confirmed_hold_if_asked() {
+        // After a reset, 3 s of a confidence lead on frames scoring the
+        // believed pose only, then frames favouring the mirror strongly
+        // enough for a pose in doubt (5 times, at a contrast of 4): the time
+        // of the flip.
+        let flip_at = |params: &ControllerParams| {
+            let mut c = BehaviourController::new(params);
+            let _ = c.update_with_contrast(-0.1, CORRECT, None, Some(0.0), &RobotState::default());
+            for k in 0..30 {
+                let state = RobotState {
+                    localization_reset: k == 0,
+                    ..RobotState::default()
+                };
+                let t = 0.1 * f64::from(k);
+                assert_eq!(
+                    c.update_with_contrast(t, CORRECT, None, Some(0.0), &state)
+                        .command,
+                    None
+                );
+            }
+            assert!(!c.pose_confirmed());
+            (0..60).map(|k| 3.0 + 0.1 * f64::from(k)).find(|&t| {
+                c.update_with_contrast(t, MIRRORED, Some(0.2), Some(4.0), &RobotState::default())
+                    .command
+                    == Some(Command::FlipPose)
+            })
+        };
+        let asked = ControllerParams {
+            untold_lead_holds_flip: true,
+            ..ControllerParams::default()
+        };
+        let quick = flip_at(&ControllerParams::default()).expect("a pose in doubt flips");
+        let held = flip_at(&asked).expect("the pose is still in doubt: it flips after the longer hold");
+        assert!(quick < 3.0 + 1.5, "the usual hold: flipped at {quick}");
+        assert!(
+            held >= 3.0 + asked.confirmed_hold_s,
+            "the confirmed hold: flipped at {held}"
+        );
     }
 
     #[test]
