@@ -223,12 +223,6 @@ pub struct ControllerParams {
     /// `flip_min_mirror_contrast_in_doubt`). false: the confidences alone
     /// confirm (the paper has no such rule).
     pub confirm_only_when_told_apart: bool,
-    /// With `confirm_only_when_told_apart`: a confidence lead held `hold_s`
-    /// since the event on frames that did not tell the pose from its mirror
-    /// (which does not confirm it) still makes the room's own flip of that
-    /// pose wait `confirmed_hold_s`; the in-doubt gates stay. false: such a
-    /// pose's flips wait `hold_s`, as for any pose in doubt.
-    pub untold_lead_holds_flip: bool,
     /// How long the mirrored pose's own lead must hold for a flip once the room
     /// has confirmed the current pose (its confidence at `purge_confidence` with
     /// a lead of `min_lead` for `hold_s`) and nothing happened since that can
@@ -330,7 +324,6 @@ impl Default for ControllerParams {
             team_flip_support: 0.8,
             team_flip_until_room_tells: true,
             confirm_only_when_told_apart: true,
-            untold_lead_holds_flip: false,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
             flip_confirmed_lock_s: 25.0,
@@ -440,10 +433,6 @@ pub struct BehaviourController {
     told_apart: bool,
     /// An event that can mirror a robot happened since the start.
     evented: bool,
-    /// The room's confidence led for the current pose for `hold_s` since the
-    /// last event without a frame telling it apart (see
-    /// [`ControllerParams::untold_lead_holds_flip`]).
-    untold_lead: bool,
     last_now: Option<f64>,
     /// Over the frames of the mirrored pose's lead so far: the sum of the
     /// logarithms of their frame margins, how many were scored, and how many
@@ -470,7 +459,6 @@ impl BehaviourController {
             confirmed_s: 0.0,
             told_apart: false,
             evented: false,
-            untold_lead: false,
             last_now: None,
             contradiction: (0.0, 0, 0),
             lasting: (0.0, 0),
@@ -529,7 +517,6 @@ impl BehaviourController {
         self.confirmed_s = 0.0;
         self.confirmed = false;
         self.told_apart = false;
-        self.untold_lead = false;
     }
 
     /// An event that can mirror a robot happened: see
@@ -631,12 +618,8 @@ impl BehaviourController {
             None
         };
         let confirmation_counts = !p.confirm_only_when_told_apart || !self.evented || self.told_apart;
-        if self.confirm_since.is_some_and(|t| now - t >= p.hold_s) {
-            if confirmation_counts {
-                self.confirmed = true;
-            } else {
-                self.untold_lead = true;
-            }
+        if confirmation_counts && self.confirm_since.is_some_and(|t| now - t >= p.hold_s) {
+            self.confirmed = true;
         }
         if current_confirmed && confirmation_counts {
             self.confirmed_s += dt;
@@ -646,8 +629,7 @@ impl BehaviourController {
             p.flip_confirmed_lock_s > 0.0 && self.confirmed && self.confirmed_s >= p.flip_confirmed_lock_s;
         // The team's word needs no more than the usual hold; the room's own lead
         // against a pose it confirmed needs a longer one.
-        let held_off = self.confirmed || (p.untold_lead_holds_flip && self.untold_lead);
-        let flip_hold_s = if held_off && !team_says_mirrored {
+        let flip_hold_s = if self.confirmed && !team_says_mirrored {
             p.confirmed_hold_s.max(p.hold_s)
         } else {
             p.hold_s
@@ -1414,47 +1396,6 @@ mod tests {
         blind(&mut c, 0.0, 3.0);
         assert!(c.pose_confirmed());
         assert!(lead_with(&mut c, 3.0, &clear).is_empty());
-    }
-
-    #[test]
-    fn a_lead_on_frames_that_cannot_tell_makes_the_rooms_own_flip_wait_the_confirmed_hold_if_asked() {
-        // After a reset, 3 s of a confidence lead on frames scoring the
-        // believed pose only, then frames favouring the mirror strongly
-        // enough for a pose in doubt (5 times, at a contrast of 4): the time
-        // of the flip.
-        let flip_at = |params: &ControllerParams| {
-            let mut c = BehaviourController::new(params);
-            let _ = c.update_with_contrast(-0.1, CORRECT, None, Some(0.0), &RobotState::default());
-            for k in 0..30 {
-                let state = RobotState {
-                    localization_reset: k == 0,
-                    ..RobotState::default()
-                };
-                let t = 0.1 * f64::from(k);
-                assert_eq!(
-                    c.update_with_contrast(t, CORRECT, None, Some(0.0), &state)
-                        .command,
-                    None
-                );
-            }
-            assert!(!c.pose_confirmed());
-            (0..60).map(|k| 3.0 + 0.1 * f64::from(k)).find(|&t| {
-                c.update_with_contrast(t, MIRRORED, Some(0.2), Some(4.0), &RobotState::default())
-                    .command
-                    == Some(Command::FlipPose)
-            })
-        };
-        let asked = ControllerParams {
-            untold_lead_holds_flip: true,
-            ..ControllerParams::default()
-        };
-        let quick = flip_at(&ControllerParams::default()).expect("a pose in doubt flips");
-        let held = flip_at(&asked).expect("the pose is still in doubt: it flips after the longer hold");
-        assert!(quick < 3.0 + 1.5, "the usual hold: flipped at {quick}");
-        assert!(
-            held >= 3.0 + asked.confirmed_hold_s,
-            "the confirmed hold: flipped at {held}"
-        );
     }
 
     #[test]
