@@ -24,11 +24,13 @@ def number(text):
 
 
 def median(values):
+    """The middle of the values (the upper one of an even count), None for none."""
     values = sorted(values)
     return values[len(values) // 2] if values else None
 
 
 def main(path):
+    """Print the summary of the trial logged at path."""
     subject = None
     event = None
     frames = []
