@@ -215,10 +215,10 @@ pub struct ControllerParams {
     /// confirms the current pose (see `confirmed_hold_s`) only once a frame
     /// since the event told the pose from its mirror (as for
     /// `team_flip_until_room_tells`): a confidence lead alone does not
-    /// confirm it. A robot that lost its pose facing its
-    /// own end, which the model knows little of, sees frames that score the
-    /// believed pose only; the view-direction filter then settles there and
-    /// the room's confidence rises on frames that cannot tell (a
+    /// confirm it. A robot that lost its pose can see, for tens of seconds,
+    /// frames that score the believed pose only (`docs/challenge.md`,
+    /// seventeenth session); the view-direction filter then settles there
+    /// and the room's confidence rises on frames that cannot tell (a
     /// confirmation that used to end the in-doubt rules: `flip_lasting_s`,
     /// `flip_min_mirror_contrast_in_doubt`). false: the confidences alone
     /// confirm (the paper has no such rule).
@@ -1332,9 +1332,9 @@ mod tests {
 
     #[test]
     fn a_confidence_lead_on_frames_that_cannot_tell_the_pose_from_its_mirror_does_not_confirm_it() {
-        // A robot whose pose was reset facing the end its model knows little
-        // of: its frames score the believed pose only (no margin, the model's
-        // contrast 0), and the room's confidence in that pose rises.
+        // A robot whose pose was reset: its frames score the believed pose
+        // only (no margin, the model's contrast 0), and the room's
+        // confidence in that pose rises.
         let blind = |c: &mut BehaviourController, from: f64, to: f64| {
             // A cycle before: the reset below is not the start's.
             let _ = c.update_with_contrast(from - 0.1, CORRECT, None, Some(0.0), &RobotState::default());
