@@ -568,13 +568,12 @@ impl BehaviourController {
         let dt = self.last_now.map_or(0.0, |t| (now - t).clamp(0.0, 1.0));
         let first_cycle = self.last_now.is_none();
         self.last_now = Some(now);
-        if state.fallen || state.penalised || state.localization_reset {
+        // A self-localization set at the start has the robot where the rules
+        // put it: not an event that can mirror it.
+        if state.fallen || state.penalised || (state.localization_reset && !first_cycle) {
+            self.event_happened();
+        } else if state.localization_reset {
             self.forget_confirmation();
-            // A self-localization set at the start has the robot where the
-            // rules put it: not an event that can mirror it.
-            if state.fallen || state.penalised || !first_cycle {
-                self.evented = true;
-            }
         }
         let p = &self.params;
         if state.fallen {
