@@ -18,7 +18,7 @@ use protocol::{
     decode, BallCheck, Body, CommandKind, CommandRecord, Envelope, FrameInputMsg, FrameResult, ModelDelta,
     ModelSnapshot, RobotStatus, TileUpdate, Verdict,
 };
-use tracing::{debug, info, warn};
+use tracing::{debug, info, trace, warn};
 
 use crate::camera::{HeadAngles, TorsoTilt};
 use crate::controller::RobotState;
@@ -724,6 +724,16 @@ impl Agent {
             return;
         }
         self.counters.verdicts += 1;
+        trace!(
+            team = self.config.team,
+            player = self.config.player,
+            time_s = self.last_time_s,
+            ball = ?v.ball,
+            mirrored_support = v.mirrored_support,
+            model_mirrored = v.model_mirrored,
+            about_an_old_pose = v.ball_time_ms < self.jumped_at_ms,
+            "verdict"
+        );
         if v.model_mirrored && !self.flagged {
             // The team says this robot learned the room turned: its own model is
             // no good; the team's replaces it.

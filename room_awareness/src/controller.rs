@@ -238,6 +238,15 @@ pub struct ControllerParams {
     /// or the other by chance; its frames match both poses alike, and then
     /// the robot does nothing. 0 turns it off (the paper has no such rule).
     pub flip_min_contradiction: f64,
+    /// [`Self::flip_min_contradiction`] while the pose is in doubt (not
+    /// confirmed since the last event that can mirror a robot), where a flip
+    /// waits `hold_s` only: at least this, or `flip_min_contradiction` where
+    /// that is more. A few frames over half a second that favour the mirror
+    /// by a quarter are what a right robot sees by chance in a hall whose two
+    /// ends look alike, as often as a mirrored one sees them
+    /// (`docs/challenge.md`, nineteenth session). 0: as
+    /// `flip_min_contradiction`.
+    pub flip_min_contradiction_in_doubt: f64,
     /// Once the room has confirmed the current pose this long in all since the
     /// last event that can mirror a robot, seconds, its own lead no longer
     /// flips the pose (the team's word still does): a self-localization that
@@ -326,6 +335,7 @@ impl Default for ControllerParams {
             confirm_only_when_told_apart: true,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
+            flip_min_contradiction_in_doubt: 0.0,
             flip_confirmed_lock_s: 25.0,
             flip_min_scored_frames: 3,
             flip_min_frames_scoring_both: 1,
@@ -369,6 +379,10 @@ impl ControllerParams {
                 self.train_in_doubt_distance_ratio,
             ),
             ("flip_min_contradiction", self.flip_min_contradiction),
+            (
+                "flip_min_contradiction_in_doubt",
+                self.flip_min_contradiction_in_doubt,
+            ),
             ("flip_confirmed_lock_s", self.flip_confirmed_lock_s),
             ("flip_min_mirror_contrast", self.flip_min_mirror_contrast),
             (
@@ -663,12 +677,17 @@ impl BehaviourController {
                 && sum / f64::from(n) <= -p.flip_lasting_min_contradiction.max(1.0).ln()
         };
         // The frames of the hold contradict the pose (or the gate is off).
+        let min_contradiction = if self.confirmed {
+            p.flip_min_contradiction
+        } else {
+            p.flip_min_contradiction.max(p.flip_min_contradiction_in_doubt)
+        };
         let contradicted = p.flip_min_contradiction <= 0.0 || {
             let (sum, n, both) = self.contradiction;
             n >= p.flip_min_scored_frames.max(1)
                 && (both >= p.flip_min_frames_scoring_both
                     || state.team_mirrored_support >= p.team_new_ground_support)
-                && sum / f64::from(n) <= -p.flip_min_contradiction.max(1e-9).ln()
+                && sum / f64::from(n) <= -min_contradiction.max(1e-9).ln()
         };
         self.purge_since = if current_leads {
             self.purge_since.or(Some(now))
@@ -1140,6 +1159,41 @@ mod tests {
         // Frames that match both poses alike do not back it.
         let mut c = BehaviourController::new(&ControllerParams::default());
         assert!(lead_with(&mut c, 0.0, &[(Some(0.95), Some(10.0)); 30]).is_empty());
+    }
+
+    #[test]
+    fn in_doubt_frames_favouring_the_mirror_by_a_little_do_not_flip_where_a_confirmed_poses_hold_does() {
+        let params = ControllerParams {
+            flip_min_contradiction_in_doubt: 2.0,
+            ..ControllerParams::default()
+        };
+        // Not confirmed since the start: frames favouring the mirror 1.7
+        // times (past flip_min_contradiction, short of the in-doubt 2) do not
+        // flip, however long the lead holds; 2.5 times do.
+        let mut c = BehaviourController::new(&params);
+        assert!(lead_with(&mut c, 0.0, &[(Some(0.6), Some(10.0)); 60]).is_empty());
+        let mut c = BehaviourController::new(&params);
+        assert_eq!(
+            lead_with(&mut c, 0.0, &[(Some(0.4), Some(10.0)); 10]),
+            vec![Command::FlipPose]
+        );
+        // The default (0) leaves flip_min_contradiction alone: 1.7 times flip.
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert_eq!(
+            lead_with(&mut c, 0.0, &[(Some(0.6), Some(10.0)); 10]),
+            vec![Command::FlipPose]
+        );
+        // A pose the room confirmed: its longer hold of frames 1.7 times for
+        // the mirror flips it.
+        let mut c = BehaviourController::new(&params);
+        let state = RobotState::default();
+        for k in 0..10 {
+            let d = c.update_with_contrast(0.1 * f64::from(k), CORRECT, Some(2.0), Some(10.0), &state);
+            assert_eq!(d.command, None);
+        }
+        assert!(c.pose_confirmed());
+        let commands = lead_with(&mut c, 1.0, &[(Some(0.6), Some(10.0)); 40]);
+        assert_eq!(commands, vec![Command::FlipPose]);
     }
 
     #[test]
