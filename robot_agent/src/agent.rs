@@ -848,6 +848,7 @@ impl Agent {
             y = msg.pose.y,
             theta = msg.pose.theta,
             head_yaw = msg.head_yaw,
+            ball = ?msg.ball.map(|b| b.field),
             known = self.ra.model().known_tiles(),
             team_mirrored_support = input.state.team_mirrored_support,
             team_confirms_pose = input.state.team_confirms_pose,

@@ -243,8 +243,9 @@ pub struct ControllerParams {
     /// waits `hold_s` only: at least this, or `flip_min_contradiction` where
     /// that is more. A few frames over half a second that favour the mirror
     /// by a quarter are what a right robot sees by chance in a hall whose two
-    /// ends look alike, as often as a mirrored one sees them
-    /// (`docs/challenge.md`, nineteenth session). 0: as
+    /// ends look alike, about as often as a mirrored one sees them; twice, as
+    /// a lasting lead's frames must (`flip_lasting_min_contradiction`), is
+    /// rarer by chance (`docs/challenge.md`, eighteenth session). 0: as
     /// `flip_min_contradiction`.
     pub flip_min_contradiction_in_doubt: f64,
     /// Once the room has confirmed the current pose this long in all since the
@@ -335,7 +336,7 @@ impl Default for ControllerParams {
             confirm_only_when_told_apart: true,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
-            flip_min_contradiction_in_doubt: 0.0,
+            flip_min_contradiction_in_doubt: 2.0,
             flip_confirmed_lock_s: 25.0,
             flip_min_scored_frames: 3,
             flip_min_frames_scoring_both: 1,
@@ -774,8 +775,9 @@ mod tests {
     ) -> Vec<(f64, Command)> {
         let mut out = Vec::new();
         let mut t = from;
-        // Frames that say what the confidences say.
-        let frame = Some(if conf.mirrored > conf.current { 0.5 } else { 2.0 });
+        // Frames that say what the confidences say (the mirror 2.5 times
+        // better, past the in-doubt contradiction of 2).
+        let frame = Some(if conf.mirrored > conf.current { 0.4 } else { 2.0 });
         while t < to {
             if let Some(cmd) = c.update(t, conf, frame, &state).command {
                 out.push((t, cmd));
@@ -1163,10 +1165,8 @@ mod tests {
 
     #[test]
     fn in_doubt_frames_favouring_the_mirror_by_a_little_do_not_flip_where_a_confirmed_poses_hold_does() {
-        let params = ControllerParams {
-            flip_min_contradiction_in_doubt: 2.0,
-            ..ControllerParams::default()
-        };
+        let params = ControllerParams::default();
+        assert_eq!(params.flip_min_contradiction_in_doubt, 2.0);
         // Not confirmed since the start: frames favouring the mirror 1.7
         // times (past flip_min_contradiction, short of the in-doubt 2) do not
         // flip, however long the lead holds; 2.5 times do.
@@ -1177,8 +1177,11 @@ mod tests {
             lead_with(&mut c, 0.0, &[(Some(0.4), Some(10.0)); 10]),
             vec![Command::FlipPose]
         );
-        // The default (0) leaves flip_min_contradiction alone: 1.7 times flip.
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        // At 0 flip_min_contradiction (1.25) decides: 1.7 times flip.
+        let mut c = BehaviourController::new(&ControllerParams {
+            flip_min_contradiction_in_doubt: 0.0,
+            ..ControllerParams::default()
+        });
         assert_eq!(
             lead_with(&mut c, 0.0, &[(Some(0.6), Some(10.0)); 10]),
             vec![Command::FlipPose]
