@@ -36,7 +36,7 @@ def flips(path):
             d["wrong"] = False
             recent = (recent + [d])[-40:]
             out.append(d)
-        elif "a wrong flip" in line:
+        elif "sim_team::world::sensing: a wrong flip" in line:
             d = fields(line)
             for c in reversed(recent):
                 if c["player"] == d["player"] and abs(float(c["time_s"]) - float(d["t"])) < 0.35:
