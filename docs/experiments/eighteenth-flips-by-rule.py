@@ -9,7 +9,7 @@ in-doubt contradiction flips (frames, their geometric-mean contradiction).
     python3 docs/experiments/eighteenth-flips-by-rule.py run.log
 
 A wrong flip (`sim_team::world::sensing`, "a wrong flip") is matched to the
-agent's command of the same player within 0.35 s before it; the other flips
+agent's flip command of the same player within 0.35 s of it; the other flips
 count as right (they did not make a pose worse, `flip_makes_it_worse`)."""
 import collections
 import re

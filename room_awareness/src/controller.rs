@@ -11,8 +11,9 @@
 //!   along does not turn by half a circle, so a short contrary view (a wall seen
 //!   from close by, unlike where it was learned) is not taken for a mirror; the
 //!   frames of the lead must contradict the pose where the model tells its ends
-//!   apart (`flip_min_contradiction`, `flip_min_mirror_contrast`), or, in
-//!   doubt, favour the mirror clearly for `flip_lasting_s`; once the room has
+//!   apart (`flip_min_contradiction`, `flip_min_mirror_contrast`; in doubt
+//!   `flip_min_contradiction_in_doubt`), or, in doubt, favour the mirror
+//!   clearly for `flip_lasting_s`; once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
 //!   event, only the team's word flips it;
 //! * *purge reflection* when the current pose has held a clear lead and the
