@@ -12,7 +12,8 @@
 //!   from close by, unlike where it was learned) is not taken for a mirror; the
 //!   frames of the lead must contradict the pose where the model tells its ends
 //!   apart (`flip_min_contradiction`, `flip_min_mirror_contrast`; in doubt
-//!   `flip_min_contradiction_in_doubt`), or, in doubt, favour the mirror
+//!   `flip_min_contradiction_in_doubt`, on a confirmed pose
+//!   `flip_min_contradiction_confirmed`), or, in doubt, favour the mirror
 //!   clearly for `flip_lasting_s`; once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
 //!   event, only the team's word flips it;
@@ -249,6 +250,17 @@ pub struct ControllerParams {
     /// rarer by chance (`docs/challenge.md`, eighteenth session). 0: as
     /// `flip_min_contradiction`.
     pub flip_min_contradiction_in_doubt: f64,
+    /// [`Self::flip_min_contradiction`] once the room has confirmed the
+    /// current pose since the last event that can mirror a robot, where a
+    /// flip waits `confirmed_hold_s`: at least this, or
+    /// `flip_min_contradiction` where that is more. A pose the room
+    /// confirmed is less likely mirrored than one in doubt, and a hall whose
+    /// two ends look alike leads a right robot's frames towards the mirror
+    /// for seconds wherever it stands nearer where the other end was seen
+    /// from: such leads, at 1.75 to 8.4 times (median 2.8), were 18 of the
+    /// 39 wrong flips in the near-symmetric halls (`docs/challenge.md`,
+    /// nineteenth session). 0: as `flip_min_contradiction`.
+    pub flip_min_contradiction_confirmed: f64,
     /// Once the room has confirmed the current pose this long in all since the
     /// last event that can mirror a robot, seconds, its own lead no longer
     /// flips the pose (the team's word still does): a self-localization that
@@ -338,6 +350,7 @@ impl Default for ControllerParams {
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
             flip_min_contradiction_in_doubt: 2.0,
+            flip_min_contradiction_confirmed: 2.5,
             flip_confirmed_lock_s: 25.0,
             flip_min_scored_frames: 3,
             flip_min_frames_scoring_both: 1,
@@ -384,6 +397,10 @@ impl ControllerParams {
             (
                 "flip_min_contradiction_in_doubt",
                 self.flip_min_contradiction_in_doubt,
+            ),
+            (
+                "flip_min_contradiction_confirmed",
+                self.flip_min_contradiction_confirmed,
             ),
             ("flip_confirmed_lock_s", self.flip_confirmed_lock_s),
             ("flip_min_mirror_contrast", self.flip_min_mirror_contrast),
@@ -680,7 +697,7 @@ impl BehaviourController {
         };
         // The frames of the hold contradict the pose (or the gate is off).
         let min_contradiction = if self.confirmed {
-            p.flip_min_contradiction
+            p.flip_min_contradiction.max(p.flip_min_contradiction_confirmed)
         } else {
             p.flip_min_contradiction.max(p.flip_min_contradiction_in_doubt)
         };
@@ -1165,7 +1182,7 @@ mod tests {
     }
 
     #[test]
-    fn in_doubt_frames_favouring_the_mirror_by_a_little_do_not_flip_where_a_confirmed_poses_hold_does() {
+    fn in_doubt_frames_favouring_the_mirror_by_a_little_do_not_flip_however_long_they_hold() {
         let params = ControllerParams::default();
         assert_eq!(params.flip_min_contradiction_in_doubt, 2.0);
         // Not confirmed since the start: frames favouring the mirror 1.7
@@ -1187,15 +1204,43 @@ mod tests {
             lead_with(&mut c, 0.0, &[(Some(0.6), Some(10.0)); 10]),
             vec![Command::FlipPose]
         );
-        // A pose the room confirmed: its longer hold of frames 1.7 times for
-        // the mirror flips it.
-        let mut c = BehaviourController::new(&params);
-        let state = RobotState::default();
-        for k in 0..10 {
-            let d = c.update_with_contrast(0.1 * f64::from(k), CORRECT, Some(2.0), Some(10.0), &state);
-            assert_eq!(d.command, None);
-        }
-        assert!(c.pose_confirmed());
+    }
+
+    #[test]
+    fn a_confirmed_pose_is_flipped_by_its_own_lead_only_on_frames_favouring_the_mirror_as_much_as_the_confirmed_gate_asks(
+    ) {
+        let confirmed = |params: &ControllerParams| {
+            let mut c = BehaviourController::new(params);
+            let state = RobotState::default();
+            for k in 0..10 {
+                let d = c.update_with_contrast(0.1 * f64::from(k), CORRECT, Some(2.0), Some(10.0), &state);
+                assert_eq!(d.command, None);
+            }
+            assert!(c.pose_confirmed());
+            c
+        };
+        let params = ControllerParams::default();
+        assert_eq!(params.flip_min_contradiction_confirmed, 2.5);
+        // Frames favouring the mirror twice, held long: past the in-doubt
+        // gate (2), short of the confirmed one (2.5): nothing.
+        let mut c = confirmed(&params);
+        assert!(lead_with(&mut c, 1.0, &[(Some(0.5), Some(10.0)); 60]).is_empty());
+        // Three times: the flip, after the confirmed hold.
+        let mut c = confirmed(&params);
+        let commands = lead_with(&mut c, 1.0, &[(Some(1.0 / 3.0), Some(10.0)); 40]);
+        assert_eq!(commands, vec![Command::FlipPose]);
+        // At 0 flip_min_contradiction (1.25) decides: twice flips (and so
+        // would 1.7 times, where a pose in doubt needs twice).
+        let mut c = confirmed(&ControllerParams {
+            flip_min_contradiction_confirmed: 0.0,
+            ..ControllerParams::default()
+        });
+        let commands = lead_with(&mut c, 1.0, &[(Some(0.5), Some(10.0)); 40]);
+        assert_eq!(commands, vec![Command::FlipPose]);
+        let mut c = confirmed(&ControllerParams {
+            flip_min_contradiction_confirmed: 0.0,
+            ..ControllerParams::default()
+        });
         let commands = lead_with(&mut c, 1.0, &[(Some(0.6), Some(10.0)); 40]);
         assert_eq!(commands, vec![Command::FlipPose]);
     }
