@@ -255,11 +255,11 @@ pub struct ControllerParams {
     /// flip waits `confirmed_hold_s`: at least this, or
     /// `flip_min_contradiction` where that is more. A pose the room
     /// confirmed is less likely mirrored than one in doubt, and a hall whose
-    /// two ends look alike leads a right robot's frames towards the mirror
-    /// for seconds wherever it stands nearer where the other end was seen
-    /// from: such leads, at 1.75 to 8.4 times (median 2.8), were 18 of the
-    /// 39 wrong flips in the near-symmetric halls (`docs/challenge.md`,
-    /// nineteenth session). 0: as `flip_min_contradiction`.
+    /// two ends look alike can lead a right robot's frames towards the
+    /// mirror for seconds: such leads, at 1.75 to 8.4 times (median 2.8),
+    /// sent 18 of the 39 wrong flips in the near-symmetric halls
+    /// (`docs/challenge.md`, nineteenth session). 0: as
+    /// `flip_min_contradiction`.
     pub flip_min_contradiction_confirmed: f64,
     /// Once the room has confirmed the current pose this long in all since the
     /// last event that can mirror a robot, seconds, its own lead no longer
