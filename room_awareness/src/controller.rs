@@ -1229,20 +1229,17 @@ mod tests {
         let mut c = confirmed(&params);
         let commands = lead_with(&mut c, 1.0, &[(Some(1.0 / 3.0), Some(10.0)); 40]);
         assert_eq!(commands, vec![Command::FlipPose]);
-        // At 0 flip_min_contradiction (1.25) decides: twice flips (and so
-        // would 1.7 times, where a pose in doubt needs twice).
-        let mut c = confirmed(&ControllerParams {
+        // At 0 flip_min_contradiction (1.25) decides: twice flips, and so
+        // do 1.7 times, where a pose in doubt needs twice.
+        let off = ControllerParams {
             flip_min_contradiction_confirmed: 0.0,
             ..ControllerParams::default()
-        });
-        let commands = lead_with(&mut c, 1.0, &[(Some(0.5), Some(10.0)); 40]);
-        assert_eq!(commands, vec![Command::FlipPose]);
-        let mut c = confirmed(&ControllerParams {
-            flip_min_contradiction_confirmed: 0.0,
-            ..ControllerParams::default()
-        });
-        let commands = lead_with(&mut c, 1.0, &[(Some(0.6), Some(10.0)); 40]);
-        assert_eq!(commands, vec![Command::FlipPose]);
+        };
+        for margin in [0.5, 0.6] {
+            let mut c = confirmed(&off);
+            let commands = lead_with(&mut c, 1.0, &[(Some(margin), Some(10.0)); 40]);
+            assert_eq!(commands, vec![Command::FlipPose], "margin {margin}");
+        }
     }
 
     #[test]
