@@ -52,15 +52,20 @@ def quantiles(v):
     return " ".join("%.3g" % v[int(q * (len(v) - 1))] for q in (0, 0.1, 0.25, 0.5, 0.75, 0.9, 1)) if v else "-"
 
 
-for path in sys.argv[1:]:
-    fl = flips(path)
-    print(path, len(fl), "flips,", sum(f["wrong"] for f in fl), "wrong")
-    by = collections.Counter((value(f, "flip_reason"), value(f, "flip_pose_confirmed"), f["wrong"]) for f in fl)
-    for (reason, confirmed, wrong), n in sorted(by.items()):
-        print(f"  {reason:12} confirmed={confirmed:5} {'wrong' if wrong else 'right'}: {n}")
-    for wrong in (False, True):
-        sel = [f for f in fl if value(f, "flip_reason") == "Contradicted"
-               and value(f, "flip_pose_confirmed") == "false" and f["wrong"] == wrong]
-        print(f"  in doubt, contradiction rule, {'wrong' if wrong else 'right'} ({len(sel)}); quantiles 0 .1 .25 .5 .75 .9 1")
-        print("    frames       ", quantiles([value(f, "flip_frames") for f in sel]))
-        print("    contradiction", quantiles([value(f, "flip_contradiction") for f in sel]))
+def main(paths):
+    for path in sys.argv[1:]:
+        fl = flips(path)
+        print(path, len(fl), "flips,", sum(f["wrong"] for f in fl), "wrong")
+        by = collections.Counter((value(f, "flip_reason"), value(f, "flip_pose_confirmed"), f["wrong"]) for f in fl)
+        for (reason, confirmed, wrong), n in sorted(by.items()):
+            print(f"  {reason:12} confirmed={confirmed:5} {'wrong' if wrong else 'right'}: {n}")
+        for wrong in (False, True):
+            sel = [f for f in fl if value(f, "flip_reason") == "Contradicted"
+                   and value(f, "flip_pose_confirmed") == "false" and f["wrong"] == wrong]
+            print(f"  in doubt, contradiction rule, {'wrong' if wrong else 'right'} ({len(sel)}); quantiles 0 .1 .25 .5 .75 .9 1")
+            print("    frames       ", quantiles([value(f, "flip_frames") for f in sel]))
+            print("    contradiction", quantiles([value(f, "flip_contradiction") for f in sel]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -20,10 +20,9 @@ import sys
 here = os.path.dirname(os.path.abspath(__file__))
 spec = importlib.util.spec_from_file_location("by_rule", os.path.join(here, "eighteenth-flips-by-rule.py"))
 by_rule = importlib.util.module_from_spec(spec)
-sys.argv, argv = sys.argv[:1], sys.argv[1:]
 spec.loader.exec_module(by_rule)
 
-for path in argv:
+for path in sys.argv[1:]:
     fl = by_rule.flips(path)
     print(path, len(fl), "flips,", sum(f["wrong"] for f in fl), "wrong")
     groups = collections.defaultdict(list)

@@ -1225,10 +1225,11 @@ mod tests {
         // gate (2), short of the confirmed one (2.5): nothing.
         let mut c = confirmed(&params);
         assert!(lead_with(&mut c, 1.0, &[(Some(0.5), Some(10.0)); 60]).is_empty());
-        // Three times: the flip, after the confirmed hold.
+        // Three times: the flip, once the confirmed hold (3 s) is over.
         let mut c = confirmed(&params);
-        let commands = lead_with(&mut c, 1.0, &[(Some(1.0 / 3.0), Some(10.0)); 40]);
-        assert_eq!(commands, vec![Command::FlipPose]);
+        let third = (Some(1.0 / 3.0), Some(10.0));
+        assert!(lead_with(&mut c, 1.0, &[third; 25]).is_empty(), "held 2.4 s");
+        assert_eq!(lead_with(&mut c, 3.5, &[third; 15]), vec![Command::FlipPose]);
         // At 0 flip_min_contradiction (1.25) decides: twice flips, and so
         // do 1.7 times, where a pose in doubt needs twice.
         let off = ControllerParams {
