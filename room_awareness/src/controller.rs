@@ -13,7 +13,9 @@
 //!   frames of the lead must contradict the pose where the model tells its ends
 //!   apart (`flip_min_contradiction`, `flip_min_mirror_contrast`; in doubt
 //!   `flip_min_contradiction_in_doubt`, on a confirmed pose
-//!   `flip_min_contradiction_confirmed`), or, in doubt, favour the mirror
+//!   `flip_min_contradiction_confirmed`; their strength from the frames that
+//!   score both poses, `flip_strength_from_frames_scoring_both`), or, in
+//!   doubt, favour the mirror
 //!   clearly for `flip_lasting_s`; once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
 //!   event, only the team's word flips it;
@@ -282,6 +284,20 @@ pub struct ControllerParams {
     /// ground that matches the mirrored pose's tiles as closely as a frame
     /// usually matches its own (see [`FrameMargin`]). 0 turns it off.
     pub flip_min_frames_scoring_both: u32,
+    /// The strength of a flip's frames (their geometric-mean contradiction
+    /// against `flip_min_contradiction` and the in-doubt and confirmed gates)
+    /// comes from the frames that score both poses only; a frame on new
+    /// ground that matches the mirror image loosely (margin 0) counts
+    /// towards `flip_min_scored_frames` but weighs nothing. Such a frame is
+    /// what a right robot sees turning to ground it never learned whose
+    /// mirror image it did, and it used to count as the strongest
+    /// contradiction a frame can bring (`MIN_FRAME_MARGIN`): 38 of them with
+    /// one frame favouring the mirror 8.4 times made a contradiction of 885
+    /// and flipped a right robot (`docs/challenge.md`, twentieth session).
+    /// Where the team's support reaches `team_new_ground_support`, or with
+    /// `flip_min_frames_scoring_both` at 0, new ground weighs as before.
+    /// false: they count so (the paper has no frame gate).
+    pub flip_strength_from_frames_scoring_both: bool,
     /// The team's support for this robot being mirrored at or above this
     /// stands in for the frames scoring both poses of
     /// `flip_min_frames_scoring_both`: new ground that matches the mirrored
@@ -354,6 +370,7 @@ impl Default for ControllerParams {
             flip_confirmed_lock_s: 25.0,
             flip_min_scored_frames: 3,
             flip_min_frames_scoring_both: 1,
+            flip_strength_from_frames_scoring_both: true,
             team_new_ground_support: 0.5,
             flip_min_mirror_contrast: 5.0,
             flip_min_mirror_contrast_in_doubt: 3.0,
@@ -471,6 +488,10 @@ pub struct BehaviourController {
     /// logarithms of their frame margins, how many were scored, and how many
     /// of those scored both poses.
     contradiction: (f64, u32, u32),
+    /// With [`ControllerParams::flip_strength_from_frames_scoring_both`]: the
+    /// logarithms of the new-ground frames' margins, kept out of the sum
+    /// above.
+    new_ground_ln: f64,
     /// Over the frames of the lead so far that count towards
     /// [`ControllerParams::flip_lasting_s`]: the sum of the logarithms of
     /// their frame margins, and how many.
@@ -494,6 +515,7 @@ impl BehaviourController {
             evented: false,
             last_now: None,
             contradiction: (0.0, 0, 0),
+            new_ground_ln: 0.0,
             lasting: (0.0, 0),
         }
     }
@@ -673,13 +695,18 @@ impl BehaviourController {
         };
         if self.flip_since == Some(now) {
             self.contradiction = (0.0, 0, 0);
+            self.new_ground_ln = 0.0;
             self.lasting = (0.0, 0);
         }
         let tells_apart = self.frame_tells_apart(frame, contrast);
         if let (Some(_), Some(m)) = (self.flip_since, frame) {
             let ln_m = m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
             if tells_apart {
-                self.contradiction.0 += ln_m;
+                if m > 0.0 || !p.flip_strength_from_frames_scoring_both {
+                    self.contradiction.0 += ln_m;
+                } else {
+                    self.new_ground_ln += ln_m;
+                }
                 self.contradiction.1 += 1;
                 self.contradiction.2 += u32::from(m > 0.0);
             }
@@ -701,12 +728,28 @@ impl BehaviourController {
         } else {
             p.flip_min_contradiction.max(p.flip_min_contradiction_in_doubt)
         };
+        // New ground weighs nothing unless the team's support says what it is
+        // (`team_new_ground_support`) or new ground may carry a flip alone
+        // (`flip_min_frames_scoring_both` 0); then it counts as it always did.
+        let new_ground_weighs =
+            state.team_mirrored_support >= p.team_new_ground_support || p.flip_min_frames_scoring_both == 0;
+        let weighed = |(sum, n, both): (f64, u32, u32), new_ground_sum: f64| {
+            if !p.flip_strength_from_frames_scoring_both {
+                (sum, n)
+            } else if new_ground_weighs {
+                (sum + new_ground_sum, n)
+            } else {
+                (sum, both)
+            }
+        };
         let contradicted = p.flip_min_contradiction <= 0.0 || {
-            let (sum, n, both) = self.contradiction;
+            let (_, n, both) = self.contradiction;
+            let (sum, weight) = weighed(self.contradiction, self.new_ground_ln);
             n >= p.flip_min_scored_frames.max(1)
                 && (both >= p.flip_min_frames_scoring_both
                     || state.team_mirrored_support >= p.team_new_ground_support)
-                && sum / f64::from(n) <= -min_contradiction.max(1e-9).ln()
+                && weight > 0
+                && sum / f64::from(weight) <= -min_contradiction.max(1e-9).ln()
         };
         self.purge_since = if current_leads {
             self.purge_since.or(Some(now))
@@ -732,7 +775,10 @@ impl BehaviourController {
                     reason,
                     held_s: self.flip_since.map_or(0.0, |t| now - t),
                     frames: self.contradiction.1,
-                    contradiction: mean(self.contradiction.0, self.contradiction.1),
+                    contradiction: {
+                        let (sum, weight) = weighed(self.contradiction, self.new_ground_ln);
+                        mean(sum, weight)
+                    },
                     lasting_frames: self.lasting.1,
                     lasting_contradiction: mean(self.lasting.0, self.lasting.1),
                     confirmed: self.confirmed,
@@ -1250,10 +1296,11 @@ mod tests {
         // cannot yet tell how alike the ends are (no contrast): nothing.
         let mut c = BehaviourController::new(&ControllerParams::default());
         assert!(lead_with(&mut c, 0.0, &[(Some(0.0), None); 30]).is_empty());
-        // One frame of tiles known at both poses that favours the mirror
-        // mildly: with the new ground's frames the lead flips.
+        // One frame of tiles known at both poses that favours the mirror as
+        // much as the in-doubt gate asks: with the new ground's frames (which
+        // count towards the three, weighing nothing) the lead flips.
         let mut frames = vec![(Some(0.0), None); 5];
-        frames.push((Some(0.9), Some(10.0)));
+        frames.push((Some(0.45), Some(10.0)));
         assert_eq!(lead_with(&mut c, 5.0, &frames), vec![Command::FlipPose]);
         // Off, new ground alone flips as before.
         let mut c = BehaviourController::new(&ControllerParams {
@@ -1264,6 +1311,53 @@ mod tests {
             lead_with(&mut c, 0.0, &[(Some(0.0), None); 10]),
             vec![Command::FlipPose]
         );
+    }
+
+    #[test]
+    fn frames_on_new_ground_count_towards_a_flip_but_weigh_nothing_unless_the_team_names_them() {
+        let params = ControllerParams::default();
+        assert!(params.flip_strength_from_frames_scoring_both);
+        // Five frames on new ground and one of tiles known at both poses that
+        // favours the mirror by 2 %: the strength is that frame's, 1.02, short
+        // of the in-doubt gate (2), however long the lead holds.
+        let mut frames = vec![(Some(0.0), Some(10.0)); 5];
+        frames.push((Some(0.98), Some(10.0)));
+        frames.extend([(None, None); 40]);
+        let mut c = BehaviourController::new(&params);
+        assert!(lead_with(&mut c, 0.0, &frames).is_empty());
+        // Without the parameter they count as the strongest contradiction a
+        // frame can bring, and the lead flips.
+        let mut c = BehaviourController::new(&ControllerParams {
+            flip_strength_from_frames_scoring_both: false,
+            ..params.clone()
+        });
+        assert_eq!(lead_with(&mut c, 0.0, &frames), vec![Command::FlipPose]);
+        // New ground with two frames favouring the mirror 2.5 times: they carry
+        // the flip (three frames counted, two scoring both).
+        let mut frames = vec![(Some(0.0), Some(10.0)); 5];
+        frames.extend([(Some(0.4), Some(10.0)); 2]);
+        let mut c = BehaviourController::new(&params);
+        assert_eq!(lead_with(&mut c, 0.0, &frames), vec![Command::FlipPose]);
+        // Where the team's support names new ground for what it is
+        // (`team_new_ground_support`, short of its own flip), it weighs as
+        // before: the first set of frames flips.
+        let state = RobotState {
+            team_mirrored_support: params.team_new_ground_support,
+            ..RobotState::default()
+        };
+        assert!(state.team_mirrored_support < params.team_flip_support);
+        let mut frames = vec![(Some(0.0), Some(10.0)); 5];
+        frames.push((Some(0.98), Some(10.0)));
+        let mut c = BehaviourController::new(&params);
+        let commands: Vec<Command> = frames
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (m, contrast))| {
+                c.update_with_contrast(0.1 * k as f64, MIRRORED, *m, *contrast, &state)
+                    .command
+            })
+            .collect();
+        assert_eq!(commands, vec![Command::FlipPose]);
     }
 
     #[test]
