@@ -71,7 +71,9 @@ pub struct FlipEvidence {
     pub held_s: f64,
     /// Frames that counted towards [`ControllerParams::flip_min_contradiction`].
     pub frames: u32,
-    /// Their geometric-mean contradiction (1 when there were none).
+    /// Their geometric-mean contradiction, over those that weigh in it (see
+    /// [`ControllerParams::flip_strength_from_frames_scoring_both`]; 1 when
+    /// there were none).
     pub contradiction: f64,
     /// Frames that counted towards [`ControllerParams::flip_lasting_s`].
     pub lasting_frames: u32,
@@ -484,18 +486,51 @@ pub struct BehaviourController {
     /// An event that can mirror a robot happened since the start.
     evented: bool,
     last_now: Option<f64>,
-    /// Over the frames of the mirrored pose's lead so far: the sum of the
-    /// logarithms of their frame margins, how many were scored, and how many
-    /// of those scored both poses.
-    contradiction: (f64, u32, u32),
-    /// With [`ControllerParams::flip_strength_from_frames_scoring_both`]: the
-    /// logarithms of the new-ground frames' margins, kept out of the sum
-    /// above.
-    new_ground_ln: f64,
+    /// The frames of the mirrored pose's lead so far that count towards
+    /// [`ControllerParams::flip_min_contradiction`].
+    contradiction: LeadFrames,
     /// Over the frames of the lead so far that count towards
     /// [`ControllerParams::flip_lasting_s`]: the sum of the logarithms of
     /// their frame margins, and how many.
     lasting: (f64, u32),
+}
+
+/// The frames of a mirrored lead that count towards a flip's contradiction.
+#[derive(Clone, Copy, Debug, Default)]
+struct LeadFrames {
+    /// How many, and how many of them scored both poses (a margin above 0).
+    frames: u32,
+    scoring_both: u32,
+    /// The sums of the logarithms of their margins: of those scoring both
+    /// poses, and of those on new ground (margin 0, counted as
+    /// [`MIN_FRAME_MARGIN`]).
+    scoring_both_ln: f64,
+    new_ground_ln: f64,
+}
+
+impl LeadFrames {
+    fn add(&mut self, margin: f64, ln_margin: f64) {
+        self.frames += 1;
+        if margin > 0.0 {
+            self.scoring_both += 1;
+            self.scoring_both_ln += ln_margin;
+        } else {
+            self.new_ground_ln += ln_margin;
+        }
+    }
+
+    /// The mean logarithm of their margins (the logarithm of the inverse of
+    /// their geometric-mean contradiction): over every frame where new ground
+    /// weighs, else over the frames scoring both poses; `None` when there are
+    /// none.
+    fn mean_ln_margin(&self, new_ground_weighs: bool) -> Option<f64> {
+        let (sum, n) = if new_ground_weighs {
+            (self.scoring_both_ln + self.new_ground_ln, self.frames)
+        } else {
+            (self.scoring_both_ln, self.scoring_both)
+        };
+        (n > 0).then(|| sum / f64::from(n))
+    }
 }
 
 impl BehaviourController {
@@ -514,8 +549,7 @@ impl BehaviourController {
             told_apart: false,
             evented: false,
             last_now: None,
-            contradiction: (0.0, 0, 0),
-            new_ground_ln: 0.0,
+            contradiction: LeadFrames::default(),
             lasting: (0.0, 0),
         }
     }
@@ -694,21 +728,14 @@ impl BehaviourController {
             None
         };
         if self.flip_since == Some(now) {
-            self.contradiction = (0.0, 0, 0);
-            self.new_ground_ln = 0.0;
+            self.contradiction = LeadFrames::default();
             self.lasting = (0.0, 0);
         }
         let tells_apart = self.frame_tells_apart(frame, contrast);
         if let (Some(_), Some(m)) = (self.flip_since, frame) {
             let ln_m = m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
             if tells_apart {
-                if m > 0.0 || !p.flip_strength_from_frames_scoring_both {
-                    self.contradiction.0 += ln_m;
-                } else {
-                    self.new_ground_ln += ln_m;
-                }
-                self.contradiction.1 += 1;
-                self.contradiction.2 += u32::from(m > 0.0);
+                self.contradiction.add(m, ln_m);
             }
             if m > 0.0 && contrast.is_none_or(|c| c >= p.flip_lasting_min_mirror_contrast) {
                 self.lasting.0 += ln_m;
@@ -731,25 +758,16 @@ impl BehaviourController {
         // New ground weighs nothing unless the team's support says what it is
         // (`team_new_ground_support`) or new ground may carry a flip alone
         // (`flip_min_frames_scoring_both` 0); then it counts as it always did.
-        let new_ground_weighs =
-            state.team_mirrored_support >= p.team_new_ground_support || p.flip_min_frames_scoring_both == 0;
-        let weighed = |(sum, n, both): (f64, u32, u32), new_ground_sum: f64| {
-            if !p.flip_strength_from_frames_scoring_both {
-                (sum, n)
-            } else if new_ground_weighs {
-                (sum + new_ground_sum, n)
-            } else {
-                (sum, both)
-            }
-        };
+        let new_ground_weighs = !p.flip_strength_from_frames_scoring_both
+            || state.team_mirrored_support >= p.team_new_ground_support
+            || p.flip_min_frames_scoring_both == 0;
+        let mean_ln = self.contradiction.mean_ln_margin(new_ground_weighs);
         let contradicted = p.flip_min_contradiction <= 0.0 || {
-            let (_, n, both) = self.contradiction;
-            let (sum, weight) = weighed(self.contradiction, self.new_ground_ln);
-            n >= p.flip_min_scored_frames.max(1)
-                && (both >= p.flip_min_frames_scoring_both
+            let f = &self.contradiction;
+            f.frames >= p.flip_min_scored_frames.max(1)
+                && (f.scoring_both >= p.flip_min_frames_scoring_both
                     || state.team_mirrored_support >= p.team_new_ground_support)
-                && weight > 0
-                && sum / f64::from(weight) <= -min_contradiction.max(1e-9).ln()
+                && mean_ln.is_some_and(|l| l <= -min_contradiction.max(1e-9).ln())
         };
         self.purge_since = if current_leads {
             self.purge_since.or(Some(now))
@@ -774,11 +792,8 @@ impl BehaviourController {
                 flip_evidence = Some(FlipEvidence {
                     reason,
                     held_s: self.flip_since.map_or(0.0, |t| now - t),
-                    frames: self.contradiction.1,
-                    contradiction: {
-                        let (sum, weight) = weighed(self.contradiction, self.new_ground_ln);
-                        mean(sum, weight)
-                    },
+                    frames: self.contradiction.frames,
+                    contradiction: mean_ln.map_or(1.0, |l| (-l).exp()),
                     lasting_frames: self.lasting.1,
                     lasting_contradiction: mean(self.lasting.0, self.lasting.1),
                     confirmed: self.confirmed,
