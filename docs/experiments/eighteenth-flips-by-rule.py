@@ -53,7 +53,7 @@ def quantiles(v):
 
 
 def main(paths):
-    for path in sys.argv[1:]:
+    for path in paths:
         fl = flips(path)
         print(path, len(fl), "flips,", sum(f["wrong"] for f in fl), "wrong")
         by = collections.Counter((value(f, "flip_reason"), value(f, "flip_pose_confirmed"), f["wrong"]) for f in fl)

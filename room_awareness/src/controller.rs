@@ -758,15 +758,15 @@ impl BehaviourController {
         // New ground weighs nothing unless the team's support says what it is
         // (`team_new_ground_support`) or new ground may carry a flip alone
         // (`flip_min_frames_scoring_both` 0); then it counts as it always did.
+        let team_names_new_ground = state.team_mirrored_support >= p.team_new_ground_support;
         let new_ground_weighs = !p.flip_strength_from_frames_scoring_both
-            || state.team_mirrored_support >= p.team_new_ground_support
+            || team_names_new_ground
             || p.flip_min_frames_scoring_both == 0;
         let mean_ln = self.contradiction.mean_ln_margin(new_ground_weighs);
         let contradicted = p.flip_min_contradiction <= 0.0 || {
             let f = &self.contradiction;
             f.frames >= p.flip_min_scored_frames.max(1)
-                && (f.scoring_both >= p.flip_min_frames_scoring_both
-                    || state.team_mirrored_support >= p.team_new_ground_support)
+                && (f.scoring_both >= p.flip_min_frames_scoring_both || team_names_new_ground)
                 && mean_ln.is_some_and(|l| l <= -min_contradiction.max(1e-9).ln())
         };
         self.purge_since = if current_leads {
