@@ -344,6 +344,15 @@ pub struct ControllerParams {
     pub flip_lasting_min_mirror_contrast: f64,
     /// See `flip_lasting_s`.
     pub flip_lasting_min_frames: u32,
+    /// A lasting lead whose frames favour the mirror more strongly than
+    /// `flip_lasting_min_contradiction` flips sooner than `flip_lasting_s`,
+    /// but not before it has held this long, seconds: once the evidence of
+    /// its frames (the logarithm of their geometric-mean contradiction times
+    /// the seconds held) reaches what `flip_lasting_s` of frames at
+    /// `flip_lasting_min_contradiction` brings. Frames at 4 times bring in
+    /// 2.5 s what frames at 2 times bring in 5 s. Equal to `flip_lasting_s`
+    /// (or more): a lasting lead always holds `flip_lasting_s`.
+    pub flip_lasting_min_s: f64,
 }
 
 impl Default for ControllerParams {
@@ -380,6 +389,7 @@ impl Default for ControllerParams {
             flip_lasting_min_contradiction: 2.0,
             flip_lasting_min_mirror_contrast: 0.0,
             flip_lasting_min_frames: 20,
+            flip_lasting_min_s: 5.0,
         }
     }
 }
@@ -428,6 +438,7 @@ impl ControllerParams {
                 self.flip_min_mirror_contrast_in_doubt,
             ),
             ("flip_lasting_s", self.flip_lasting_s),
+            ("flip_lasting_min_s", self.flip_lasting_min_s),
             (
                 "flip_lasting_min_contradiction",
                 self.flip_lasting_min_contradiction,
@@ -745,9 +756,19 @@ impl BehaviourController {
         // A lasting lead in doubt whose frames favour the mirror clearly.
         let lasting = p.flip_lasting_s > 0.0 && !self.confirmed && {
             let (sum, n) = self.lasting;
-            self.flip_since.is_some_and(|t| now - t >= p.flip_lasting_s)
-                && n >= p.flip_lasting_min_frames.max(1)
-                && sum / f64::from(n) <= -p.flip_lasting_min_contradiction.max(1.0).ln()
+            let shortest = p.flip_lasting_min_s.min(p.flip_lasting_s);
+            self.flip_since.is_some_and(|t| {
+                let held = now - t;
+                // The evidence of `flip_lasting_s` at the least contradiction,
+                // gathered sooner by frames that contradict the pose more.
+                let least = p.flip_lasting_min_contradiction.max(1.0).ln();
+                let needed = if held >= p.flip_lasting_s {
+                    least
+                } else {
+                    least * p.flip_lasting_s / held
+                };
+                held >= shortest && n >= p.flip_lasting_min_frames.max(1) && sum / f64::from(n) <= -needed
+            })
         };
         // The frames of the hold contradict the pose (or the gate is off).
         let min_contradiction = if self.confirmed {
@@ -1537,6 +1558,45 @@ mod tests {
             ..ControllerParams::default()
         });
         assert!(flips(&mut c, &clear).is_empty());
+    }
+
+    #[test]
+    fn a_lasting_lead_on_frames_that_favour_the_mirror_more_strongly_flips_sooner_but_not_before_its_shortest_hold(
+    ) {
+        let sooner = ControllerParams {
+            flip_lasting_min_s: 2.0,
+            ..ControllerParams::default()
+        };
+        let first_flip = |params: &ControllerParams, margin: f64| {
+            let mut c = BehaviourController::new(params);
+            let state = RobotState::default();
+            (0..100).find_map(|k| {
+                let t = 0.1 * f64::from(k);
+                c.update_with_contrast(t, MIRRORED, Some(margin), Some(2.5), &state)
+                    .command
+                    .map(|cmd| {
+                        assert_eq!(cmd, Command::FlipPose);
+                        t
+                    })
+            })
+        };
+        // What 5 s of frames at twice bring: frames at 10 times bring it
+        // within 1.5 s, but the lead holds its shortest 2 s; at 5 times in
+        // 2.15 s; at 2.2 times in 4.34 s.
+        for (margin, at) in [(0.1, 2.0), (0.2, 2.2), (0.45, 4.4)] {
+            let t = first_flip(&sooner, margin);
+            assert!(t.is_some_and(|t| (t - at).abs() < 1e-9), "{margin}: {t:?}");
+        }
+        // Frames that favour the mirror less than twice never flip it.
+        assert_eq!(first_flip(&sooner, 0.6), None);
+        // The default holds every lasting lead 5 s.
+        assert!(first_flip(&ControllerParams::default(), 0.1).is_some_and(|t| (t - 5.0).abs() < 1e-9));
+        // A shortest hold beyond the lasting one changes nothing.
+        let longer = ControllerParams {
+            flip_lasting_min_s: 8.0,
+            ..ControllerParams::default()
+        };
+        assert!(first_flip(&longer, 0.1).is_some_and(|t| (t - 5.0).abs() < 1e-9));
     }
 
     #[test]
