@@ -349,9 +349,11 @@ pub struct ControllerParams {
     /// but not before it has held this long, seconds: once the evidence of
     /// its frames (the logarithm of their geometric-mean contradiction times
     /// the seconds held) reaches what `flip_lasting_s` of frames at
-    /// `flip_lasting_min_contradiction` brings. Frames at 4 times bring in
-    /// 2.5 s what frames at 2 times bring in 5 s. Equal to `flip_lasting_s`
-    /// (or more): a lasting lead always holds `flip_lasting_s`.
+    /// `flip_lasting_min_contradiction` brings: frames at 4 times bring in
+    /// 2.5 s what frames at 2 times bring in 5 s. Not sooner where the frames
+    /// that tell the poses apart (those the contradiction gate counts)
+    /// favour the current pose. Equal to `flip_lasting_s` (or more): a
+    /// lasting lead always holds `flip_lasting_s`.
     pub flip_lasting_min_s: f64,
 }
 
@@ -389,7 +391,7 @@ impl Default for ControllerParams {
             flip_lasting_min_contradiction: 2.0,
             flip_lasting_min_mirror_contrast: 0.0,
             flip_lasting_min_frames: 20,
-            flip_lasting_min_s: 5.0,
+            flip_lasting_min_s: 2.0,
         }
     }
 }
@@ -753,23 +755,6 @@ impl BehaviourController {
                 self.lasting.1 += 1;
             }
         }
-        // A lasting lead in doubt whose frames favour the mirror clearly.
-        let lasting = p.flip_lasting_s > 0.0 && !self.confirmed && {
-            let (sum, n) = self.lasting;
-            let shortest = p.flip_lasting_min_s.min(p.flip_lasting_s);
-            self.flip_since.is_some_and(|t| {
-                let held = now - t;
-                // The evidence of `flip_lasting_s` at the least contradiction,
-                // gathered sooner by frames that contradict the pose more.
-                let least = p.flip_lasting_min_contradiction.max(1.0).ln();
-                let needed = if held >= p.flip_lasting_s {
-                    least
-                } else {
-                    least * p.flip_lasting_s / held
-                };
-                held >= shortest && n >= p.flip_lasting_min_frames.max(1) && sum / f64::from(n) <= -needed
-            })
-        };
         // The frames of the hold contradict the pose (or the gate is off).
         let min_contradiction = if self.confirmed {
             p.flip_min_contradiction.max(p.flip_min_contradiction_confirmed)
@@ -784,6 +769,28 @@ impl BehaviourController {
             || team_names_new_ground
             || p.flip_min_frames_scoring_both == 0;
         let mean_ln = self.contradiction.mean_ln_margin(new_ground_weighs);
+        // A lasting lead in doubt whose frames favour the mirror clearly.
+        let lasting = p.flip_lasting_s > 0.0 && !self.confirmed && {
+            let (sum, n) = self.lasting;
+            let shortest = p.flip_lasting_min_s.min(p.flip_lasting_s);
+            self.flip_since.is_some_and(|t| {
+                let held = now - t;
+                // The evidence of `flip_lasting_s` at the least contradiction,
+                // gathered sooner by frames that contradict the pose more.
+                let least = p.flip_lasting_min_contradiction.max(1.0).ln();
+                let needed = if held >= p.flip_lasting_s {
+                    least
+                } else {
+                    least * p.flip_lasting_s / held
+                };
+                // Sooner only while the frames that tell the poses apart
+                // (those the contradiction gate counts) do not favour the pose.
+                let told_otherwise = mean_ln.is_some_and(|l| l > 0.0);
+                (held >= p.flip_lasting_s || (held >= shortest && !told_otherwise))
+                    && n >= p.flip_lasting_min_frames.max(1)
+                    && sum / f64::from(n) <= -needed
+            })
+        };
         let contradicted = p.flip_min_contradiction <= 0.0 || {
             let f = &self.contradiction;
             f.frames >= p.flip_min_scored_frames.max(1)
@@ -1421,9 +1428,11 @@ mod tests {
     #[test]
     fn in_a_hall_whose_ends_look_alike_frames_that_favour_the_mirror_do_not_flip() {
         // The model's two ends differ less than a frame from its own tiles:
-        // whichever end is better learned wins a frame, the mirror says nothing.
+        // whichever end is better learned wins a frame, and no frame passes
+        // the gates (seconds of them are a lasting lead's: 2.9 s at these
+        // margins, `a_lasting_lead_on_stronger_frames_flips_sooner_...`).
         let mut c = BehaviourController::new(&ControllerParams::default());
-        assert!(lead_with(&mut c, 0.0, &[(Some(0.3), Some(1.2)); 30]).is_empty());
+        assert!(lead_with(&mut c, 0.0, &[(Some(0.3), Some(1.2)); 20]).is_empty());
         // Where the model tells the ends apart the same frames flip.
         assert_eq!(
             lead_with(&mut c, 3.0, &[(Some(0.3), Some(8.0)); 30]),
@@ -1467,7 +1476,8 @@ mod tests {
             reason(&mut c, (Some(0.1), Some(2.5)), alone),
             (Command::FlipPose, Some(FlipReason::Lasting))
         );
-        // What the lasting lead held: five seconds of frames ten times for the mirror.
+        // What the lasting lead held: frames ten times for the mirror, its
+        // shortest hold (2 s) of them.
         let mut c = BehaviourController::new(&ControllerParams::default());
         let e = (0..80)
             .find_map(|k| {
@@ -1475,8 +1485,8 @@ mod tests {
                     .flip_evidence
             })
             .expect("a flip");
-        assert!((e.held_s - 5.0).abs() < 1e-9, "{e:?}");
-        assert_eq!((e.frames, e.lasting_frames, e.confirmed), (0, 51, false), "{e:?}");
+        assert!((e.held_s - 2.0).abs() < 1e-9, "{e:?}");
+        assert_eq!((e.frames, e.lasting_frames, e.confirmed), (0, 21, false), "{e:?}");
         assert!((e.contradiction - 1.0).abs() < 1e-12, "{e:?}");
         assert!((e.lasting_contradiction - 10.0).abs() < 1e-9, "{e:?}");
         // The team's word, with frames that tell nothing.
@@ -1509,7 +1519,13 @@ mod tests {
         // apart only 2.5 times a frame's usual distance: every frame favours
         // the mirror ten times, none passes the gates (3 in doubt, 5).
         let clear = [(Some(0.1), Some(2.5)); 80];
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        // Every lasting lead held its whole 5 s (frames that favour the
+        // mirror more flip sooner by default: the next test).
+        let whole = ControllerParams {
+            flip_lasting_min_s: 5.0,
+            ..ControllerParams::default()
+        };
+        let mut c = BehaviourController::new(&whole);
         assert!(!c.frame_tells_apart(Some(0.1), Some(2.5)));
         let flips = |c: &mut BehaviourController, frames: &[(FrameMargin, Option<f64>)]| {
             let state = RobotState::default();
@@ -1531,7 +1547,7 @@ mod tests {
         assert!((got[0].1 - 5.0).abs() < 1e-9, "{got:?}");
         // Frames favouring it a little over twice do too; frames favouring
         // it 1.7 times do not, nor new ground (margin 0).
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        let mut c = BehaviourController::new(&whole);
         let got = flips(&mut c, &[(Some(0.45), Some(2.5)); 80]);
         assert_eq!(got.len(), 1, "{got:?}");
         assert!((got[0].1 - 5.0).abs() < 1e-9, "{got:?}");
@@ -1561,18 +1577,17 @@ mod tests {
     }
 
     #[test]
-    fn a_lasting_lead_on_frames_that_favour_the_mirror_more_strongly_flips_sooner_but_not_before_its_shortest_hold(
-    ) {
-        let sooner = ControllerParams {
-            flip_lasting_min_s: 2.0,
-            ..ControllerParams::default()
-        };
-        let first_flip = |params: &ControllerParams, margin: f64| {
+    fn a_lasting_lead_on_stronger_frames_flips_sooner_but_not_before_its_shortest_hold() {
+        // Frames at `frame` (margin, the model's contrast) after `told` frames
+        // that tell the poses apart (contrast 6) and favour the current pose
+        // 4 times; the first flip's time.
+        let first_flip_after = |params: &ControllerParams, told: u32, frame: (f64, f64)| {
             let mut c = BehaviourController::new(params);
             let state = RobotState::default();
             (0..100).find_map(|k| {
                 let t = 0.1 * f64::from(k);
-                c.update_with_contrast(t, MIRRORED, Some(margin), Some(2.5), &state)
+                let (m, contrast) = if k < told { (4.0, 6.0) } else { frame };
+                c.update_with_contrast(t, MIRRORED, Some(m), Some(contrast), &state)
                     .command
                     .map(|cmd| {
                         assert_eq!(cmd, Command::FlipPose);
@@ -1580,23 +1595,33 @@ mod tests {
                     })
             })
         };
-        // What 5 s of frames at twice bring: frames at 10 times bring it
-        // within 1.5 s, but the lead holds its shortest 2 s; at 5 times in
-        // 2.15 s; at 2.2 times in 4.34 s.
-        for (margin, at) in [(0.1, 2.0), (0.2, 2.2), (0.45, 4.4)] {
-            let t = first_flip(&sooner, margin);
-            assert!(t.is_some_and(|t| (t - at).abs() < 1e-9), "{margin}: {t:?}");
+        let first_flip = |params: &ControllerParams, frame: (f64, f64)| first_flip_after(params, 0, frame);
+        let at = |t: Option<f64>, want: f64| t.is_some_and(|t| (t - want).abs() < 1e-9);
+        let default = ControllerParams::default();
+        // 5 s of frames at twice is the evidence a lasting lead needs: frames
+        // 3.3 times for the mirror bring it in 2.9 s, 2.2 times in 4.4 s,
+        // whether the model's ends differ there 4 times, 2.5 or 1.2 times.
+        for (frame, want) in [((0.3, 4.0), 2.9), ((0.45, 2.5), 4.4), ((0.3, 1.2), 2.9)] {
+            let t = first_flip(&default, frame);
+            assert!(at(t, want), "{frame:?}: {t:?}");
         }
-        // Frames that favour the mirror less than twice never flip it.
-        assert_eq!(first_flip(&sooner, 0.6), None);
-        // The default holds every lasting lead 5 s.
-        assert!(first_flip(&ControllerParams::default(), 0.1).is_some_and(|t| (t - 5.0).abs() < 1e-9));
-        // A shortest hold beyond the lasting one changes nothing.
-        let longer = ControllerParams {
-            flip_lasting_min_s: 8.0,
-            ..ControllerParams::default()
-        };
-        assert!(first_flip(&longer, 0.1).is_some_and(|t| (t - 5.0).abs() < 1e-9));
+        // Frames 1.7 times for the mirror never flip it.
+        assert_eq!(first_flip(&default, (0.6, 2.5)), None);
+        // Never before the shortest hold (2 s): frames ten times for the
+        // mirror bring the evidence within 1.5 s.
+        assert!(at(first_flip(&default, (0.1, 2.5)), 2.0));
+        // Where the frames that tell the poses apart favour the pose, the
+        // lead holds its whole 5 s.
+        assert!(at(first_flip_after(&default, 2, (0.3, 4.0)), 5.0));
+        // A shortest hold of the lasting one (or beyond): every lasting lead
+        // holds 5 s.
+        for whole in [5.0, 8.0] {
+            let longer = ControllerParams {
+                flip_lasting_min_s: whole,
+                ..ControllerParams::default()
+            };
+            assert!(at(first_flip(&longer, (0.3, 4.0)), 5.0));
+        }
     }
 
     #[test]
@@ -1628,7 +1653,7 @@ mod tests {
         assert!(!c.pose_confirmed(), "a lead alone confirms nothing after a reset");
         // So the pose is still in doubt: seconds of frames favouring the
         // mirror clearly flip it after the in-doubt hold.
-        let got = lead_with(&mut c, 3.0, &clear);
+        let got = lead_with(&mut c, 3.0, &clear[..40]);
         assert_eq!(got, vec![Command::FlipPose]);
 
         // One frame that tells the pose apart, and the lead confirms it: the
