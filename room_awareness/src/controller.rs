@@ -16,7 +16,8 @@
 //!   `flip_min_contradiction_confirmed`; their strength from the frames that
 //!   score both poses, `flip_strength_from_frames_scoring_both`), or, in
 //!   doubt, favour the mirror
-//!   clearly for `flip_lasting_s`; once the room has
+//!   clearly for `flip_lasting_s` (sooner, from `flip_lasting_min_s`, on frames
+//!   that favour it more); once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
 //!   event, only the team's word flips it;
 //! * *purge reflection* when the current pose has held a clear lead and the
