@@ -773,23 +773,24 @@ impl BehaviourController {
         // A lasting lead in doubt whose frames favour the mirror clearly.
         let lasting = p.flip_lasting_s > 0.0 && !self.confirmed && {
             let (sum, n) = self.lasting;
-            let shortest = p.flip_lasting_min_s.min(p.flip_lasting_s);
+            let least = p.flip_lasting_min_contradiction.max(1.0).ln();
+            // Sooner only while the frames that tell the poses apart (those
+            // the contradiction gate counts) do not favour the pose.
+            let shortest = if mean_ln.is_some_and(|l| l > 0.0) {
+                p.flip_lasting_s
+            } else {
+                p.flip_lasting_min_s.min(p.flip_lasting_s)
+            };
             self.flip_since.is_some_and(|t| {
                 let held = now - t;
                 // The evidence of `flip_lasting_s` at the least contradiction,
                 // gathered sooner by frames that contradict the pose more.
-                let least = p.flip_lasting_min_contradiction.max(1.0).ln();
                 let needed = if held >= p.flip_lasting_s {
                     least
                 } else {
                     least * p.flip_lasting_s / held
                 };
-                // Sooner only while the frames that tell the poses apart
-                // (those the contradiction gate counts) do not favour the pose.
-                let told_otherwise = mean_ln.is_some_and(|l| l > 0.0);
-                (held >= p.flip_lasting_s || (held >= shortest && !told_otherwise))
-                    && n >= p.flip_lasting_min_frames.max(1)
-                    && sum / f64::from(n) <= -needed
+                held >= shortest && n >= p.flip_lasting_min_frames.max(1) && sum / f64::from(n) <= -needed
             })
         };
         let contradicted = p.flip_min_contradiction <= 0.0 || {
