@@ -17,7 +17,9 @@
 //!   score both poses, `flip_strength_from_frames_scoring_both`), or, in
 //!   doubt, favour the mirror
 //!   clearly for `flip_lasting_s` (sooner, from `flip_lasting_min_s`, on frames
-//!   that favour it more); once the room has
+//!   that favour it more), or follow a reset of the self-localization to the
+//!   mirror image of a pose the room had confirmed, the robot not moved
+//!   (`flip_reset_to_mirror_of_confirmed`); once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
 //!   event, only the team's word flips it;
 //! * *purge reflection* when the current pose has held a clear lead and the
@@ -58,6 +60,10 @@ pub enum FlipReason {
     /// The team said the robot is mirrored
     /// ([`ControllerParams::team_flip_support`]).
     Team,
+    /// The self-localization was set to the mirror image of a pose the room
+    /// had confirmed, the robot not moved since
+    /// ([`ControllerParams::flip_reset_to_mirror_of_confirmed`]).
+    ResetToMirror,
 }
 
 /// Why a flip was sent: the rule, and what the mirrored pose's lead held
@@ -356,7 +362,28 @@ pub struct ControllerParams {
     /// favour the current pose. Equal to `flip_lasting_s` (or more): a
     /// lasting lead always holds `flip_lasting_s`.
     pub flip_lasting_min_s: f64,
+    /// A self-localization set anew (a reset its software reports) to the
+    /// mirror image of a pose the room had confirmed since the last event
+    /// that can mirror a robot, between two frames of a robot neither fallen
+    /// nor penalised (nobody moved it): the room's view direction, which no
+    /// reset moves, still holds, and says the new pose is the mirror image.
+    /// The room awareness then keeps its view direction and confidences (as
+    /// after a jump to the mirror image) and a mirrored lead begun within
+    /// [`RESET_LEAD_WITHIN_S`] of the reset flips after the usual hold
+    /// without frames that tell the pose from its mirror: the room's
+    /// confirmation before the reset is that evidence. Not once a frame
+    /// since the reset told the new pose apart in its favour as strongly as
+    /// a frame against it must in doubt (`flip_min_contradiction_in_doubt`;
+    /// the lead then starts again, judged by the other rules), nor while
+    /// the team's ball agrees with it. false: a reset starts the view direction
+    /// afresh around the new pose, right or wrong (the paper's way).
+    pub flip_reset_to_mirror_of_confirmed: bool,
 }
+
+/// A mirrored lead that begins within this of a reset to the mirror image of a
+/// confirmed pose flips on that confirmation (see
+/// [`ControllerParams::flip_reset_to_mirror_of_confirmed`]), seconds.
+pub const RESET_LEAD_WITHIN_S: f64 = 2.0;
 
 impl Default for ControllerParams {
     fn default() -> Self {
@@ -393,6 +420,7 @@ impl Default for ControllerParams {
             flip_lasting_min_mirror_contrast: 0.0,
             flip_lasting_min_frames: 20,
             flip_lasting_min_s: 2.0,
+            flip_reset_to_mirror_of_confirmed: true,
         }
     }
 }
@@ -507,6 +535,11 @@ pub struct BehaviourController {
     /// [`ControllerParams::flip_lasting_s`]: the sum of the logarithms of
     /// their frame margins, and how many.
     lasting: (f64, u32),
+    /// The time of a reset of the self-localization to the mirror image of a
+    /// pose the room had confirmed (see
+    /// [`ControllerParams::flip_reset_to_mirror_of_confirmed`]), while it
+    /// still counts.
+    reset_to_mirror_at: Option<f64>,
 }
 
 /// The frames of a mirrored lead that count towards a flip's contradiction.
@@ -565,6 +598,7 @@ impl BehaviourController {
             last_now: None,
             contradiction: LeadFrames::default(),
             lasting: (0.0, 0),
+            reset_to_mirror_at: None,
         }
     }
 
@@ -611,6 +645,17 @@ impl BehaviourController {
     /// that can mirror a robot.
     pub fn pose_confirmed(&self) -> bool {
         self.confirmed
+    }
+
+    /// The self-localization was set at `now` to the mirror image of the pose
+    /// the room had confirmed, the robot not moved (see
+    /// [`ControllerParams::flip_reset_to_mirror_of_confirmed`]; the caller
+    /// checks the poses). Ignored when that rule is off or the room had not
+    /// confirmed the pose.
+    pub fn reset_to_mirror_of_confirmed(&mut self, now: f64) {
+        if self.params.flip_reset_to_mirror_of_confirmed && self.confirmed {
+            self.reset_to_mirror_at = Some(now);
+        }
     }
 
     /// Something happened that can leave the robot mirrored: a confirmation
@@ -705,6 +750,22 @@ impl BehaviourController {
         {
             self.told_apart = true;
         }
+        // A frame that tells the pose apart in its favour as strongly as one
+        // against it must to count in doubt: a reset to the mirror image no
+        // longer counts, and a lead held so far starts again from the next
+        // frame, judged by the other rules.
+        if self.reset_to_mirror_at.is_some()
+            && frame.is_some_and(|m| {
+                m >= p
+                    .flip_min_contradiction
+                    .max(p.flip_min_contradiction_in_doubt)
+                    .max(1.0)
+            })
+            && self.frame_tells_apart(frame, contrast)
+        {
+            self.reset_to_mirror_at = None;
+            self.flip_since = None;
+        }
         let team_says_mirrored = state.team_mirrored_support >= p.team_flip_support
             && (conf.current < p.flip_confidence || (p.team_flip_until_room_tells && !self.told_apart));
         let mirrored_leads = settled
@@ -745,6 +806,18 @@ impl BehaviourController {
             self.contradiction = LeadFrames::default();
             self.lasting = (0.0, 0);
         }
+        // A reset to the mirror image of a confirmed pose counts for a lead
+        // begun within `RESET_LEAD_WITHIN_S` of it, while that lead holds.
+        if let Some(r) = self.reset_to_mirror_at {
+            let lead_since_reset = self
+                .flip_since
+                .is_some_and(|f| f >= r && f - r <= RESET_LEAD_WITHIN_S);
+            let may_yet_begin = self.flip_since.is_none() && now - r <= RESET_LEAD_WITHIN_S;
+            if !lead_since_reset && !may_yet_begin {
+                self.reset_to_mirror_at = None;
+            }
+        }
+        let reset_to_mirror = self.reset_to_mirror_at.is_some() && self.flip_since.is_some();
         let tells_apart = self.frame_tells_apart(frame, contrast);
         if let (Some(_), Some(m)) = (self.flip_since, frame) {
             let ln_m = m.clamp(MIN_FRAME_MARGIN, 1.0 / MIN_FRAME_MARGIN).ln();
@@ -808,15 +881,17 @@ impl BehaviourController {
         let mut flip_evidence = None;
         if now >= self.cooldown_until {
             if self.flip_since.is_some_and(|t| now - t >= flip_hold_s)
-                && (((contradicted || lasting) && !locked) || team_says_mirrored)
+                && (((contradicted || lasting) && !locked) || team_says_mirrored || reset_to_mirror)
             {
                 command = Some(Command::FlipPose);
                 let reason = if contradicted && !locked {
                     FlipReason::Contradicted
                 } else if team_says_mirrored {
                     FlipReason::Team
-                } else {
+                } else if lasting && !locked {
                     FlipReason::Lasting
+                } else {
+                    FlipReason::ResetToMirror
                 };
                 let mean = |sum: f64, n: u32| if n == 0 { 1.0 } else { (-sum / f64::from(n)).exp() };
                 flip_evidence = Some(FlipEvidence {
@@ -837,6 +912,7 @@ impl BehaviourController {
             self.cooldown_until = now + p.cooldown_s;
             self.flip_since = None;
             self.purge_since = None;
+            self.reset_to_mirror_at = None;
         }
         if let Some(t) = self.got_up_at {
             let confirmed = conf.current >= p.post_fall_confidence && conf.current > conf.mirrored;
@@ -919,6 +995,137 @@ mod tests {
             Some(Command::FlipPose),
             "{later:?}"
         );
+    }
+
+    /// The flips (time, rule) of frames from `from` to `to`, 10 a second, whose
+    /// confidences say mirrored but which cannot tell the pose from its mirror
+    /// (new ground where the model's ends are alike), the first of them
+    /// reporting a reset of the self-localization; `tell_at`: one frame at
+    /// that time that favours the new pose this many times where the model
+    /// tells its ends apart.
+    fn after_a_reset(
+        c: &mut BehaviourController,
+        from: f64,
+        to: f64,
+        state: RobotState,
+        tell_at: Option<(f64, f64)>,
+    ) -> Vec<(f64, Option<FlipReason>)> {
+        let mut out = Vec::new();
+        let mut t = from;
+        while t < to {
+            let first = RobotState {
+                localization_reset: t == from,
+                ..state
+            };
+            let (margin, contrast) = if let Some((_, m)) = tell_at.filter(|(w, _)| (t - w).abs() < 0.05) {
+                (Some(m), Some(20.0))
+            } else {
+                (Some(0.0), Some(0.0))
+            };
+            let d = c.update_with_contrast(t, MIRRORED, margin, contrast, &first);
+            if d.command == Some(Command::FlipPose) {
+                out.push((t, d.flip_evidence.map(|e| e.reason)));
+            }
+            t += 0.1;
+        }
+        out
+    }
+
+    /// A controller whose room confirmed the pose for 5 s.
+    fn confirmed_for_5_s() -> BehaviourController {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert!(run(&mut c, 0.0, 5.0, CORRECT, RobotState::default()).is_empty());
+        assert!(c.pose_confirmed());
+        c
+    }
+
+    #[test]
+    fn a_reset_to_the_mirror_image_of_a_confirmed_pose_flips_after_the_hold_on_frames_that_cannot_tell() {
+        let mut c = confirmed_for_5_s();
+        c.reset_to_mirror_of_confirmed(5.0);
+        c.pose_jumped();
+        let flips = after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), None);
+        assert_eq!(flips.len(), 1, "{flips:?}");
+        // After the usual hold (0.5 s), within a frame.
+        assert!((5.45..5.65).contains(&flips[0].0), "{flips:?}");
+        assert_eq!(flips[0].1, Some(FlipReason::ResetToMirror));
+        // A reset elsewhere (not reported as the mirror image): the same frames
+        // cannot tell, and nothing flips.
+        let mut c = confirmed_for_5_s();
+        c.pose_jumped();
+        assert!(after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), None).is_empty());
+    }
+
+    #[test]
+    fn a_reset_to_the_mirror_image_is_not_flipped_once_a_frame_tells_the_new_pose_apart_in_its_favour_twice()
+    {
+        let mut c = confirmed_for_5_s();
+        c.reset_to_mirror_of_confirmed(5.0);
+        c.pose_jumped();
+        let flips = after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), Some((5.2, 3.0)));
+        assert!(flips.is_empty(), "{flips:?}");
+        // One frame favouring it 1.5 times, less than a frame against a pose
+        // in doubt must (twice), leaves the room's confirmation standing.
+        let mut c = confirmed_for_5_s();
+        c.reset_to_mirror_of_confirmed(5.0);
+        c.pose_jumped();
+        let flips = after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), Some((5.2, 1.5)));
+        assert_eq!(flips.len(), 1, "{flips:?}");
+        assert_eq!(flips[0].1, Some(FlipReason::ResetToMirror));
+    }
+
+    #[test]
+    fn a_reset_to_the_mirror_image_is_not_flipped_while_the_teams_ball_agrees_with_the_new_pose() {
+        let mut c = confirmed_for_5_s();
+        c.reset_to_mirror_of_confirmed(5.0);
+        c.pose_jumped();
+        let agrees = RobotState {
+            team_confirms_pose: true,
+            ..RobotState::default()
+        };
+        assert!(after_a_reset(&mut c, 5.0, 9.0, agrees, None).is_empty());
+    }
+
+    #[test]
+    fn a_reset_to_the_mirror_image_of_a_pose_the_room_had_not_confirmed_waits_for_frames_that_tell() {
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        c.reset_to_mirror_of_confirmed(0.0);
+        assert!(after_a_reset(&mut c, 0.0, 4.0, RobotState::default(), None).is_empty());
+        // The rule turned off (the paper's way): likewise after a confirmed pose.
+        let mut c = BehaviourController::new(&ControllerParams {
+            flip_reset_to_mirror_of_confirmed: false,
+            ..ControllerParams::default()
+        });
+        assert!(run(&mut c, 0.0, 5.0, CORRECT, RobotState::default()).is_empty());
+        c.reset_to_mirror_of_confirmed(5.0);
+        c.pose_jumped();
+        assert!(after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), None).is_empty());
+    }
+
+    #[test]
+    fn a_mirrored_lead_that_begins_more_than_two_seconds_after_the_reset_waits_for_frames_that_tell() {
+        let mut c = confirmed_for_5_s();
+        c.reset_to_mirror_of_confirmed(5.0);
+        c.pose_jumped();
+        let mut t = 5.0;
+        let reset = RobotState {
+            localization_reset: true,
+            ..RobotState::default()
+        };
+        // No lead either way for 2.5 s.
+        let even = Confidences {
+            current: 0.4,
+            mirrored: 0.4,
+        };
+        while t < 7.5 {
+            let state = if t == 5.0 { reset } else { RobotState::default() };
+            assert!(c
+                .update_with_contrast(t, even, Some(0.0), Some(0.0), &state)
+                .command
+                .is_none());
+            t += 0.1;
+        }
+        assert!(after_a_reset(&mut c, 7.5, 11.0, RobotState::default(), None).is_empty());
     }
 
     #[test]

@@ -32,6 +32,18 @@ const POSE_JUMP_M: f64 = 1.0;
 /// self-localization flipping by itself, metres.
 const MIRROR_JUMP_M: f64 = 0.5;
 
+/// A pose set within this of another pose's mirror image in heading (besides
+/// [`MIRROR_JUMP_M`] in position) is that mirror image, radians.
+const MIRROR_JUMP_RAD: f64 = 0.5;
+
+/// Whether `pose` is `other`'s mirror image through the centre spot, within
+/// [`MIRROR_JUMP_M`] and [`MIRROR_JUMP_RAD`].
+fn is_mirror_image(pose: &RobotPose, other: &RobotPose) -> bool {
+    let m = other.mirrored();
+    (pose.x() - m.x()).hypot(pose.y() - m.y()) < MIRROR_JUMP_M
+        && normalize_angle(pose.theta() - m.theta()).abs() < MIRROR_JUMP_RAD
+}
+
 /// A flip this module sent shows as a jump to the mirror within this time, s.
 const FLIP_APPLIED_WITHIN_S: f64 = 1.0;
 
@@ -258,9 +270,9 @@ impl RoomAwareness {
     /// weight of the evidence, injection, smoothing) scales with the time since
     /// the last frame, so the behaviour in time is the same at any frame rate.
     pub fn update(&mut self, input: &FrameInput<'_>) -> FrameOutput {
-        let dt = self
-            .last_time
-            .map_or(FIRST_FRAME_DT_S, |t| input.time - t)
+        let gap_s = self.last_time.map(|t| input.time - t);
+        let dt = gap_s
+            .unwrap_or(FIRST_FRAME_DT_S)
             .clamp(FRAME_DT_BOUNDS_S[0], FRAME_DT_BOUNDS_S[1]);
         self.last_time = Some(input.time);
         let height = input.camera_height.unwrap_or(self.params.camera.height_m);
@@ -281,6 +293,7 @@ impl RoomAwareness {
             self.filter.reset();
             self.confidence.reset();
         }
+        let fallen_before = self.was_fallen;
         self.was_fallen = input.state.fallen;
         if input.state.fallen || input.state.penalised || input.state.localization_reset {
             self.doubt(input.time);
@@ -315,14 +328,32 @@ impl RoomAwareness {
                 self.flip_sent_at = None;
             }
         }
-        self.last_pose = Some(input.pose);
         // A self-localization set anew: the robot knows its view direction only
-        // through that belief, right or wrong.
+        // through that belief, right or wrong; unless it was set to the mirror
+        // image of a pose the room had confirmed while nobody moved the robot:
+        // the room's view direction, which a reset does not move, then says the
+        // new pose is the mirror image (as after a jump there).
         if input.state.localization_reset {
-            let sigma = input.state.heading_spread.max(RESET_MIN_SPREAD_RAD);
-            self.filter.set_around(view_centre, sigma);
-            self.confidence.reset();
+            let seen_through = self.params.controller.flip_reset_to_mirror_of_confirmed
+                && self.controller.pose_confirmed()
+                && !input.state.fallen
+                && !input.state.penalised
+                && !fallen_before
+                && gap_s.is_some_and(|g| g <= FRAME_DT_BOUNDS_S[1])
+                && self
+                    .last_pose
+                    .is_some_and(|last| is_mirror_image(&input.pose, &last));
+            if seen_through {
+                self.controller.reset_to_mirror_of_confirmed(input.time);
+                self.confidence.swap();
+                self.controller.pose_jumped();
+            } else {
+                let sigma = input.state.heading_spread.max(RESET_MIN_SPREAD_RAD);
+                self.filter.set_around(view_centre, sigma);
+                self.confidence.reset();
+            }
         }
+        self.last_pose = Some(input.pose);
 
         // Motion: head and body rotation since the last frame, linearised at the
         // current view centre.

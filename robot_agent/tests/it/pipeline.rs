@@ -186,6 +186,75 @@ fn what_a_robot_learns_after_a_fall_stays_out_of_what_it_teaches_until_the_room_
     assert!(ra.model().known_tiles() > taught, "its working model grew");
 }
 
+/// A robot that learned its room at `truth` has its self-localization set to
+/// the mirror image there (`after_penalty`: while penalised, so moved by a
+/// referee), reported as a reset; returns the first flip's time after the
+/// reset and its rule.
+fn reset_to_the_mirror(
+    params: &RoomAwarenessParams,
+    after_penalty: bool,
+) -> Option<(f64, robot_agent::controller::FlipReason)> {
+    let room = Room::asymmetric(11);
+    let mut ra = RoomAwareness::new(params);
+    let truth = RobotPose::new(-2.0, 1.0, 0.4);
+    let mut t = 0.0;
+    while t < 12.0 {
+        step(&mut ra, &room, &truth, &truth, t);
+        t += 0.1;
+    }
+    if after_penalty {
+        while t < 13.0 {
+            let head = head_at(t);
+            let img = room.render(&ra.params().camera, &truth, head, 320, 240);
+            let mut input = FrameInput::new(t, img.view(), truth, head);
+            input.state.penalised = true;
+            ra.update(&input);
+            t += 0.1;
+        }
+    }
+    let start = t;
+    let mirrored = truth.mirrored();
+    while t < start + 10.0 {
+        let head = head_at(t);
+        let img = room.render(&ra.params().camera, &truth, head, 320, 240);
+        let mut input = FrameInput::new(t, img.view(), mirrored, head);
+        input.state.localization_reset = t == start;
+        let out = ra.update(&input);
+        if out.command == Some(Command::FlipPose) {
+            return Some((t - start, out.flip_evidence?.reason));
+        }
+        t += 0.1;
+    }
+    None
+}
+
+#[test]
+fn a_reset_to_the_mirror_image_of_a_pose_the_room_confirmed_is_flipped_back_after_the_hold() {
+    use robot_agent::controller::FlipReason;
+    let params = RoomAwarenessParams::default();
+    let (after, reason) = reset_to_the_mirror(&params, false).expect("flipped back");
+    assert_eq!(reason, FlipReason::ResetToMirror);
+    assert!(after < 0.75, "{after:.1} s");
+    // The paper's way, the view direction starts afresh at the reset: the
+    // frames flip it later, on their own evidence.
+    let mut paper_way = params.clone();
+    paper_way.controller.flip_reset_to_mirror_of_confirmed = false;
+    let (after_afresh, reason) = reset_to_the_mirror(&paper_way, false).expect("flipped back");
+    assert_ne!(reason, FlipReason::ResetToMirror);
+    assert!(after_afresh > after, "{after_afresh:.1} s against {after:.1} s");
+}
+
+#[test]
+fn a_reset_after_a_penalty_starts_the_view_direction_afresh() {
+    use robot_agent::controller::FlipReason;
+    // A referee moved the robot: what the room confirmed before says nothing.
+    let flip = reset_to_the_mirror(&RoomAwarenessParams::default(), true);
+    assert!(
+        flip.is_none_or(|(_, reason)| reason != FlipReason::ResetToMirror),
+        "{flip:?}"
+    );
+}
+
 /// A robot that learned its room facing one way is set to its mirrored pose
 /// (a substitute put down wrong) facing ground it never saw, and turns back.
 /// Returns its flips and the frames it learned until its first flip (or
