@@ -647,15 +647,16 @@ impl BehaviourController {
         self.confirmed
     }
 
-    /// The self-localization was set at `now` to the mirror image of the pose
-    /// the room had confirmed, the robot not moved (see
-    /// [`ControllerParams::flip_reset_to_mirror_of_confirmed`]; the caller
-    /// checks the poses). Ignored when that rule is off or the room had not
-    /// confirmed the pose.
-    pub fn reset_to_mirror_of_confirmed(&mut self, now: f64) {
+    /// The self-localization was set at `now` to the mirror image of the
+    /// pose, the robot not moved (the caller checks the poses): as after a
+    /// jump ([`Self::pose_jumped`]), and, where the room had confirmed the
+    /// pose and [`ControllerParams::flip_reset_to_mirror_of_confirmed`] is
+    /// on, a mirrored lead begun soon after may flip on that confirmation.
+    pub fn reset_to_mirror_image(&mut self, now: f64) {
         if self.params.flip_reset_to_mirror_of_confirmed && self.confirmed {
             self.reset_to_mirror_at = Some(now);
         }
+        self.pose_jumped();
     }
 
     /// Something happened that can leave the robot mirrored: a confirmation
@@ -1042,8 +1043,7 @@ mod tests {
     #[test]
     fn a_reset_to_the_mirror_image_of_a_confirmed_pose_flips_after_the_hold_on_frames_that_cannot_tell() {
         let mut c = confirmed_for_5_s();
-        c.reset_to_mirror_of_confirmed(5.0);
-        c.pose_jumped();
+        c.reset_to_mirror_image(5.0);
         let flips = after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), None);
         assert_eq!(flips.len(), 1, "{flips:?}");
         // After the usual hold (0.5 s), within a frame.
@@ -1060,15 +1060,13 @@ mod tests {
     fn a_reset_to_the_mirror_image_is_not_flipped_once_a_frame_tells_the_new_pose_apart_in_its_favour_twice()
     {
         let mut c = confirmed_for_5_s();
-        c.reset_to_mirror_of_confirmed(5.0);
-        c.pose_jumped();
+        c.reset_to_mirror_image(5.0);
         let flips = after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), Some((5.2, 3.0)));
         assert!(flips.is_empty(), "{flips:?}");
         // One frame favouring it 1.5 times, less than a frame against a pose
         // in doubt must (twice), leaves the room's confirmation standing.
         let mut c = confirmed_for_5_s();
-        c.reset_to_mirror_of_confirmed(5.0);
-        c.pose_jumped();
+        c.reset_to_mirror_image(5.0);
         let flips = after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), Some((5.2, 1.5)));
         assert_eq!(flips.len(), 1, "{flips:?}");
         assert_eq!(flips[0].1, Some(FlipReason::ResetToMirror));
@@ -1077,8 +1075,7 @@ mod tests {
     #[test]
     fn a_reset_to_the_mirror_image_is_not_flipped_while_the_teams_ball_agrees_with_the_new_pose() {
         let mut c = confirmed_for_5_s();
-        c.reset_to_mirror_of_confirmed(5.0);
-        c.pose_jumped();
+        c.reset_to_mirror_image(5.0);
         let agrees = RobotState {
             team_confirms_pose: true,
             ..RobotState::default()
@@ -1089,7 +1086,7 @@ mod tests {
     #[test]
     fn a_reset_to_the_mirror_image_of_a_pose_the_room_had_not_confirmed_waits_for_frames_that_tell() {
         let mut c = BehaviourController::new(&ControllerParams::default());
-        c.reset_to_mirror_of_confirmed(0.0);
+        c.reset_to_mirror_image(0.0);
         assert!(after_a_reset(&mut c, 0.0, 4.0, RobotState::default(), None).is_empty());
         // The rule turned off (the paper's way): likewise after a confirmed pose.
         let mut c = BehaviourController::new(&ControllerParams {
@@ -1097,16 +1094,14 @@ mod tests {
             ..ControllerParams::default()
         });
         assert!(run(&mut c, 0.0, 5.0, CORRECT, RobotState::default()).is_empty());
-        c.reset_to_mirror_of_confirmed(5.0);
-        c.pose_jumped();
+        c.reset_to_mirror_image(5.0);
         assert!(after_a_reset(&mut c, 5.0, 9.0, RobotState::default(), None).is_empty());
     }
 
     #[test]
     fn a_mirrored_lead_that_begins_more_than_two_seconds_after_the_reset_waits_for_frames_that_tell() {
         let mut c = confirmed_for_5_s();
-        c.reset_to_mirror_of_confirmed(5.0);
-        c.pose_jumped();
+        c.reset_to_mirror_image(5.0);
         let mut t = 5.0;
         let reset = RobotState {
             localization_reset: true,

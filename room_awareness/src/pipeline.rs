@@ -344,9 +344,8 @@ impl RoomAwareness {
                     .last_pose
                     .is_some_and(|last| is_mirror_image(&input.pose, &last));
             if seen_through {
-                self.controller.reset_to_mirror_of_confirmed(input.time);
+                self.controller.reset_to_mirror_image(input.time);
                 self.confidence.swap();
-                self.controller.pose_jumped();
             } else {
                 let sigma = input.state.heading_spread.max(RESET_MIN_SPREAD_RAD);
                 self.filter.set_around(view_centre, sigma);
