@@ -36,12 +36,18 @@ const MIRROR_JUMP_M: f64 = 0.5;
 /// [`MIRROR_JUMP_M`] in position) is that mirror image, radians.
 const MIRROR_JUMP_RAD: f64 = 0.5;
 
-/// Whether `pose` is `other`'s mirror image through the centre spot, within
-/// [`MIRROR_JUMP_M`] and [`MIRROR_JUMP_RAD`].
-fn is_mirror_image(pose: &RobotPose, other: &RobotPose) -> bool {
+/// Whether `pose` stands at `other`'s mirror image through the centre spot,
+/// within [`MIRROR_JUMP_M`].
+fn at_mirror_position(pose: &RobotPose, other: &RobotPose) -> bool {
     let m = other.mirrored();
     (pose.x() - m.x()).hypot(pose.y() - m.y()) < MIRROR_JUMP_M
-        && normalize_angle(pose.theta() - m.theta()).abs() < MIRROR_JUMP_RAD
+}
+
+/// Whether `pose` is `other`'s mirror image: at its mirror position, and
+/// within [`MIRROR_JUMP_RAD`] of its mirror heading.
+fn is_mirror_image(pose: &RobotPose, other: &RobotPose) -> bool {
+    at_mirror_position(pose, other)
+        && normalize_angle(pose.theta() - other.mirrored().theta()).abs() < MIRROR_JUMP_RAD
 }
 
 /// A flip this module sent shows as a jump to the mirror within this time, s.
@@ -306,8 +312,7 @@ impl RoomAwareness {
         if let (Some(last), false) = (self.last_pose, input.state.localization_reset) {
             let p = input.pose;
             if (p.x() - last.x()).hypot(p.y() - last.y()) > POSE_JUMP_M {
-                let m = last.mirrored();
-                let to_mirror = (p.x() - m.x()).hypot(p.y() - m.y()) < MIRROR_JUMP_M;
+                let to_mirror = at_mirror_position(&p, &last);
                 // A robot's software applies a command within a few frames.
                 let expected = self
                     .flip_sent_at
