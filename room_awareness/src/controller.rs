@@ -647,13 +647,21 @@ impl BehaviourController {
         self.confirmed
     }
 
+    /// Whether a reset to the mirror image now would be flipped back on the
+    /// room's confirmation: the rule is on
+    /// ([`ControllerParams::flip_reset_to_mirror_of_confirmed`]) and the room
+    /// confirmed the pose since the last event that can mirror a robot.
+    pub fn carries_a_reset(&self) -> bool {
+        self.params.flip_reset_to_mirror_of_confirmed && self.confirmed
+    }
+
     /// The self-localization was set at `now` to the mirror image of the
     /// pose, the robot not moved (the caller checks the poses): as after a
     /// jump ([`Self::pose_jumped`]), and, where the room had confirmed the
     /// pose and [`ControllerParams::flip_reset_to_mirror_of_confirmed`] is
     /// on, a mirrored lead begun soon after may flip on that confirmation.
     pub fn reset_to_mirror_image(&mut self, now: f64) {
-        if self.params.flip_reset_to_mirror_of_confirmed && self.confirmed {
+        if self.carries_a_reset() {
             self.reset_to_mirror_at = Some(now);
         }
         self.pose_jumped();

@@ -299,7 +299,6 @@ impl RoomAwareness {
             self.filter.reset();
             self.confidence.reset();
         }
-        let fallen_before = self.was_fallen;
         self.was_fallen = input.state.fallen;
         if input.state.fallen || input.state.penalised || input.state.localization_reset {
             self.doubt(input.time);
@@ -339,11 +338,11 @@ impl RoomAwareness {
         // the room's view direction, which a reset does not move, then says the
         // new pose is the mirror image (as after a jump there).
         if input.state.localization_reset {
-            let seen_through = self.params.controller.flip_reset_to_mirror_of_confirmed
-                && self.controller.pose_confirmed()
+            // A fall or a penalty in an earlier frame already ended the
+            // confirmation; this frame's the controller has not seen yet.
+            let seen_through = self.controller.carries_a_reset()
                 && !input.state.fallen
                 && !input.state.penalised
-                && !fallen_before
                 && gap_s.is_some_and(|g| g <= FRAME_DT_BOUNDS_S[1])
                 && self
                     .last_pose
