@@ -30,7 +30,7 @@ use thiserror::Error;
 /// The first bytes of every message.
 pub const MAGIC: [u8; 2] = *b"RA";
 /// The format this build writes and reads.
-pub const FORMAT_VERSION: u8 = 3;
+pub const FORMAT_VERSION: u8 = 4;
 /// Largest encoded message accepted (a 640x480 camera frame and some).
 pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
 /// Largest player number (SPL: five players and substitutes).
@@ -98,6 +98,9 @@ pub struct Geometry {
     pub top: f32,
     pub rows: u16,
     pub columns: u16,
+    /// The hall's walls the facets lie on (half their length and width,
+    /// metres); `None`: the cylinder of `radius`.
+    pub walls: Option<[f32; 2]>,
 }
 
 impl Geometry {
@@ -497,7 +500,9 @@ fn check_tiles(
         && g.rows >= 1
         && g.columns >= 2
         && g.columns % 2 == 0
-        && g.tiles() <= MAX_TILES;
+        && g.tiles() <= MAX_TILES
+        && g.walls
+            .is_none_or(|w| w.iter().all(|v| finite_in(*v, 1.0, 100.0)));
     geometry_ok
         .then_some(())
         .ok_or_else(|| invalid("tile geometry"))?;
@@ -700,6 +705,7 @@ mod tests {
             top: 2.6,
             rows: 2,
             columns: 36,
+            walls: None,
         };
         let tile = TileUpdate {
             index: 71,
@@ -853,6 +859,7 @@ mod tests {
             top: 2.6,
             rows: 2,
             columns: 36,
+            walls: None,
         };
         let tile = TileUpdate {
             index: 72,

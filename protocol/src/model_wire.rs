@@ -14,6 +14,7 @@ pub fn geometry_msg(t: &TileParams) -> Geometry {
         top: t.top as f32,
         rows: t.rows,
         columns: t.columns,
+        walls: t.walls.map(|w| w.map(|v| v as f32)),
     }
 }
 
@@ -24,6 +25,11 @@ pub fn same_geometry(g: &Geometry, t: &TileParams) -> bool {
         && (f64::from(g.radius) - t.radius).abs() < 1e-3
         && (f64::from(g.bottom) - t.bottom).abs() < 1e-3
         && (f64::from(g.top) - t.top).abs() < 1e-3
+        && match (g.walls, t.walls) {
+            (None, None) => true,
+            (Some(a), Some(b)) => a.iter().zip(b).all(|(a, b)| (f64::from(*a) - b).abs() < 1e-3),
+            _ => false,
+        }
 }
 
 fn update_of(index: TileId, t: &TileStats) -> TileUpdate {
@@ -168,6 +174,32 @@ mod tests {
             ..TileParams::default()
         };
         assert!(model_from_snapshot(&s, &other).is_err());
+    }
+
+    #[test]
+    fn a_model_learned_on_the_walls_is_not_taken_for_one_on_the_cylinder_or_on_other_walls() {
+        let walls = |w: Option<[f64; 2]>| TileParams {
+            walls: w,
+            ..TileParams::default()
+        };
+        let hall = walls(Some([9.0, 7.0]));
+        let on_walls = BackgroundModel::new(&hall);
+        let s = snapshot(&on_walls, 1);
+        assert_eq!(s.geometry.walls, Some([9.0, 7.0]));
+        crate::validate(&crate::Body::ModelSnapshot(s.clone())).expect("walls within range are valid");
+        assert!(model_from_snapshot(&s, &hall).is_ok());
+        assert!(model_from_snapshot(&s, &walls(None)).is_err());
+        assert!(model_from_snapshot(&s, &walls(Some([9.0, 13.0]))).is_err());
+        assert!(!same_geometry(&snapshot(&model(), 1).geometry, &hall));
+        // Walls that are no hall are refused on the wire.
+        for w in [[f32::NAN, 7.0], [9.0, 0.5], [9.0, 1e6]] {
+            let mut bad = s.clone();
+            bad.geometry.walls = Some(w);
+            assert!(
+                crate::validate(&crate::Body::ModelSnapshot(bad)).is_err(),
+                "{w:?}"
+            );
+        }
     }
 
     #[test]

@@ -159,7 +159,7 @@ impl GazePlanner {
         let half = i32::from(geometry.columns / 2);
         let mut best: Option<(f64, f64)> = None;
         for column in 0..geometry.columns {
-            let yaw = yaw_towards(pose, geometry.column_centre(column), geometry.radius);
+            let yaw = yaw_towards(pose, geometry.surface_point(geometry.column_centre(column)));
             if yaw.abs() > p.max_yaw_rad {
                 continue;
             }
@@ -193,10 +193,9 @@ impl GazePlanner {
     }
 }
 
-/// The head yaw that looks at azimuth `azimuth` of a cylinder of `radius`
-/// around the centre spot from `pose`.
-pub fn yaw_towards(pose: &RobotPose, azimuth: f64, radius: f64) -> f64 {
-    let (x, y) = (radius * azimuth.cos(), radius * azimuth.sin());
+/// The head yaw that looks at the ground point `[x, y]` (e.g. a column's
+/// [`crate::tiles::TileParams::surface_point`]) from `pose`.
+pub fn yaw_towards(pose: &RobotPose, [x, y]: [f64; 2]) -> f64 {
     normalize_angle((y - pose.y()).atan2(x - pose.x()) - pose.theta())
 }
 
@@ -258,7 +257,7 @@ mod tests {
         assert!(asked
             .windows(2)
             .all(|w| w[1].0 - w[0].0 >= params.min_interval_s - 1e-9));
-        let towards = yaw_towards(&pose, g.column_centre(3), g.radius);
+        let towards = yaw_towards(&pose, g.surface_point(g.column_centre(3)));
         assert!(
             (asked[0].1.yaw - towards).abs() < 1e-9,
             "{:?} vs {towards}",

@@ -100,7 +100,7 @@ pub enum ModelError {
 /// Magic bytes at the start of a model file.
 pub const MODEL_MAGIC: [u8; 4] = *b"RAWM";
 /// The model file format this build writes and reads.
-pub const MODEL_FORMAT_VERSION: u16 = 2;
+pub const MODEL_FORMAT_VERSION: u16 = 3;
 /// Largest model file accepted, bytes.
 pub const MAX_MODEL_BYTES: usize = 4 << 20;
 

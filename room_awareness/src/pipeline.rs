@@ -4,9 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::camera::{
-    camera_pose_at_height, cylinder_azimuth, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt,
-};
+use crate::camera::{camera_pose_at_height, optical_axis_heading, HeadAngles, Intrinsics, TorsoTilt};
 use crate::confidence::{share_per_frame, ConfidenceTracker, Confidences};
 use crate::controller::{BehaviourController, Command, FlipEvidence, RobotState, MIN_FRAME_MARGIN};
 use crate::filter::ViewDirectionFilter;
@@ -289,10 +287,9 @@ impl RoomAwareness {
             height,
             self.params.camera.mount_pitch_deg.to_radians(),
         );
-        let radius = self.params.tiles.radius;
         let position = input.pose.position();
         let heading = optical_axis_heading(&camera);
-        let view_centre = cylinder_azimuth(position, heading, radius);
+        let view_centre = self.params.tiles.azimuth_of_ray(position, heading);
 
         // A fall loses the view direction: start the filter afresh.
         if input.state.fallen && !self.was_fallen {
@@ -364,7 +361,7 @@ impl RoomAwareness {
         self.last_head_yaw = Some(input.head.yaw);
         let rotation = input.odometry_rotation + yaw_change;
         let view_motion =
-            normalize_angle(view_centre - cylinder_azimuth(position, heading - rotation, radius));
+            normalize_angle(view_centre - self.params.tiles.azimuth_of_ray(position, heading - rotation));
         self.filter.predict(view_motion, dt);
 
         let mut out = FrameOutput {

@@ -35,7 +35,16 @@ pub struct TileParams {
     pub rows: u16,
     /// Number of tiles around the field (even).
     pub columns: u16,
+    /// The hall's walls as measured at set-up: half their length along the
+    /// field's x axis and half their width along y, metres from the centre
+    /// spot (e.g. `[9.0, 7.0]` for an 18 m by 14 m hall). Set, the facets lie on
+    /// that rectangle instead of the cylinder of `radius`, so a tile shows the
+    /// same stretch of wall from anywhere on the field; unset, the cylinder.
+    pub walls: Option<[f64; 2]>,
 }
+
+/// Half the carpet's length and width, metres: the hall's walls lie beyond.
+const CARPET_HALF: [f64; 2] = [5.2, 3.7];
 
 impl Default for TileParams {
     fn default() -> Self {
@@ -45,6 +54,7 @@ impl Default for TileParams {
             top: 2.6,
             rows: 2,
             columns: 36,
+            walls: None,
         }
     }
 }
@@ -65,7 +75,69 @@ impl TileParams {
         if self.columns < 4 || self.columns > 256 || self.columns % 2 != 0 {
             return bad(format!("columns {} must be even and in 4..=256", self.columns));
         }
+        if let Some([hx, hy]) = self.walls {
+            if !(hx.is_finite()
+                && hy.is_finite()
+                && hx > CARPET_HALF[0]
+                && hy > CARPET_HALF[1]
+                && hx < 100.0
+                && hy < 100.0)
+            {
+                return bad(format!(
+                    "walls [{hx}, {hy}] must lie beyond the carpet ([{}, {}] m) and within 100 m",
+                    CARPET_HALF[0], CARPET_HALF[1]
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// Distance from the centre spot to the facets' surface at `azimuth`: the
+    /// cylinder's radius, or the walls' rectangle.
+    pub fn distance_at(&self, azimuth: f64) -> f64 {
+        match self.walls {
+            None => self.radius,
+            Some([hx, hy]) => {
+                let (c, s) = (azimuth.cos().abs(), azimuth.sin().abs());
+                let along_x = if c > 1e-12 { hx / c } else { f64::INFINITY };
+                let along_y = if s > 1e-12 { hy / s } else { f64::INFINITY };
+                along_x.min(along_y)
+            }
+        }
+    }
+
+    /// The point of the facets' surface at `azimuth`, on the ground plane.
+    pub fn surface_point(&self, azimuth: f64) -> [f64; 2] {
+        let r = self.distance_at(azimuth);
+        [r * azimuth.cos(), r * azimuth.sin()]
+    }
+
+    /// The azimuth (seen from the centre spot) at which the horizontal ray from
+    /// `origin` with `heading` meets the facets' surface: the cylinder's
+    /// (`crate::camera::cylinder_azimuth`) or the walls'. An origin outside the
+    /// surface (or a ray that misses it) gives the heading itself.
+    pub fn azimuth_of_ray(&self, origin: crate::frames::Point2<Field>, heading: f64) -> f64 {
+        let Some([hx, hy]) = self.walls else {
+            return crate::camera::cylinder_azimuth(origin, heading, self.radius);
+        };
+        if origin.x.abs() >= hx || origin.y.abs() >= hy {
+            return crate::frames::normalize_angle(heading);
+        }
+        let (dx, dy) = (heading.cos(), heading.sin());
+        // Inside the rectangle the ray leaves it through the nearer of the
+        // wall it heads for along x and the one along y.
+        let tx = if dx.abs() > 1e-12 {
+            (hx.copysign(dx) - origin.x) / dx
+        } else {
+            f64::INFINITY
+        };
+        let ty = if dy.abs() > 1e-12 {
+            (hy.copysign(dy) - origin.y) / dy
+        } else {
+            f64::INFINITY
+        };
+        let t = tx.min(ty);
+        (origin.y + t * dy).atan2(origin.x + t * dx)
     }
 
     /// Number of tiles.
@@ -127,12 +199,12 @@ impl TileParams {
         let a1 = a0 + self.column_width();
         let h0 = self.row_bottom(row);
         let h1 = self.row_bottom(row + 1);
-        let r = self.radius;
+        let (p0, p1) = (self.surface_point(a0), self.surface_point(a1));
         [
-            Point3::new(r * a0.cos(), r * a0.sin(), h0),
-            Point3::new(r * a1.cos(), r * a1.sin(), h0),
-            Point3::new(r * a1.cos(), r * a1.sin(), h1),
-            Point3::new(r * a0.cos(), r * a0.sin(), h1),
+            Point3::new(p0[0], p0[1], h0),
+            Point3::new(p1[0], p1[1], h0),
+            Point3::new(p1[0], p1[1], h1),
+            Point3::new(p0[0], p0[1], h1),
         ]
     }
 }
@@ -319,14 +391,14 @@ pub fn project_tiles(
         if clipped.is_empty() || in_area < 1e-9 {
             continue;
         }
-        let centre_az = tiles.column_centre(tiles.column_of(id));
-        let normal = [-centre_az.cos(), -centre_az.sin(), 0.0];
+        // The facet's inward normal: its lower edge turned a quarter to the left
+        // (the corners run counter-clockwise seen from above).
+        let (ex, ey) = (corners[1].x - corners[0].x, corners[1].y - corners[0].y);
+        let edge = ex.hypot(ey).max(1e-12);
+        let normal = [-ey / edge, ex / edge, 0.0];
         let mid_h = (corners[0].z + corners[2].z) / 2.0;
-        let centre = [
-            tiles.radius * centre_az.cos() - origin.x,
-            tiles.radius * centre_az.sin() - origin.y,
-            mid_h - origin.z,
-        ];
+        let [cx, cy] = tiles.surface_point(tiles.column_centre(tiles.column_of(id)));
+        let centre = [cx - origin.x, cy - origin.y, mid_h - origin.z];
         let len = (centre[0].powi(2) + centre[1].powi(2) + centre[2].powi(2)).sqrt();
         let cos = -(centre[0] * normal[0] + centre[1] * normal[1]) / len.max(1e-12);
         out.push(TileView {
@@ -384,11 +456,14 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn views(pose: RobotPose) -> Vec<TileView> {
-        let tiles = TileParams::default();
+        views_in(&TileParams::default(), pose)
+    }
+
+    fn views_in(tiles: &TileParams, pose: RobotPose) -> Vec<TileView> {
         let intr = Intrinsics::from_params(&CameraParams::default());
         let cam = camera_pose_at_height(&pose, HeadAngles::default(), TorsoTilt::default(), 0.5, 0.0);
         let mut out = Vec::new();
-        project_tiles(&tiles, &intr, &cam, &mut out);
+        project_tiles(tiles, &intr, &cam, &mut out);
         out
     }
 
@@ -429,18 +504,78 @@ mod tests {
 
     #[test]
     fn the_mirrored_pose_sees_the_mirrored_tiles_in_the_same_image_regions() {
-        let pose = RobotPose::new(1.3, 1.2, -2.3);
-        let a = views(pose);
-        let b = views(pose.mirrored());
-        let t = TileParams::default();
-        assert_eq!(a.len(), b.len());
-        for va in &a {
-            let vb = b
-                .iter()
-                .find(|v| v.id == t.mirrored(va.id))
-                .expect("mirrored tile is seen");
-            assert_relative_eq!(va.polygon.area(), vb.polygon.area(), epsilon = 1e-6);
-            assert_relative_eq!(va.view_angle, vb.view_angle, epsilon = 1e-9);
+        for t in [TileParams::default(), hall()] {
+            for pose in [RobotPose::new(1.3, 1.2, -2.3), RobotPose::new(-3.9, 2.8, 0.7)] {
+                let a = views_in(&t, pose);
+                let b = views_in(&t, pose.mirrored());
+                assert!(!a.is_empty());
+                assert_eq!(a.len(), b.len());
+                for va in &a {
+                    let vb = b
+                        .iter()
+                        .find(|v| v.id == t.mirrored(va.id))
+                        .expect("mirrored tile is seen");
+                    assert_relative_eq!(va.polygon.area(), vb.polygon.area(), epsilon = 1e-6);
+                    assert_relative_eq!(va.view_angle, vb.view_angle, epsilon = 1e-9);
+                }
+            }
+        }
+    }
+
+    fn hall() -> TileParams {
+        TileParams {
+            walls: Some([9.0, 7.0]),
+            ..TileParams::default()
+        }
+    }
+
+    #[test]
+    fn walls_are_refused_inside_the_carpet_and_accepted_beyond_it() {
+        assert!(hall().validate().is_ok());
+        for walls in [[5.0, 7.0], [9.0, 3.5], [f64::NAN, 7.0], [9.0, 200.0]] {
+            let t = TileParams {
+                walls: Some(walls),
+                ..TileParams::default()
+            };
+            let e = t.validate().expect_err("refused").to_string();
+            assert!(e.contains("walls"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_facet_on_the_walls_lies_on_the_rectangle_the_hall_was_measured_as() {
+        let t = hall();
+        for id in 0..t.count() as TileId {
+            for c in t.corners(id) {
+                let on_end = (c.x.abs() - 9.0).abs() < 1e-9 && c.y.abs() <= 7.0 + 1e-9;
+                let on_side = (c.y.abs() - 7.0).abs() < 1e-9 && c.x.abs() <= 9.0 + 1e-9;
+                assert!(on_end || on_side, "tile {id}: corner {c:?} off the walls");
+            }
+        }
+        // Without walls, the cylinder.
+        let c = TileParams::default().corners(0)[0];
+        assert_relative_eq!(c.x.hypot(c.y), 7.0, epsilon = 1e-9);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn a_ray_from_the_carpet_meets_the_walls_ahead_of_it_and_its_mirror_half_a_turn_away(
+            x in -5.2f64..5.2, y in -3.7f64..3.7, heading in -3.2f64..3.2,
+        ) {
+            let t = hall();
+            let origin = crate::frames::Point2::new(x, y);
+            let az = t.azimuth_of_ray(origin, heading);
+            let [px, py] = t.surface_point(az);
+            // The point on the walls at that azimuth lies on the ray, ahead.
+            let (dx, dy) = (px - x, py - y);
+            let along = dx * heading.cos() + dy * heading.sin();
+            let across = -dx * heading.sin() + dy * heading.cos();
+            proptest::prop_assert!(along > 0.0, "behind: {along}");
+            proptest::prop_assert!(across.abs() < 1e-6, "off the ray by {across} m");
+            let mirrored = t.azimuth_of_ray(crate::frames::Point2::new(-x, -y), heading + std::f64::consts::PI);
+            proptest::prop_assert!(
+                crate::frames::normalize_angle(mirrored - az - std::f64::consts::PI).abs() < 1e-9
+            );
         }
     }
 

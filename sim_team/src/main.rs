@@ -426,6 +426,12 @@ enum Cmd {
         /// for layers), over each mode's own.
         #[arg(long, value_name = "FILE")]
         config: Vec<PathBuf>,
+        /// `solo` and `team`: tiles on the hall's walls as a team measures them
+        /// at set-up (from the centre spot to the nearest wall along the field's
+        /// axes; `[tiles] walls`, under --config), not on the paper's cylinder.
+        /// A row's JSON does not say it: keep runs with and without apart.
+        #[arg(long)]
+        measured_walls: bool,
     },
     /// Combines the JSON of `sim_team challenge --shard I/N --json` runs (or
     /// of whole runs) into the table a single run gives: each row's trials
@@ -965,6 +971,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             rate_hz,
             limit_s,
             config,
+            measured_walls,
         } => {
             use sim_team::challenge::{self, ChallengeRow, ChallengeSettings, Condition, Shard};
             if !(1..=100_000).contains(&trials) {
@@ -998,6 +1005,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             let settings = ChallengeSettings {
                 hall_seed: seed,
+                measured_walls,
                 layers,
                 limit_s,
                 world: WorldParams {

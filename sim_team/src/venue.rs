@@ -263,6 +263,41 @@ impl Venue {
         v.figures.clear();
         v
     }
+
+    /// The hall's walls as a team measures them at set-up, for the room
+    /// awareness's `[tiles] walls`: from the centre spot along the field's x
+    /// and y axes to the nearest wall each way (a laser distance meter's
+    /// four readings), each axis's two averaged, metres. `None` where a
+    /// reading finds no wall (a panorama venue) or one lies on the carpet.
+    pub fn measured_walls(&self) -> Option<[f64; 2]> {
+        let reading = |dx: f64, dy: f64| -> Option<f64> {
+            self.walls
+                .iter()
+                .filter_map(|w| ray_meets_segment([dx, dy], w.from, w.to))
+                .min_by(f64::total_cmp)
+        };
+        let along_x = (reading(1.0, 0.0)? + reading(-1.0, 0.0)?) / 2.0;
+        let along_y = (reading(0.0, 1.0)? + reading(0.0, -1.0)?) / 2.0;
+        let carpet = [
+            crate::field::dims::CARPET_HALF_LENGTH,
+            crate::field::dims::CARPET_HALF_WIDTH,
+        ];
+        (along_x > carpet[0] && along_y > carpet[1]).then_some([along_x, along_y])
+    }
+}
+
+/// How far from the centre spot the ray in direction `d` (a unit vector) meets
+/// the segment from `a` to `b`, metres; `None` where it does not.
+fn ray_meets_segment(d: [f64; 2], a: [f64; 2], b: [f64; 2]) -> Option<f64> {
+    let e = [b[0] - a[0], b[1] - a[1]];
+    // origin + t d = a + s e: solve for t and s (Cramer's rule).
+    let det = d[0] * (-e[1]) - d[1] * (-e[0]);
+    if det.abs() < 1e-12 {
+        return None;
+    }
+    let t = (a[0] * (-e[1]) - a[1] * (-e[0])) / det;
+    let s = (d[0] * a[1] - d[1] * a[0]) / det;
+    (t > 0.0 && (-1e-9..=1.0 + 1e-9).contains(&s)).then_some(t)
 }
 
 /// Gap between our carpet and a neighbouring field's, metres.
@@ -397,6 +432,34 @@ fn paint_wall(t: &mut Texture, rng: &mut ChaCha8Rng, index: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_hall_measured_at_set_up_gives_the_distances_to_its_walls_and_a_panorama_none() {
+        let close = |a: Option<[f64; 2]>, b: [f64; 2]| {
+            a.is_some_and(|a| (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9)
+        };
+        assert!(close(Venue::procedural(3).measured_walls(), [9.0, 7.0]));
+        assert!(close(Venue::with_neighbours(3).measured_walls(), [9.0, 13.0]));
+        assert!(close(Venue::near_symmetric(3, 1.0).measured_walls(), [9.0, 7.0]));
+        // A hall off centre: each axis's two readings averaged.
+        let mut v = Venue::procedural(3);
+        for w in &mut v.walls {
+            w.from[0] += 1.0;
+            w.to[0] += 1.0;
+        }
+        assert!(close(v.measured_walls(), [9.0, 7.0]));
+        // No wall along an axis, or one on the carpet: nothing to measure.
+        let mut open = Venue::procedural(3);
+        open.walls.remove(0);
+        assert_eq!(open.measured_walls(), None);
+        let mut tight = Venue::procedural(3);
+        for w in &mut tight.walls {
+            for p in [&mut w.from, &mut w.to] {
+                p[1] = p[1].clamp(-3.0, 3.0);
+            }
+        }
+        assert_eq!(tight.measured_walls(), None);
+    }
 
     #[test]
     fn a_texture_needs_as_many_texels_as_its_size_and_samples_its_corners() {

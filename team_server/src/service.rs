@@ -215,10 +215,10 @@ impl TeamService {
                         let t = &self.config.tiles;
                         warn!(
                             player,
-                            "model contribution dropped: learned on tiles of radius {} m, {} to {} m high, {} rows x {} columns; \
-                             this server's [tiles] are radius {} m, {} to {} m, {} x {} (give team_server --config the robots' [tiles])",
-                            d.geometry.radius, d.geometry.bottom, d.geometry.top, d.geometry.rows, d.geometry.columns,
-                            t.radius, t.bottom, t.top, t.rows, t.columns
+                            "model contribution dropped: learned on tiles of radius {} m, {} to {} m high, {} rows x {} columns, walls {:?}; \
+                             this server's [tiles] are radius {} m, {} to {} m, {} x {}, walls {:?} (give team_server --config the robots' [tiles])",
+                            d.geometry.radius, d.geometry.bottom, d.geometry.top, d.geometry.rows, d.geometry.columns, d.geometry.walls,
+                            t.radius, t.bottom, t.top, t.rows, t.columns, t.walls
                         );
                     }
                 }

@@ -141,6 +141,11 @@ pub struct ChallengeSettings {
     /// Every trial's event; `None`: falls, lost poses and substitutes in turn
     /// (each with every robot under test), condition 2 its own.
     pub event: Option<EventKind>,
+    /// `solo` and `team`: the room awareness's tiles lie on the hall's walls
+    /// as a team measures them at set-up ([`crate::venue::Venue::measured_walls`],
+    /// `[tiles] walls`), under the configuration layers; false: on the
+    /// cylinder (`paper` always).
+    pub measured_walls: bool,
     /// Room-awareness configuration layers (TOML text, origin) over the
     /// mode's own parameters.
     pub layers: Vec<(String, String)>,
@@ -171,6 +176,7 @@ impl Default for ChallengeSettings {
             falls_per_minute: 0.5,
             active_gaze: false,
             event: None,
+            measured_walls: false,
             layers: Vec::new(),
             world: WorldParams {
                 disturbances: crate::world::Disturbances::COMPETITION,

@@ -57,6 +57,34 @@ fn hall(
     }
 }
 
+/// The room-awareness parameters of `mode`'s robots in `hall` (`None`: no room
+/// awareness): the mode's own, the walls measured at set-up where the settings
+/// ask for them (`solo` and `team`), then the settings' layers.
+fn awareness_of(
+    mode: Method,
+    settings: &ChallengeSettings,
+    hall: &Venue,
+) -> anyhow::Result<Option<robot_agent::RoomAwarenessParams>> {
+    let Some(mut p) = mode.awareness()? else {
+        return Ok(None);
+    };
+    if settings.measured_walls && matches!(mode, Method::Solo | Method::Team) {
+        p.tiles.walls = Some(
+            hall.measured_walls()
+                .ok_or_else(|| anyhow::anyhow!("the hall has no walls to measure along the field's axes"))?,
+        );
+    }
+    if settings.layers.is_empty() {
+        return Ok(Some(p));
+    }
+    let layers: Vec<(&str, &str)> = settings
+        .layers
+        .iter()
+        .map(|(t, o)| (t.as_str(), o.as_str()))
+        .collect();
+    Ok(Some(robot_agent::RoomAwarenessParams::layered(&p, &layers)?))
+}
+
 /// A camera's response drawn around the nominal with `spread`'s deviations.
 fn draw_camera(rng: &mut ChaCha8Rng, spread: CameraResponse) -> CameraResponse {
     let mut n = |sigma: f64| {
@@ -106,15 +134,8 @@ pub fn run_trial(
         ?event,
         "challenge: a trial starts"
     );
-    let layers: Vec<(&str, &str)> = settings
-        .layers
-        .iter()
-        .map(|(t, o)| (t.as_str(), o.as_str()))
-        .collect();
-    let awareness = match mode.awareness()? {
-        Some(p) if !layers.is_empty() => Some(robot_agent::RoomAwarenessParams::layered(&p, &layers)?),
-        p => p,
-    };
+    let awareness = awareness_of(mode, settings, &hall)
+        .map_err(|e| anyhow::anyhow!("{}: trial {index}: {e}", condition.name()))?;
     let mut setups = Vec::new();
     for team in 0..2u8 {
         for (k, home) in HOMES.iter().enumerate() {
@@ -340,4 +361,46 @@ fn wait_for(
         }
     }
     Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn measured_walls_go_to_solo_and_team_under_the_layers_and_never_to_the_published_method() {
+        let hall = Venue::with_neighbours(2);
+        let walls = |mode: Method, settings: &ChallengeSettings| {
+            awareness_of(mode, settings, &hall)
+                .expect("parameters")
+                .map(|p| p.tiles.walls)
+        };
+        let off = ChallengeSettings::default();
+        let on = ChallengeSettings {
+            measured_walls: true,
+            ..ChallengeSettings::default()
+        };
+        assert_eq!(
+            walls(Method::Solo, &off),
+            Some(None),
+            "off by default: the cylinder"
+        );
+        assert_eq!(walls(Method::Solo, &on), Some(Some([9.0, 13.0])));
+        assert_eq!(walls(Method::Team, &on), Some(Some([9.0, 13.0])));
+        assert_eq!(walls(Method::Paper, &on), Some(None), "the paper's cylinder");
+        assert_eq!(walls(Method::SlOnly, &on), None);
+        // A layer's own measurement wins.
+        let layered = ChallengeSettings {
+            layers: vec![("[tiles]\nwalls = [8.5, 12.0]\n".into(), "w.toml".into())],
+            ..on.clone()
+        };
+        assert_eq!(walls(Method::Solo, &layered), Some(Some([8.5, 12.0])));
+        // A hall without walls along an axis cannot be measured: said, not guessed.
+        let mut open = Venue::procedural(2);
+        open.walls.remove(1);
+        let e = awareness_of(Method::Solo, &on, &open)
+            .expect_err("no walls")
+            .to_string();
+        assert!(e.contains("no walls"), "{e}");
+    }
 }
