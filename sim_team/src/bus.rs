@@ -137,6 +137,8 @@ impl InMemoryTeam {
             let config = ServerConfig {
                 team,
                 publish_interval: options.publish_interval,
+                // The robots' tiles: a server on others refuses their models.
+                tiles: options.params.tiles.clone(),
                 ..ServerConfig::default()
             };
             let merger = Merger::new(&config.merge, &config.tiles);

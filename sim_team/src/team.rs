@@ -490,6 +490,8 @@ impl ZenohTeam {
                     team,
                     publish_interval: options.publish_interval,
                     credentials,
+                    // The robots' tiles: a server on others refuses their models.
+                    tiles: options.params.tiles.clone(),
                     ..ServerConfig::default()
                 };
                 let task = link.runtime.spawn(run_server(router.clone(), config, async {

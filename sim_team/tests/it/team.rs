@@ -364,6 +364,50 @@ mod in_the_world {
     }
 
     #[test]
+    fn a_team_whose_robots_learn_on_the_halls_walls_has_its_models_merged_on_the_same_walls() {
+        use robot_agent::frames::RobotPose;
+        use sim_team::team::TeamLink;
+        use sim_team::world::{Awareness, Plan, RobotSetup, World};
+        let setups: Vec<RobotSetup> = [[-2.0, 1.0], [-2.0, -1.0]]
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let pose = RobotPose::new(p[0], p[1], 0.3);
+                RobotSetup {
+                    team: 0,
+                    player: k as u8 + 1,
+                    start: pose,
+                    believed_start: pose,
+                    plan: Plan::Stand,
+                    awareness: Awareness::Remote,
+                    accidents: false,
+                }
+            })
+            .collect();
+        let hall = Venue::procedural(4);
+        let mut params = robot_agent::RoomAwarenessParams::default();
+        params.tiles.walls = hall.measured_walls();
+        assert!(params.tiles.walls.is_some());
+        let mut world = World::new(&world(4), hall, &setups);
+        for network in [Network::InMemory, Network::Embedded] {
+            let options = TeamOptions {
+                params: params.clone(),
+                network: network.clone(),
+                ..TeamOptions::default()
+            };
+            let mut link = TeamLink::start(options, &[0], &[(0, 1), (0, 2)]).expect("starts");
+            for _ in 0..40 {
+                link.step(&mut world).expect("a tick");
+            }
+            let report = link.stop().expect("stops");
+            let server = &report.servers[&1];
+            // The server takes the robots' tiles: nothing refused as another geometry.
+            assert_eq!(server.dropped_invalid, 0, "{network:?}: {server:?}");
+            assert!(server.contributions_accepted > 0, "{network:?}: {server:?}");
+        }
+    }
+
+    #[test]
     fn a_restarted_agent_gets_the_teams_model_back_and_is_confident_again_without_relearning() {
         use robot_agent::frames::RobotPose;
         use sim_team::game::HOMES;
