@@ -363,12 +363,11 @@ mod in_the_world {
         assert_eq!(o.wrong_signals, 0, "{o:?}");
     }
 
-    #[test]
-    fn a_team_whose_robots_learn_on_the_halls_walls_has_its_models_merged_on_the_same_walls() {
+    /// Team 0's players 1 and 2, standing in their own half with agents.
+    fn two_standing_players() -> Vec<sim_team::world::RobotSetup> {
         use robot_agent::frames::RobotPose;
-        use sim_team::team::TeamLink;
-        use sim_team::world::{Awareness, Plan, RobotSetup, World};
-        let setups: Vec<RobotSetup> = [[-2.0, 1.0], [-2.0, -1.0]]
+        use sim_team::world::{Awareness, Plan, RobotSetup};
+        [[-2.0, 1.0], [-2.0, -1.0]]
             .iter()
             .enumerate()
             .map(|(k, p)| {
@@ -383,7 +382,14 @@ mod in_the_world {
                     accidents: false,
                 }
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn a_team_whose_robots_learn_on_the_halls_walls_has_its_models_merged_on_the_same_walls() {
+        use sim_team::team::TeamLink;
+        use sim_team::world::World;
+        let setups = two_standing_players();
         let hall = Venue::procedural(4);
         let mut params = robot_agent::RoomAwarenessParams::default();
         params.tiles.walls = hall.measured_walls();
@@ -459,25 +465,9 @@ mod in_the_world {
 
     #[test]
     fn the_world_as_gamecontroller_tells_every_agent_the_game_state_and_hears_their_status_packets() {
-        use robot_agent::frames::RobotPose;
         use sim_team::team::TeamLink;
-        use sim_team::world::{Awareness, Plan, RobotSetup, World};
-        let setups: Vec<RobotSetup> = [[-2.0, 1.0], [-2.0, -1.0]]
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let pose = RobotPose::new(p[0], p[1], 0.3);
-                RobotSetup {
-                    team: 0,
-                    player: k as u8 + 1,
-                    start: pose,
-                    believed_start: pose,
-                    plan: Plan::Stand,
-                    awareness: Awareness::Remote,
-                    accidents: false,
-                }
-            })
-            .collect();
+        use sim_team::world::World;
+        let setups = two_standing_players();
         let mut world = World::new(&world(3), Venue::procedural(3), &setups);
         // Over Zenoh: the control data and status packets go over loopback UDP.
         let options = TeamOptions {
