@@ -363,15 +363,16 @@ mod in_the_world {
         assert_eq!(o.wrong_signals, 0, "{o:?}");
     }
 
-    /// Team 0's players 1 and 2, standing in their own half with agents.
-    fn two_standing_players() -> Vec<sim_team::world::RobotSetup> {
+    /// Team 0's players 1, 2, … standing at these poses (x, y, heading), each
+    /// with an agent.
+    fn standing_players(poses: &[[f64; 3]]) -> Vec<sim_team::world::RobotSetup> {
         use robot_agent::frames::RobotPose;
         use sim_team::world::{Awareness, Plan, RobotSetup};
-        [[-2.0, 1.0], [-2.0, -1.0]]
+        poses
             .iter()
             .enumerate()
             .map(|(k, p)| {
-                let pose = RobotPose::new(p[0], p[1], 0.3);
+                let pose = RobotPose::new(p[0], p[1], p[2]);
                 RobotSetup {
                     team: 0,
                     player: k as u8 + 1,
@@ -389,7 +390,7 @@ mod in_the_world {
     fn a_team_whose_robots_learn_on_the_halls_walls_has_its_models_merged_on_the_same_walls() {
         use sim_team::team::TeamLink;
         use sim_team::world::World;
-        let setups = two_standing_players();
+        let setups = standing_players(&[[-2.0, 1.0, 0.3], [-2.0, -1.0, 0.3]]);
         let hall = Venue::procedural(4);
         let mut params = robot_agent::RoomAwarenessParams::default();
         params.tiles.walls = hall.measured_walls();
@@ -467,7 +468,7 @@ mod in_the_world {
     fn the_world_as_gamecontroller_tells_every_agent_the_game_state_and_hears_their_status_packets() {
         use sim_team::team::TeamLink;
         use sim_team::world::World;
-        let setups = two_standing_players();
+        let setups = standing_players(&[[-2.0, 1.0, 0.3], [-2.0, -1.0, 0.3]]);
         let mut world = World::new(&world(3), Venue::procedural(3), &setups);
         // Over Zenoh: the control data and status packets go over loopback UDP.
         let options = TeamOptions {
@@ -511,27 +512,11 @@ mod in_the_world {
 
     #[test]
     fn every_agent_records_its_run_and_the_recording_replays_to_the_same_result_for_every_frame() {
-        use robot_agent::frames::RobotPose;
         use sim_team::team::TeamLink;
-        use sim_team::world::{Awareness, Plan, RobotSetup, World};
+        use sim_team::world::World;
         let dir = std::env::temp_dir().join(format!("sim-team-record-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let setups: Vec<RobotSetup> = [[-3.0, 1.0, 0.3], [-2.0, -1.0, 2.0]]
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let pose = RobotPose::new(p[0], p[1], p[2]);
-                RobotSetup {
-                    team: 0,
-                    player: k as u8 + 1,
-                    start: pose,
-                    believed_start: pose,
-                    plan: Plan::Stand,
-                    awareness: Awareness::Remote,
-                    accidents: false,
-                }
-            })
-            .collect();
+        let setups = standing_players(&[[-3.0, 1.0, 0.3], [-2.0, -1.0, 2.0]]);
         let mut world = World::new(&world(11), Venue::procedural(11), &setups);
         // The agents' Zenoh nodes record.
         let options = TeamOptions {
