@@ -73,6 +73,8 @@ fn awareness_of(
             hall.measured_walls()
                 .ok_or_else(|| anyhow::anyhow!("the hall has no walls to measure along the field's axes"))?,
         );
+        // Set here, not read from a layer: checked as a layer's would be.
+        p.validate()?;
     }
     if settings.layers.is_empty() {
         return Ok(Some(p));
@@ -402,5 +404,17 @@ mod tests {
             .expect_err("no walls")
             .to_string();
         assert!(e.contains("no walls"), "{e}");
+        // Walls beyond what the room awareness takes are refused, as in a file.
+        let mut vast = Venue::procedural(2);
+        for w in &mut vast.walls {
+            for p in [&mut w.from, &mut w.to] {
+                p[0] *= 20.0;
+                p[1] *= 20.0;
+            }
+        }
+        let e = awareness_of(Method::Solo, &on, &vast)
+            .expect_err("too far")
+            .to_string();
+        assert!(e.contains("walls"), "{e}");
     }
 }
