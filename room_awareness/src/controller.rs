@@ -222,6 +222,19 @@ pub struct ControllerParams {
     /// for tens of seconds (`docs/challenge.md`, fourteenth session). false:
     /// the room's confidence always holds it off (the paper has no team).
     pub team_flip_until_room_tells: bool,
+    /// The team's word (`team_flip_support`: the robot's ball where its
+    /// teammates see the ball turned by half a circle) flips the pose however
+    /// confident the room is in it and whatever the room's frames told since
+    /// the last event; a pose it set is then flipped by the team's word only
+    /// (not by the room's own lead) until the robot falls or is penalised. A
+    /// substitute put down at a touchline, or a robot put down far from where
+    /// it learned, sees the hall from where its model knows little, and its
+    /// frames can favour the wrong pose clearly: the room then told the pose
+    /// apart, wrongly, held the team's word off for tens of seconds, and
+    /// flipped back a pose the team's word had set (`docs/challenge.md`,
+    /// twenty-fourth session). false: `team_flip_until_room_tells` decides,
+    /// and the room's lead may flip any pose it has not locked.
+    pub team_flip_after_room_tells: bool,
     /// After an event that can mirror a robot (a fall, a penalty, a reset or
     /// jump of the self-localization, a flip, a replaced model; not the
     /// start, where the robot stands where the rules put it), the room
@@ -403,6 +416,7 @@ impl Default for ControllerParams {
             max_command_heading_spread_rad: 0.35,
             team_flip_support: 0.8,
             team_flip_until_room_tells: true,
+            team_flip_after_room_tells: true,
             confirm_only_when_told_apart: true,
             confirmed_hold_s: 3.0,
             flip_min_contradiction: 1.25,
@@ -540,6 +554,10 @@ pub struct BehaviourController {
     /// [`ControllerParams::flip_reset_to_mirror_of_confirmed`]), while it
     /// still counts.
     reset_to_mirror_at: Option<f64>,
+    /// The team's word set the current pose (see
+    /// [`ControllerParams::team_flip_after_room_tells`]) and the robot has not
+    /// fallen or been penalised since.
+    set_by_team: bool,
 }
 
 /// The frames of a mirrored lead that count towards a flip's contradiction.
@@ -599,6 +617,7 @@ impl BehaviourController {
             contradiction: LeadFrames::default(),
             lasting: (0.0, 0),
             reset_to_mirror_at: None,
+            set_by_team: false,
         }
     }
 
@@ -727,6 +746,9 @@ impl BehaviourController {
         self.last_now = Some(now);
         // A self-localization set at the start has the robot where the rules
         // put it: not an event that can mirror it.
+        if state.fallen || state.penalised {
+            self.set_by_team = false;
+        }
         if state.fallen || state.penalised || (state.localization_reset && !first_cycle) {
             self.event_happened();
         } else if state.localization_reset {
@@ -776,7 +798,9 @@ impl BehaviourController {
             self.flip_since = None;
         }
         let team_says_mirrored = state.team_mirrored_support >= p.team_flip_support
-            && (conf.current < p.flip_confidence || (p.team_flip_until_room_tells && !self.told_apart));
+            && (conf.current < p.flip_confidence
+                || p.team_flip_after_room_tells
+                || (p.team_flip_until_room_tells && !self.told_apart));
         let mirrored_leads = settled
             && !state.team_confirms_pose
             && ((conf.mirrored >= p.flip_confidence && conf.mirrored - conf.current >= p.min_lead)
@@ -797,8 +821,10 @@ impl BehaviourController {
             self.confirmed_s += dt;
         }
         // A pose the room kept confirming: its own lead does not flip it.
+        // A pose the team's word set: the room's own lead does not flip it.
         let locked =
-            p.flip_confirmed_lock_s > 0.0 && self.confirmed && self.confirmed_s >= p.flip_confirmed_lock_s;
+            (p.flip_confirmed_lock_s > 0.0 && self.confirmed && self.confirmed_s >= p.flip_confirmed_lock_s)
+                || (p.team_flip_after_room_tells && self.set_by_team);
         // The team's word needs no more than the usual hold; the room's own lead
         // against a pose it confirmed needs a longer one.
         let flip_hold_s = if self.confirmed && !team_says_mirrored {
@@ -902,6 +928,7 @@ impl BehaviourController {
                 } else {
                     FlipReason::ResetToMirror
                 };
+                self.set_by_team = team_says_mirrored && p.team_flip_after_room_tells;
                 let mean = |sum: f64, n: u32| if n == 0 { 1.0 } else { (-sum / f64::from(n)).exp() };
                 flip_evidence = Some(FlipEvidence {
                     reason,
@@ -1296,19 +1323,29 @@ mod tests {
     }
 
     #[test]
-    fn the_team_saying_mirrored_flips_a_robot_unsure_of_itself_but_not_a_sure_one() {
+    fn the_team_saying_mirrored_flips_a_robot_unsure_of_itself_and_a_sure_one_only_where_the_team_outranks_the_room(
+    ) {
         let team = RobotState {
             team_mirrored_support: 0.9,
             ..RobotState::default()
         };
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        let room_first = ControllerParams {
+            team_flip_until_room_tells: false,
+            team_flip_after_room_tells: false,
+            ..ControllerParams::default()
+        };
         let unsure = Confidences {
             current: 0.3,
             mirrored: 0.3,
         };
-        assert_eq!(run(&mut c, 0.0, 1.0, unsure, team).len(), 1);
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        for params in [ControllerParams::default(), room_first.clone()] {
+            let mut c = BehaviourController::new(&params);
+            assert_eq!(run(&mut c, 0.0, 1.0, unsure, team).len(), 1);
+        }
+        let mut c = BehaviourController::new(&room_first);
         assert!(run(&mut c, 0.0, 3.0, CORRECT, team).is_empty());
+        let mut c = BehaviourController::new(&ControllerParams::default());
+        assert_eq!(run(&mut c, 0.0, 3.0, CORRECT, team).len(), 1);
     }
 
     #[test]
@@ -1327,11 +1364,16 @@ mod tests {
             }
             out
         };
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        // Without the team's word after the room told (see the next test).
+        let until = ControllerParams {
+            team_flip_after_room_tells: false,
+            ..ControllerParams::default()
+        };
+        let mut c = BehaviourController::new(&until);
         assert_eq!(blind(&mut c, 0.0, 1.0), vec![Command::FlipPose]);
         assert!(!c.pose_told_apart());
 
-        let mut c = BehaviourController::new(&ControllerParams::default());
+        let mut c = BehaviourController::new(&until);
         // One frame that matches the pose 2 times better where the model's
         // ends differ 10 times a frame's distance.
         let told = c.update_with_contrast(0.0, CORRECT, Some(2.0), Some(10.0), &RobotState::default());
@@ -1346,10 +1388,80 @@ mod tests {
 
         let off = ControllerParams {
             team_flip_until_room_tells: false,
-            ..ControllerParams::default()
+            ..until.clone()
         };
         let mut c = BehaviourController::new(&off);
         assert!(blind(&mut c, 0.0, 3.0).is_empty());
+    }
+
+    #[test]
+    fn the_teams_word_flips_a_pose_the_room_told_from_its_mirror_and_the_rooms_lead_does_not_flip_it_back_until_a_fall(
+    ) {
+        let team = RobotState {
+            team_mirrored_support: 0.8,
+            ..RobotState::default()
+        };
+        let quiet = RobotState::default();
+        let on = ControllerParams {
+            team_flip_after_room_tells: true,
+            ..ControllerParams::default()
+        };
+        // Cycles 0.1 s apart from `from` to `to` with these confidences and
+        // frames (margin, contrast), the commands sent.
+        let cycles = |c: &mut BehaviourController,
+                      (from, to): (f64, f64),
+                      conf: Confidences,
+                      frame: (f64, f64),
+                      state: &RobotState| {
+            let mut out = Vec::new();
+            let mut t = from;
+            while t < to - 1e-9 {
+                out.extend(
+                    c.update_with_contrast(t, conf, Some(frame.0), Some(frame.1), state)
+                        .command,
+                );
+                t += 0.1;
+            }
+            out
+        };
+        // Frames that match the pose twice as well as its mirror where the
+        // model's ends differ 10 times a frame's distance: the room tells
+        // the pose apart and is sure of it.
+        let told = (2.0, 10.0);
+        let off = ControllerParams {
+            team_flip_after_room_tells: false,
+            ..ControllerParams::default()
+        };
+        for (params, flips) in [(off, false), (on.clone(), true)] {
+            let mut c = BehaviourController::new(&params);
+            assert!(cycles(&mut c, (0.0, 3.0), CORRECT, told, &quiet).is_empty());
+            assert!(c.pose_told_apart());
+            let out = cycles(&mut c, (3.0, 5.0), CORRECT, told, &team);
+            let want = if flips {
+                vec![Command::FlipPose]
+            } else {
+                Vec::new()
+            };
+            assert_eq!(out, want, "team_flip_after_room_tells {flips}");
+        }
+        // The pose the team's word set: frames that favour its mirror ten
+        // times do not flip it back, whatever the room's confidence says.
+        let mut c = BehaviourController::new(&on);
+        cycles(&mut c, (0.0, 3.0), CORRECT, told, &quiet);
+        assert_eq!(
+            cycles(&mut c, (3.0, 5.0), CORRECT, told, &team),
+            vec![Command::FlipPose]
+        );
+        c.pose_jumped();
+        assert!(cycles(&mut c, (5.0, 20.0), MIRRORED, (0.1, 10.0), &quiet).is_empty());
+        // After a fall the room's own rules are back.
+        let fallen = RobotState {
+            fallen: true,
+            ..RobotState::default()
+        };
+        cycles(&mut c, (20.0, 21.0), MIRRORED, (0.1, 10.0), &fallen);
+        let after = cycles(&mut c, (21.0, 40.0), MIRRORED, (0.1, 10.0), &quiet);
+        assert!(after.contains(&Command::FlipPose), "{after:?}");
     }
 
     #[test]

@@ -206,6 +206,14 @@ pub struct ChallengeOutcome {
     #[serde(default)]
     pub head_glance_s: f64,
     pub simulated_s: f64,
+    /// The robot time on the field of team 0's robots other than the one
+    /// under test, and of it the time with a mirrored pose, seconds: what
+    /// the wrong flips cost and the team's corrections saved (a robot left
+    /// mirrored makes no further wrong flip).
+    #[serde(default)]
+    pub others_robot_s: f64,
+    #[serde(default)]
+    pub others_mirrored_s: f64,
 }
 
 /// One row of the table: a condition (and likeness) and a method.
@@ -232,6 +240,10 @@ pub struct ChallengeRow {
     pub head_away_share: f64,
     /// Of it, the share in the active gaze's glances.
     pub glance_share: f64,
+    /// The share of the field time of the robots other than the one under
+    /// test that they spent mirrored.
+    #[serde(default)]
+    pub others_mirrored_share: f64,
     /// Trials the run meant this row to have (a merge of too few shards falls short).
     pub planned_trials: usize,
     /// Every trial, in index order: what a merge of shards combines.
@@ -257,6 +269,8 @@ impl ChallengeRow {
         let on_ball: f64 = outcomes.iter().map(|o| o.head_on_ball_s).sum();
         let away: f64 = outcomes.iter().map(|o| o.head_away_s).sum();
         let glances: f64 = outcomes.iter().map(|o| o.head_glance_s).sum();
+        let others_s: f64 = outcomes.iter().map(|o| o.others_robot_s).sum();
+        let others_mirrored_s: f64 = outcomes.iter().map(|o| o.others_mirrored_s).sum();
         Self {
             condition,
             likeness,
@@ -275,6 +289,11 @@ impl ChallengeRow {
             },
             head_away_share: if on_ball > 0.0 { away / on_ball } else { 0.0 },
             glance_share: if on_ball > 0.0 { glances / on_ball } else { 0.0 },
+            others_mirrored_share: if others_s > 0.0 {
+                others_mirrored_s / others_s
+            } else {
+                0.0
+            },
             planned_trials,
             outcomes,
         }
@@ -419,7 +438,7 @@ pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeErro
 /// The table for people: one line per row.
 pub fn table(rows: &[ChallengeRow]) -> String {
     let mut s = format!(
-        "{:<20} {:>8} {:<8} {:>4} {:>6} {:>8} {:>8} {:>6} {:>6} {:>9} {:>9} {:>9} {:>7}\n",
+        "{:<20} {:>8} {:<8} {:>4} {:>6} {:>8} {:>8} {:>6} {:>6} {:>9} {:>9} {:>9} {:>7} {:>15}\n",
         "condition",
         "likeness",
         "mode",
@@ -432,12 +451,13 @@ pub fn table(rows: &[ChallengeRow]) -> String {
         "robot-h",
         "wrong/r-h",
         "head away",
-        "glances"
+        "glances",
+        "others mirrored"
     );
     let secs = |v: Option<f64>| v.map_or_else(|| "never".to_string(), |x| format!("{x:.1}"));
     for r in rows {
         s.push_str(&format!(
-            "{:<20} {:>8} {:<8} {:>4} {:>6} {:>7.1}% {:>8} {:>6} {:>6} {:>9.2} {:>9.2} {:>8.1}% {:>6.1}%\n",
+            "{:<20} {:>8} {:<8} {:>4} {:>6} {:>7.1}% {:>8} {:>6} {:>6} {:>9.2} {:>9.2} {:>8.1}% {:>6.1}% {:>14.2}%\n",
             r.condition.name(),
             r.likeness.map_or_else(|| "-".to_string(), |l| format!("{l:.2}")),
             r.mode.name(),
@@ -450,7 +470,8 @@ pub fn table(rows: &[ChallengeRow]) -> String {
             r.robot_hours,
             r.wrong_per_robot_hour,
             100.0 * r.head_away_share,
-            100.0 * r.glance_share
+            100.0 * r.glance_share,
+            100.0 * r.others_mirrored_share
         ));
     }
     s
@@ -471,6 +492,8 @@ mod tests {
             head_away_s: 20.0,
             head_glance_s: 5.0,
             simulated_s: 60.0,
+            others_robot_s: 240.0,
+            others_mirrored_s: if index == 3 { 12.0 } else { 0.0 },
         }
     }
 
@@ -520,6 +543,8 @@ mod tests {
         assert_eq!(merge(&[b.clone(), a.clone()]), Ok(whole.clone()));
         assert_eq!(whole[0].wrong_signals, 1);
         assert!((whole[0].robot_hours - 1200.0 / 3600.0).abs() < 1e-12);
+        // 12 s mirrored in the others' 960 s.
+        assert!((whole[0].others_mirrored_share - 12.0 / 960.0).abs() < 1e-12);
         assert!(
             matches!(merge(std::slice::from_ref(&a)), Err(MergeError::Missing { missing, .. }) if missing == vec![1, 3])
         );

@@ -104,6 +104,8 @@ fn draw_camera(rng: &mut ChaCha8Rng, spread: CameraResponse) -> CameraResponse {
 struct Watch {
     wrong_signals: u32,
     robot_s: f64,
+    /// Of it, the time of the robots other than the one under test.
+    others_robot_s: f64,
     streak_since: Option<f64>,
 }
 
@@ -185,6 +187,7 @@ pub fn run_trial(
     let mut watch = Watch {
         wrong_signals: 0,
         robot_s: 0.0,
+        others_robot_s: 0.0,
         streak_since: None,
     };
     let dt = 1.0 / params.rate_hz;
@@ -214,12 +217,16 @@ pub fn run_trial(
                 watch.wrong_signals += 1;
             }
         }
-        watch.robot_s += dt
-            * world
+        let on_field = |others: bool| {
+            world
                 .robots()
                 .iter()
-                .filter(|r| r.team == 0 && r.on_field())
-                .count() as f64;
+                .enumerate()
+                .filter(|(i, r)| r.team == 0 && r.on_field() && (!others || *i != subject))
+                .count() as f64
+        };
+        watch.robot_s += dt * on_field(false);
+        watch.others_robot_s += dt * on_field(true);
         let t = world.time();
         watch.streak_since = match (correct(world), watch.streak_since) {
             (true, None) => Some(t),
@@ -332,6 +339,13 @@ pub fn run_trial(
         away += r.gaze.away_s;
         glances += r.gaze.glance_s;
     }
+    let others_mirrored_s: f64 = world
+        .robots()
+        .iter()
+        .enumerate()
+        .filter(|(i, r)| r.team == 0 && *i != subject)
+        .map(|(_, r)| r.stats.mirrored_s)
+        .sum();
     if let Some(l) = link {
         l.stop()?;
     }
@@ -345,6 +359,8 @@ pub fn run_trial(
         head_away_s: away,
         head_glance_s: glances,
         simulated_s: now,
+        others_robot_s: watch.others_robot_s,
+        others_mirrored_s,
     })
 }
 

@@ -35,6 +35,13 @@ fn with_heads_on_the_ball_the_room_awareness_corrects_a_lost_pose_that_the_self_
             "trial {index}: the self-localization alone: {alone:?}"
         );
         assert_eq!(alone.event, EventKind::LostPose);
+        // The four teammates' field time, without the robot under test's.
+        assert!(
+            alone.others_robot_s > 0.5 * alone.robot_s
+                && alone.others_robot_s < alone.robot_s
+                && (0.0..=alone.others_robot_s).contains(&alone.others_mirrored_s),
+            "trial {index}: {alone:?}"
+        );
         let solo = run_trial(
             Condition::HeadsOnBall,
             None,
