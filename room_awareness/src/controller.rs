@@ -3,8 +3,9 @@
 //! background may be learned.
 //!
 //! * *flip pose* when the mirrored pose has held a clear lead for `hold_s` (or the
-//!   team says the robot is mirrored and it is not sure itself), unless the team
-//!   confirms its pose; for `confirmed_hold_s` instead when the room has
+//!   team says the robot is mirrored: its ball is its teammates' turned by half
+//!   a circle, `team_flip_support`; however sure the room is,
+//!   `team_flip_after_room_tells`), unless the team confirms its pose; for `confirmed_hold_s` instead when the room has
 //!   confirmed the current pose since the last event that can mirror a robot (a
 //!   fall, a penalty, a reset or jump of the self-localization, a flip, a model
 //!   replaced): a self-localization that has been tracking a confirmed pose all
@@ -21,7 +22,8 @@
 //!   mirror image of a pose the room had confirmed, the robot not moved
 //!   (`flip_reset_to_mirror_of_confirmed`); once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
-//!   event, only the team's word flips it;
+//!   event, or the team's word set it and the robot has not fallen or been
+//!   penalised since, only the team's word flips it;
 //! * *purge reflection* when the current pose has held a clear lead and the
 //!   self-localization still keeps particles in the reflection;
 //! * *reset orientation* when the robot gets up after a fall.
