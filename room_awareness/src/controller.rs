@@ -5,10 +5,11 @@
 //! * *flip pose* when the mirrored pose has held a clear lead for `hold_s` (or the
 //!   team says the robot is mirrored: its ball is its teammates' turned by half
 //!   a circle, `team_flip_support`; however sure the room is,
-//!   `team_flip_after_room_tells`), unless the team confirms its pose; for `confirmed_hold_s` instead when the room has
-//!   confirmed the current pose since the last event that can mirror a robot (a
-//!   fall, a penalty, a reset or jump of the self-localization, a flip, a model
-//!   replaced): a self-localization that has been tracking a confirmed pose all
+//!   `team_flip_after_room_tells`), unless the team confirms its pose; for
+//!   `confirmed_hold_s` instead when the room has confirmed the current pose
+//!   since the last event that can mirror a robot (a fall, a penalty, a reset
+//!   or jump of the self-localization, a flip, a model replaced): a
+//!   self-localization that has been tracking a confirmed pose all
 //!   along does not turn by half a circle, so a short contrary view (a wall seen
 //!   from close by, unlike where it was learned) is not taken for a mirror; the
 //!   frames of the lead must contradict the pose where the model tells its ends
@@ -746,11 +747,12 @@ impl BehaviourController {
         let dt = self.last_now.map_or(0.0, |t| (now - t).clamp(0.0, 1.0));
         let first_cycle = self.last_now.is_none();
         self.last_now = Some(now);
-        // A self-localization set at the start has the robot where the rules
-        // put it: not an event that can mirror it.
+        // A fall or a penalty ends what the team's word set.
         if state.fallen || state.penalised {
             self.set_by_team = false;
         }
+        // A self-localization set at the start has the robot where the rules
+        // put it: not an event that can mirror it.
         if state.fallen || state.penalised || (state.localization_reset && !first_cycle) {
             self.event_happened();
         } else if state.localization_reset {
@@ -826,7 +828,7 @@ impl BehaviourController {
         // A pose the team's word set: the room's own lead does not flip it.
         let locked =
             (p.flip_confirmed_lock_s > 0.0 && self.confirmed && self.confirmed_s >= p.flip_confirmed_lock_s)
-                || (p.team_flip_after_room_tells && self.set_by_team);
+                || self.set_by_team;
         // The team's word needs no more than the usual hold; the room's own lead
         // against a pose it confirmed needs a longer one.
         let flip_hold_s = if self.confirmed && !team_says_mirrored {
