@@ -23,8 +23,9 @@
 //!   mirror image of a pose the room had confirmed, the robot not moved
 //!   (`flip_reset_to_mirror_of_confirmed`); once the room has
 //!   confirmed the pose for `flip_confirmed_lock_s` in all since such an
-//!   event, or the team's word set it and the robot has not fallen or been
-//!   penalised since, only the team's word flips it;
+//!   event, or the team's word set it and the robot has not fallen, been
+//!   penalised or had its self-localization reset since, only the team's word
+//!   flips it;
 //! * *purge reflection* when the current pose has held a clear lead and the
 //!   self-localization still keeps particles in the reflection;
 //! * *reset orientation* when the robot gets up after a fall.
@@ -229,7 +230,8 @@ pub struct ControllerParams {
     /// teammates see the ball turned by half a circle) flips the pose however
     /// confident the room is in it and whatever the room's frames told since
     /// the last event; a pose it set is then flipped by the team's word only
-    /// (not by the room's own lead) until the robot falls or is penalised. A
+    /// (not by the room's own lead) until the robot falls, is penalised or its
+    /// self-localization is reset. A
     /// substitute put down at a touchline, or a robot put down far from where
     /// it learned, sees the hall from where its model knows little, and its
     /// frames can favour the wrong pose clearly: the room then told the pose
@@ -559,7 +561,7 @@ pub struct BehaviourController {
     reset_to_mirror_at: Option<f64>,
     /// The team's word set the current pose (see
     /// [`ControllerParams::team_flip_after_room_tells`]) and the robot has not
-    /// fallen or been penalised since.
+    /// fallen, been penalised or had its self-localization reset since.
     set_by_team: bool,
 }
 
@@ -747,8 +749,9 @@ impl BehaviourController {
         let dt = self.last_now.map_or(0.0, |t| (now - t).clamp(0.0, 1.0));
         let first_cycle = self.last_now.is_none();
         self.last_now = Some(now);
-        // A fall or a penalty ends what the team's word set.
-        if state.fallen || state.penalised {
+        // A fall, a penalty or a reset of the self-localization (not the
+        // team's own flip, which is no reset) ends what the team's word set.
+        if state.fallen || state.penalised || state.localization_reset {
             self.set_by_team = false;
         }
         // A self-localization set at the start has the robot where the rules
@@ -1399,7 +1402,7 @@ mod tests {
     }
 
     #[test]
-    fn the_teams_word_flips_a_pose_the_room_told_from_its_mirror_and_the_rooms_lead_does_not_flip_it_back_until_a_fall(
+    fn the_teams_word_flips_a_pose_the_room_told_from_its_mirror_and_the_rooms_lead_does_not_flip_it_back_until_a_fall_or_a_reset(
     ) {
         let team = RobotState {
             team_mirrored_support: 0.8,
@@ -1465,6 +1468,21 @@ mod tests {
         };
         cycles(&mut c, (20.0, 21.0), MIRRORED, (0.1, 10.0), &fallen);
         let after = cycles(&mut c, (21.0, 40.0), MIRRORED, (0.1, 10.0), &quiet);
+        assert!(after.contains(&Command::FlipPose), "{after:?}");
+        // So after a reset of the self-localization.
+        let mut c = BehaviourController::new(&on);
+        cycles(&mut c, (0.0, 3.0), CORRECT, told, &quiet);
+        assert_eq!(
+            cycles(&mut c, (3.0, 5.0), CORRECT, told, &team),
+            vec![Command::FlipPose]
+        );
+        let reset = RobotState {
+            localization_reset: true,
+            ..RobotState::default()
+        };
+        c.pose_jumped();
+        cycles(&mut c, (5.0, 5.1), MIRRORED, (0.1, 10.0), &reset);
+        let after = cycles(&mut c, (5.1, 25.0), MIRRORED, (0.1, 10.0), &quiet);
         assert!(after.contains(&Command::FlipPose), "{after:?}");
     }
 
