@@ -26,6 +26,13 @@ pub struct CrossCheckParams {
     /// A robot's ball counts for the team ball only while its confidence in its
     /// pose is at least this.
     pub min_confidence: f32,
+    /// A verdict says a robot is mirrored only on the balls of teammates whose
+    /// own pose is not in doubt ([`RobotStatus::pose_in_doubt`]): a substitute
+    /// put down mirrored, or a robot that just flipped on its own, may be the
+    /// mirror image however sure its room is, and two of them would outvote
+    /// the rest. Their balls still confirm a robot that sees the ball where
+    /// they do, and the team ball shared for play takes every reliable robot.
+    pub witnesses_confirmed: bool,
 }
 
 impl Default for CrossCheckParams {
@@ -36,6 +43,7 @@ impl Default for CrossCheckParams {
             min_supporters: 2,
             max_ball_age_ms: 2000,
             min_confidence: 0.6,
+            witnesses_confirmed: true,
         }
     }
 }
@@ -110,6 +118,11 @@ impl CrossCheck {
         })
     }
 
+    /// The robot's pose is not in doubt (see [`CrossCheckParams::witnesses_confirmed`]).
+    fn confirmed(&self, player: u8) -> bool {
+        self.statuses.get(&player).is_some_and(|s| !s.pose_in_doubt)
+    }
+
     fn fresh(&self, now_ms: u64) -> impl Iterator<Item = (u8, [f32; 2])> + '_ {
         self.balls.iter().filter_map(move |(&p, s)| {
             let age = now_ms.saturating_sub(s.at_ms) + u64::from(s.ball.age_ms);
@@ -120,9 +133,16 @@ impl CrossCheck {
     /// The team ball from the reliable robots other than `except`: the mean of the
     /// largest group of balls within `agreement_m` of one another's median.
     pub fn team_ball(&self, now_ms: u64, except: Option<u8>) -> Option<TeamBall> {
+        self.team_ball_of(now_ms, except, false)
+    }
+
+    /// [`Self::team_ball`], with `confirmed_only` from the robots whose pose
+    /// is not in doubt.
+    fn team_ball_of(&self, now_ms: u64, except: Option<u8>, confirmed_only: bool) -> Option<TeamBall> {
         let balls: Vec<[f32; 2]> = self
             .fresh(now_ms)
             .filter(|(p, _)| Some(*p) != except && self.reliable(*p))
+            .filter(|(p, _)| !confirmed_only || self.confirmed(*p))
             .map(|(_, b)| b)
             .collect();
         if balls.len() < self.params.min_supporters {
@@ -166,10 +186,13 @@ impl CrossCheck {
     }
 
     /// The verdict on one robot: its ball against its teammates' ball.
+    /// A ball that agrees with the reliable teammates' confirms the robot's
+    /// pose; one that is their ball mirrored says "mirrored" only if the
+    /// teammates whose poses are not in doubt say so too
+    /// ([`CrossCheckParams::witnesses_confirmed`]).
     pub fn verdict(&self, player: u8, now_ms: u64, model_mirrored: bool) -> Verdict {
         let own = self.fresh_ball(player, now_ms);
-        let team = self.team_ball(now_ms, Some(player));
-        let ball = match (own, team) {
+        let check = |team: Option<TeamBall>| match (own, team) {
             (Some(own), Some(team)) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {
                 let mirrored = [-team.field[0], -team.field[1]];
                 if dist(own, team.field) <= self.params.agreement_m {
@@ -181,6 +204,12 @@ impl CrossCheck {
                 }
             }
             _ => BallCheck::Unknown,
+        };
+        let ball = match check(self.team_ball_of(now_ms, Some(player), false)) {
+            BallCheck::Mirrored if self.params.witnesses_confirmed => {
+                check(self.team_ball_of(now_ms, Some(player), true))
+            }
+            b => b,
         };
         let mirrored_support = match (ball, model_mirrored) {
             (BallCheck::Mirrored, true) => 0.95,
@@ -270,5 +299,74 @@ mod tests {
             },
         );
         assert_eq!(c.team_ball(1000, None), None);
+    }
+
+    #[test]
+    fn two_teammates_in_doubt_do_not_call_a_third_mirrored_but_still_confirm_it_and_share_their_ball() {
+        // A substitute put down mirrored and a robot that just flipped wrongly,
+        // both sure of their rooms, see the ball where robot 1 sees it turned.
+        let mut c = team(&[(1, [2.5, 1.0]), (2, [-2.6, -1.1]), (3, [-2.4, -0.9])]);
+        assert_eq!(
+            c.verdict(1, 1500, false).ball,
+            BallCheck::Mirrored,
+            "while their poses are not in doubt they outvote it"
+        );
+        for p in [2, 3] {
+            c.status(
+                p,
+                RobotStatus {
+                    pose_in_doubt: true,
+                    ..sure()
+                },
+            );
+        }
+        let v = c.verdict(1, 1500, false);
+        assert_eq!(v.ball, BallCheck::Unknown);
+        assert_eq!(v.mirrored_support, 0.0);
+        assert_eq!(
+            c.team_ball(1000, None).map(|b| b.supporters),
+            Some(2),
+            "the ball shared for play still takes them"
+        );
+        // Their ball still confirms a robot that sees it where they do.
+        c.ball(1, ball(-2.5, -1.0), 1000, 1000);
+        assert_eq!(c.verdict(1, 1500, false).ball, BallCheck::Agrees);
+        let mut params = CrossCheckParams {
+            witnesses_confirmed: false,
+            ..CrossCheckParams::default()
+        };
+        let mut off = CrossCheck::new(&params);
+        for (p, x) in [(1u8, 2.5f32), (2, -2.6), (3, -2.4)] {
+            off.status(
+                p,
+                RobotStatus {
+                    pose_in_doubt: p != 1,
+                    ..sure()
+                },
+            );
+            off.ball(p, ball(x, x / 2.5), 1000, 1000);
+        }
+        assert_eq!(
+            off.verdict(1, 1500, false).ball,
+            BallCheck::Mirrored,
+            "the option off"
+        );
+        params.witnesses_confirmed = true;
+        let mut one_sure = CrossCheck::new(&params);
+        for (p, x, doubt) in [(1u8, -2.5f32, true), (2, 2.6, false), (3, 2.4, false)] {
+            one_sure.status(
+                p,
+                RobotStatus {
+                    pose_in_doubt: doubt,
+                    ..sure()
+                },
+            );
+            one_sure.ball(p, ball(x, x / 2.5), 1000, 1000);
+        }
+        assert_eq!(
+            one_sure.verdict(1, 1500, false).ball,
+            BallCheck::Mirrored,
+            "a robot in doubt is still judged by teammates sure of their poses"
+        );
     }
 }

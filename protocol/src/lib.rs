@@ -65,6 +65,10 @@ pub struct RobotStatus {
     pub penalised: bool,
     /// Version of the robot's background model (number of learning steps).
     pub model_version: u32,
+    /// The pose is in doubt: since a fall, a penalty, a reset or a flip, until
+    /// the robot's room confirms it. Such a robot's ball does not judge its
+    /// teammates (see [`crosscheck::CrossCheckParams::witnesses_confirmed`]).
+    pub pose_in_doubt: bool,
 }
 
 /// A ball seen by a robot.
@@ -330,7 +334,7 @@ pub struct CompactStatus {
     pub spread_cm: u16,
     pub confidence_current: u8,
     pub confidence_mirrored: u8,
-    /// Bit 0 fallen, bit 1 penalised, bit 2 ball seen.
+    /// Bit 0 fallen, bit 1 penalised, bit 2 ball seen, bit 3 pose in doubt.
     pub flags: u8,
     pub ball_x_cm: i16,
     pub ball_y_cm: i16,
@@ -608,7 +612,9 @@ impl CompactStatus {
     pub fn new(status: &RobotStatus, ball: Option<&BallObservation>) -> Self {
         let cm = |v: f32| (v * 100.0).round().clamp(-32768.0, 32767.0) as i16;
         let unit = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-        let mut flags = u8::from(status.fallen) | (u8::from(status.penalised) << 1);
+        let mut flags = u8::from(status.fallen)
+            | (u8::from(status.penalised) << 1)
+            | (u8::from(status.pose_in_doubt) << 3);
         let (bx, by, age) = match ball {
             Some(b) => {
                 flags |= 4;
@@ -685,6 +691,7 @@ mod tests {
             fallen: false,
             penalised: false,
             model_version: 1234,
+            pose_in_doubt: true,
         }
     }
 
@@ -809,6 +816,8 @@ mod tests {
         assert!(n <= SPL_MESSAGE_LIMIT, "{n} bytes");
         // And well within: the header (largest numbers) and body as measured.
         assert!(n <= 64, "{n} bytes");
+        // The flags: no ball, the pose in doubt.
+        assert_eq!(CompactStatus::new(&status(), None).flags, 8);
     }
 
     #[test]

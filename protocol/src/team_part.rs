@@ -9,7 +9,7 @@
 //! |---|---|
 //! | 0 | format, [`PART_FORMAT`] |
 //! | 1 | player, 1 to 20 |
-//! | 2 | flags: 1 fallen, 2 penalised, 4 a flip just made, 8 a ball |
+//! | 2 | flags: 1 fallen, 2 penalised, 4 a flip just made, 8 a ball, 16 the pose in doubt |
 //! | 3–8 | pose: x, y in cm (i16), θ in 1/10000 rad (i16), team frame |
 //! | 9, 10 | confidence in the current and in the mirrored pose, 0 to 255 |
 //! | 11–14 | the ball on the field, x, y in cm (i16); 0 without one |
@@ -41,6 +41,7 @@ const FALLEN: u8 = 1;
 const PENALISED: u8 = 2;
 const FLIPPED: u8 = 4;
 const BALL: u8 = 8;
+const IN_DOUBT: u8 = 16;
 
 /// What a robot tells its teammates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,6 +51,9 @@ pub struct RoomPart {
     pub penalised: bool,
     /// The robot flipped its pose since its last part.
     pub flipped: bool,
+    /// The pose is in doubt (since a fall, a penalty, a reset or a flip, until
+    /// the robot's room confirms it): its ball judges no teammate.
+    pub in_doubt: bool,
     /// The self-localization's pose (cm and 1/10000 rad on the wire).
     pub pose: Pose,
     /// Room-awareness confidences, 0 to 1 (1/255 on the wire).
@@ -140,6 +144,7 @@ impl PartSealer {
             (part.penalised, PENALISED),
             (part.flipped, FLIPPED),
             (part.ball.is_some(), BALL),
+            (part.in_doubt, IN_DOUBT),
         ] {
             if on {
                 flags |= bit;
@@ -272,6 +277,7 @@ impl PartOpener {
             fallen: flags & FALLEN != 0,
             penalised: flags & PENALISED != 0,
             flipped: flags & FLIPPED != 0,
+            in_doubt: flags & IN_DOUBT != 0,
             pose: Pose {
                 x: i16_at(3) / 100.0,
                 y: i16_at(5) / 100.0,
@@ -311,6 +317,7 @@ mod tests {
             fallen: false,
             penalised: false,
             flipped: true,
+            in_doubt: true,
             pose: Pose {
                 x: -2.345,
                 y: 1.5,
@@ -338,7 +345,10 @@ mod tests {
         let (field, age) = got.ball.unwrap();
         assert_eq!(field, [2.5, -1.25]);
         assert_eq!(age, 700);
-        assert_eq!((got.player, got.flipped, got.fallen), (3, true, false));
+        assert_eq!(
+            (got.player, got.flipped, got.fallen, got.in_doubt),
+            (3, true, false, true)
+        );
         assert_eq!(got.venue_model, 0xdead_beef);
         let none = PartSealer::new(5, KEY).seal(&RoomPart {
             ball: None,

@@ -473,6 +473,7 @@ impl Agent {
             confidence_mirrored: result.confidence_mirrored,
             fallen: input.fallen,
             penalised: input.penalised || self.gc_penalised,
+            pose_in_doubt: self.ra.in_doubt(),
             ..RobotStatus::default()
         };
         let ball = input.ball;
@@ -481,6 +482,7 @@ impl Agent {
             fallen: status.fallen,
             penalised: status.penalised,
             flipped: false,
+            in_doubt: status.pose_in_doubt,
             pose: input.pose,
             confidence_current: result.confidence_current,
             confidence_mirrored: result.confidence_mirrored,
@@ -853,6 +855,7 @@ impl Agent {
             team_mirrored_support = input.state.team_mirrored_support,
             team_confirms_pose = input.state.team_confirms_pose,
             heading_spread = msg.heading_spread,
+            in_doubt = self.ra.in_doubt(),
             "frame"
         );
         if let Some(command) = out.command {
@@ -1000,6 +1003,7 @@ impl Agent {
             confidence_mirrored: self.last_output.confidences.mirrored.clamp(0.0, 1.0) as f32,
             fallen: msg.fallen,
             penalised: msg.penalised,
+            pose_in_doubt: self.ra.in_doubt(),
             model_version: self
                 .ra
                 .model()
@@ -1107,6 +1111,24 @@ mod tests {
             .iter()
             .any(|(_, e)| matches!(e, Effect::GameControllerReturn { .. })));
         assert_eq!(agent.counters().frames, 60);
+    }
+
+    #[test]
+    fn the_status_tells_the_team_a_pose_is_in_doubt_from_a_fall_on() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        let _ = agent.handle(Event::Start);
+        let _ = play(&mut agent, 1, 1.0);
+        assert!(!agent.status().expect("a status after frames").pose_in_doubt);
+        let mut fallen = frame(31);
+        fallen.fallen = true;
+        let _ = agent.handle(Event::Frame {
+            msg: fallen,
+            time_ms: 1033,
+            wall_ms: 1033,
+        });
+        let _ = play(&mut agent, 32, 1.0);
+        let status = agent.status().expect("a status after frames");
+        assert!(status.pose_in_doubt && !status.fallen, "{status:?}");
     }
 
     #[test]
@@ -1308,6 +1330,7 @@ mod tests {
                         fallen: false,
                         penalised: false,
                         flipped: false,
+                        in_doubt: false,
                         pose: Pose {
                             x: 1.0,
                             y: f32::from(p) - 3.0,
@@ -1333,6 +1356,7 @@ mod tests {
             fallen: false,
             penalised: false,
             flipped: false,
+            in_doubt: false,
             pose: Pose::default(),
             confidence_current: 1.0,
             confidence_mirrored: 0.0,

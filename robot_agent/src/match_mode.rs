@@ -245,6 +245,7 @@ impl MatchMode {
             confidence_mirrored: part.confidence_mirrored,
             fallen: part.fallen,
             penalised: part.penalised,
+            pose_in_doubt: part.in_doubt,
             ..RobotStatus::default()
         };
         self.crosscheck.status(part.player, status);
@@ -359,6 +360,7 @@ mod tests {
             fallen: false,
             penalised: false,
             flipped: false,
+            in_doubt: false,
             pose: Pose {
                 x: 1.0,
                 y: 0.0,

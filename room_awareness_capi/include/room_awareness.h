@@ -98,6 +98,11 @@ typedef struct RaTeamPart {
    */
   bool flipped;
   /**
+   * The sender's pose is in doubt (since a fall, a penalty, a reset or a
+   * flip, until its room confirms it): its ball judges no teammate.
+   */
+  bool in_doubt;
+  /**
    * Its self-localization's pose, metres and radians (cm and 1/10000 rad on
    * the wire).
    */

@@ -69,6 +69,9 @@ pub struct RaTeamPart {
     pub penalised: bool,
     /// The sender flipped its pose since its last part.
     pub flipped: bool,
+    /// The sender's pose is in doubt (since a fall, a penalty, a reset or a
+    /// flip, until its room confirms it): its ball judges no teammate.
+    pub in_doubt: bool,
     /// Its self-localization's pose, metres and radians (cm and 1/10000 rad on
     /// the wire).
     pub pose_x_m: f32,
@@ -95,6 +98,7 @@ impl From<RaTeamPart> for protocol::team_part::RoomPart {
             fallen: p.fallen,
             penalised: p.penalised,
             flipped: p.flipped,
+            in_doubt: p.in_doubt,
             pose: protocol::Pose {
                 x: p.pose_x_m,
                 y: p.pose_y_m,
@@ -117,6 +121,7 @@ impl From<protocol::team_part::RoomPart> for RaTeamPart {
             fallen: p.fallen,
             penalised: p.penalised,
             flipped: p.flipped,
+            in_doubt: p.in_doubt,
             pose_x_m: p.pose.x,
             pose_y_m: p.pose.y,
             pose_theta_rad: p.pose.theta,

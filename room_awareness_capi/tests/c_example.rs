@@ -110,8 +110,9 @@ fn run_and_check(program: &Path, dir: &Path, frame: Option<&Path>) {
     // A team-message part through the C ABI: sealed, opened by a teammate, a
     // changed byte refused as forged.
     assert!(
-        stdout
-            .contains("team part: 32 bytes, player 2 at (-2.50, 1.25), ball (1.50, -0.50), confidence 0.90"),
+        stdout.contains(
+            "team part: 32 bytes, player 2 at (-2.50, 1.25), ball (1.50, -0.50), confidence 0.90, in doubt 1"
+        ),
         "{stdout}"
     );
     assert!(stdout.contains("changed part: status 6"), "{stdout}");

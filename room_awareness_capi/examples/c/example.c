@@ -166,6 +166,7 @@ int main(int argc, char **argv) {
     mine.pose_theta_rad = 3.0f;
     mine.confidence_current = 0.9f;
     mine.confidence_mirrored = 0.05f;
+    mine.in_doubt = true;
     mine.has_ball = true;
     mine.ball_x_m = 1.5f;
     mine.ball_y_m = -0.5f;
@@ -180,9 +181,9 @@ int main(int argc, char **argv) {
         failed(ra_team_part_open(opener, wire, sizeof wire, 123500, &got), "ra_team_part_open")) {
         return 1;
     }
-    printf("team part: %d bytes, player %d at (%.2f, %.2f), ball (%.2f, %.2f), confidence %.2f\n",
+    printf("team part: %d bytes, player %d at (%.2f, %.2f), ball (%.2f, %.2f), confidence %.2f, in doubt %d\n",
            (int)sizeof wire, (int)got.player, got.pose_x_m, got.pose_y_m, got.ball_x_m, got.ball_y_m,
-           got.confidence_current);
+           got.confidence_current, (int)got.in_doubt);
     wire[3] ^= 1;
     status = ra_team_part_open(opener, wire, sizeof wire, 123600, &got);
     printf("changed part: status %d, message: %s\n", (int)status, ra_last_error());

@@ -993,6 +993,7 @@ async fn in_a_match_the_agent_talks_only_to_its_robots_software_in_authenticated
         fallen: false,
         penalised: false,
         flipped: false,
+        in_doubt: false,
         pose: protocol::Pose::default(),
         confidence_current: 0.9,
         confidence_mirrored: 0.1,
