@@ -30,7 +30,7 @@ use thiserror::Error;
 /// The first bytes of every message.
 pub const MAGIC: [u8; 2] = *b"RA";
 /// The format this build writes and reads.
-pub const FORMAT_VERSION: u8 = 4;
+pub const FORMAT_VERSION: u8 = 5;
 /// Largest encoded message accepted (a 640x480 camera frame and some).
 pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
 /// Largest player number (SPL: five players and substitutes).
