@@ -1271,8 +1271,10 @@ mod tests {
         data.to_bytes().to_vec()
     }
 
-    #[test]
-    fn in_match_mode_a_robot_whose_ball_is_its_teammates_ball_mirrored_flips_without_a_server() {
+    /// A match-mode agent whose ball is where teammates 3 and 4 (their parts
+    /// every half second, in doubt or not) see it turned: the agent, its flips
+    /// (at most one: it stops at the first) and the parts it sent.
+    fn match_game_with_teammates(teammates_in_doubt: bool) -> (Agent, usize, usize) {
         use crate::match_mode::MatchParams;
         use protocol::team_part::{PartSealer, RoomPart};
         let key = [3u8; 32];
@@ -1330,7 +1332,7 @@ mod tests {
                         fallen: false,
                         penalised: false,
                         flipped: false,
-                        in_doubt: false,
+                        in_doubt: teammates_in_doubt,
                         pose: Pose {
                             x: 1.0,
                             y: f32::from(p) - 3.0,
@@ -1346,6 +1348,20 @@ mod tests {
                 }
             }
         }
+        (agent, flips, parts_out)
+    }
+
+    #[test]
+    fn in_match_mode_teammates_whose_pose_is_in_doubt_do_not_flip_a_robot() {
+        let (agent, flips, _) = match_game_with_teammates(true);
+        assert_eq!(flips, 0, "{:?}", agent.counters());
+        assert!(agent.counters().match_mode.parts.opened >= 2);
+    }
+
+    #[test]
+    fn in_match_mode_a_robot_whose_ball_is_its_teammates_ball_mirrored_flips_without_a_server() {
+        use protocol::team_part::{PartSealer, RoomPart};
+        let (mut agent, flips, parts_out) = match_game_with_teammates(false);
         assert_eq!(flips, 1, "{:?}", agent.counters());
         let c = agent.counters().match_mode;
         assert!(c.parts.opened >= 2 && c.verdicts > 0, "{c:?}");
