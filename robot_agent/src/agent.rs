@@ -145,6 +145,9 @@ pub struct Agent {
     team_support: f64,
     /// The last verdict found this robot's ball where its teammates see it.
     team_confirms: bool,
+    /// Frame time, s, of the latest ball of this robot the team found where
+    /// its teammates see it (a verdict "agrees").
+    team_agreed_ball_s: f64,
     /// Frame time (ms) of the last jump of the pose: balls sent before it were
     /// seen from another pose.
     jumped_at_ms: u64,
@@ -335,6 +338,7 @@ impl Agent {
             last_result: None,
             team_support: 0.0,
             team_confirms: false,
+            team_agreed_ball_s: f64::NEG_INFINITY,
             jumped_at_ms: 0,
             last_time_s: 0.0,
             verdict_at_s: f64::NEG_INFINITY,
@@ -473,7 +477,7 @@ impl Agent {
             confidence_mirrored: result.confidence_mirrored,
             fallen: input.fallen,
             penalised: input.penalised || self.gc_penalised,
-            pose_in_doubt: self.ra.in_doubt(),
+            pose_in_doubt: self.pose_in_doubt(),
             ..RobotStatus::default()
         };
         let ball = input.ball;
@@ -747,6 +751,9 @@ impl Agent {
         if v.ball_time_ms >= self.jumped_at_ms {
             self.team_support = f64::from(v.mirrored_support);
             self.team_confirms = v.ball == BallCheck::Agrees;
+            if self.team_confirms {
+                self.team_agreed_ball_s = self.team_agreed_ball_s.max(v.ball_time_ms as f64 / 1000.0);
+            }
             self.verdict_at_s = self.last_time_s;
         }
     }
@@ -993,6 +1000,13 @@ impl Agent {
         due(&mut self.next_return_s, self.last_time_s, interval).then_some((host, packet))
     }
 
+    /// Whether this robot's pose is in doubt for its teammates: its room has
+    /// not confirmed it since the last fall, penalty, reset or flip, nor has
+    /// the team found a ball it saw since then where its teammates see it.
+    fn pose_in_doubt(&self) -> bool {
+        self.ra.in_doubt() && self.team_agreed_ball_s <= self.ra.doubt_since()
+    }
+
     /// The status from the latest frame.
     pub fn status(&self) -> Option<RobotStatus> {
         let msg = self.last_input.as_ref()?;
@@ -1003,7 +1017,7 @@ impl Agent {
             confidence_mirrored: self.last_output.confidences.mirrored.clamp(0.0, 1.0) as f32,
             fallen: msg.fallen,
             penalised: msg.penalised,
-            pose_in_doubt: self.ra.in_doubt(),
+            pose_in_doubt: self.pose_in_doubt(),
             model_version: self
                 .ra
                 .model()
@@ -1114,7 +1128,8 @@ mod tests {
     }
 
     #[test]
-    fn the_status_tells_the_team_a_pose_is_in_doubt_from_a_fall_on() {
+    fn the_status_tells_the_team_a_pose_is_in_doubt_from_a_fall_until_the_team_finds_a_ball_it_saw_since_where_its_teammates_do(
+    ) {
         let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
         let _ = agent.handle(Event::Start);
         let _ = play(&mut agent, 1, 1.0);
@@ -1129,6 +1144,19 @@ mod tests {
         let _ = play(&mut agent, 32, 1.0);
         let status = agent.status().expect("a status after frames");
         assert!(status.pose_in_doubt && !status.fallen, "{status:?}");
+        // The team found a ball it saw before the fall where its teammates
+        // see it: still in doubt. One it saw since: no longer.
+        let agrees = |ball_time_ms| Verdict {
+            player: PLAYER,
+            ball: BallCheck::Agrees,
+            model_mirrored: false,
+            mirrored_support: 0.0,
+            ball_time_ms,
+        };
+        agent.judged(&agrees(900));
+        assert!(agent.status().is_some_and(|s| s.pose_in_doubt));
+        agent.judged(&agrees(1500));
+        assert!(agent.status().is_some_and(|s| !s.pose_in_doubt));
     }
 
     #[test]

@@ -221,6 +221,13 @@ impl RoomAwareness {
         self.in_doubt
     }
 
+    /// The frame time of the latest event that put the pose in doubt (a fall,
+    /// a penalty, a reset or jump of the self-localization, a flip); minus
+    /// infinity before any.
+    pub fn doubt_since(&self) -> f64 {
+        self.doubt_since
+    }
+
     /// An event that can mirror a robot at `now`: the pose is in doubt.
     fn doubt(&mut self, now: f64) {
         self.in_doubt = true;
