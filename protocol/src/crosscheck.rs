@@ -331,38 +331,31 @@ mod tests {
         // Their ball still confirms a robot that sees it where they do.
         c.ball(1, ball(-2.5, -1.0), 1000, 1000);
         assert_eq!(c.verdict(1, 1500, false).ball, BallCheck::Agrees);
-        let mut params = CrossCheckParams {
-            witnesses_confirmed: false,
-            ..CrossCheckParams::default()
+        // Robots (player, ball x, pose in doubt); the ball at (x, x / 2.5).
+        let robots = |witnesses_confirmed, robots: &[(u8, f32, bool)]| {
+            let mut c = CrossCheck::new(&CrossCheckParams {
+                witnesses_confirmed,
+                ..CrossCheckParams::default()
+            });
+            for &(p, x, doubt) in robots {
+                c.status(
+                    p,
+                    RobotStatus {
+                        pose_in_doubt: doubt,
+                        ..sure()
+                    },
+                );
+                c.ball(p, ball(x, x / 2.5), 1000, 1000);
+            }
+            c
         };
-        let mut off = CrossCheck::new(&params);
-        for (p, x) in [(1u8, 2.5f32), (2, -2.6), (3, -2.4)] {
-            off.status(
-                p,
-                RobotStatus {
-                    pose_in_doubt: p != 1,
-                    ..sure()
-                },
-            );
-            off.ball(p, ball(x, x / 2.5), 1000, 1000);
-        }
+        let off = robots(false, &[(1, 2.5, false), (2, -2.6, true), (3, -2.4, true)]);
         assert_eq!(
             off.verdict(1, 1500, false).ball,
             BallCheck::Mirrored,
             "the option off"
         );
-        params.witnesses_confirmed = true;
-        let mut one_sure = CrossCheck::new(&params);
-        for (p, x, doubt) in [(1u8, -2.5f32, true), (2, 2.6, false), (3, 2.4, false)] {
-            one_sure.status(
-                p,
-                RobotStatus {
-                    pose_in_doubt: doubt,
-                    ..sure()
-                },
-            );
-            one_sure.ball(p, ball(x, x / 2.5), 1000, 1000);
-        }
+        let one_sure = robots(true, &[(1, -2.5, true), (2, 2.6, false), (3, 2.4, false)]);
         assert_eq!(
             one_sure.verdict(1, 1500, false).ball,
             BallCheck::Mirrored,
