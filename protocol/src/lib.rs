@@ -66,8 +66,9 @@ pub struct RobotStatus {
     /// Version of the robot's background model (number of learning steps).
     pub model_version: u32,
     /// The pose is in doubt: since a fall, a penalty, a reset or a flip, until
-    /// the robot's room confirms it. Such a robot's ball does not judge its
-    /// teammates (see [`crosscheck::CrossCheckParams::witnesses_confirmed`]).
+    /// the robot's room confirms it or the team finds a ball it saw since then
+    /// where its teammates see it. Such a robot's ball does not call its
+    /// teammates mirrored (see [`crosscheck::CrossCheckParams::witnesses_confirmed`]).
     pub pose_in_doubt: bool,
 }
 

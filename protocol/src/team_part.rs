@@ -52,7 +52,8 @@ pub struct RoomPart {
     /// The robot flipped its pose since its last part.
     pub flipped: bool,
     /// The pose is in doubt (since a fall, a penalty, a reset or a flip, until
-    /// the robot's room confirms it): its ball judges no teammate.
+    /// the robot's room confirms it or the team finds a ball it saw since then
+    /// where its teammates see it): its ball calls no teammate mirrored.
     pub in_doubt: bool,
     /// The self-localization's pose (cm and 1/10000 rad on the wire).
     pub pose: Pose,

@@ -99,7 +99,8 @@ typedef struct RaTeamPart {
   bool flipped;
   /**
    * The sender's pose is in doubt (since a fall, a penalty, a reset or a
-   * flip, until its room confirms it): its ball judges no teammate.
+   * flip, until its room confirms it or the team finds a ball it saw since
+   * then where its teammates see it): its ball calls no teammate mirrored.
    */
   bool in_doubt;
   /**

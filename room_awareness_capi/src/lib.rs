@@ -70,7 +70,8 @@ pub struct RaTeamPart {
     /// The sender flipped its pose since its last part.
     pub flipped: bool,
     /// The sender's pose is in doubt (since a fall, a penalty, a reset or a
-    /// flip, until its room confirms it): its ball judges no teammate.
+    /// flip, until its room confirms it or the team finds a ball it saw since
+    /// then where its teammates see it): its ball calls no teammate mirrored.
     pub in_doubt: bool,
     /// Its self-localization's pose, metres and radians (cm and 1/10000 rad on
     /// the wire).
