@@ -444,6 +444,30 @@ enum Cmd {
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
+    /// Compares two runs of the same challenge trials (the JSON of `sim_team
+    /// challenge --json` or of `merge-results`, from two builds or two
+    /// configurations, the same --seed and --trials), trial against trial.
+    /// Every trial is seeded by its index, so both runs meet the same halls,
+    /// games and events until their robots first decide differently. Per row:
+    /// correct before → after, the trials corrected only by the second run
+    /// (gained) or only by the first (lost), corrected sooner or later, with
+    /// fewer or more wrong signals, and the exact two-sided sign test of each
+    /// pair (the chance of a split at least that uneven if the change moved
+    /// trials either way alike). Under each row every changed trial, with the
+    /// `--shard` that runs it alone to trace it. Rows only one run has are
+    /// named. Trials that differ in their event (another --seed) or are
+    /// missing from one run (a shard) are refused.
+    ///
+    /// Example: sim_team compare-results before.json after.json
+    CompareResults {
+        /// The first run's JSON (the baseline).
+        before: PathBuf,
+        /// The second run's JSON (the change).
+        after: PathBuf,
+        /// Print the comparison as JSON on stdout (the table goes to stderr).
+        #[arg(long)]
+        json: bool,
+    },
     /// Draws the pictures of docs/how-it-works.md, like the paper's figures, from simulated
     /// trials of its protocol: confidence histories with the commands marked
     /// (head-only with this project's defaults and as published, walking), the
@@ -1079,20 +1103,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::MergeResults { files } => {
             let mut parts = Vec::with_capacity(files.len());
             for path in &files {
-                let text =
-                    std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                let rows: Vec<sim_team::challenge::ChallengeRow> =
-                    serde_json::from_str(&text).map_err(|e| {
-                        anyhow::anyhow!(
-                            "{}: not the JSON of `sim_team challenge --json`: {e}",
-                            path.display()
-                        )
-                    })?;
-                parts.push(rows);
+                parts.push(read_challenge_rows(path)?);
             }
             let rows = sim_team::challenge::merge(&parts)?;
             eprint!("{}", sim_team::challenge::table(&rows));
             println!("{}", serde_json::to_string_pretty(&rows)?);
+            Ok(())
+        }
+        Cmd::CompareResults { before, after, json } => {
+            let c = sim_team::challenge::compare::compare(
+                &read_challenge_rows(&before)?,
+                &read_challenge_rows(&after)?,
+            )
+            .map_err(|e| anyhow::anyhow!("{} against {}: {e}", before.display(), after.display()))?;
+            let text = sim_team::challenge::compare::comparison_table(&c);
+            if json {
+                eprint!("{text}");
+                println!("{}", serde_json::to_string_pretty(&c)?);
+            } else {
+                print!("{text}");
+            }
             Ok(())
         }
         Cmd::Figures { out, world } => {
@@ -1137,4 +1167,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// The rows in a JSON file of `sim_team challenge --json` (or of
+/// `merge-results`); an error names the file.
+fn read_challenge_rows(path: &std::path::Path) -> anyhow::Result<Vec<sim_team::challenge::ChallengeRow>> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: not the JSON of `sim_team challenge --json`: {e}",
+            path.display()
+        )
+    })
 }

@@ -31,7 +31,10 @@
 //! A run is split by trial index: [`Shard`] `I/N` runs the trials whose index
 //! modulo N is I − 1, every trial seeded by its index alone, so the shards'
 //! outcomes together are the single run's, and [`merge`] makes the same rows.
+//! Two runs of the same trials (two builds, two configurations) are compared
+//! trial against trial by [`compare::compare`].
 
+pub mod compare;
 mod trial;
 
 use std::collections::BTreeMap;
@@ -101,6 +104,18 @@ pub enum EventKind {
     /// It is put down mirrored in the other half on the other side from its
     /// position (condition 2).
     PlacedFar,
+}
+
+impl EventKind {
+    /// The name the JSON gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fall => "fall",
+            Self::LostPose => "lost-pose",
+            Self::Substitute => "substitute",
+            Self::PlacedFar => "placed-far",
+        }
+    }
 }
 
 /// Settings of a challenge run.
@@ -494,6 +509,21 @@ mod tests {
             simulated_s: 60.0,
             others_robot_s: 240.0,
             others_mirrored_s: if index == 3 { 12.0 } else { 0.0 },
+        }
+    }
+
+    #[test]
+    fn an_events_name_is_the_one_its_json_gives() {
+        for e in [
+            EventKind::Fall,
+            EventKind::LostPose,
+            EventKind::Substitute,
+            EventKind::PlacedFar,
+        ] {
+            assert_eq!(
+                serde_json::to_value(e).ok(),
+                Some(serde_json::Value::from(e.name()))
+            );
         }
     }
 

@@ -156,6 +156,29 @@ fn challenge_shards_merged_by_merge_results_give_the_table_of_the_single_run() {
     assert!(!one.status.success());
     let err = String::from_utf8_lossy(&one.stderr);
     assert!(err.contains("missing [1]"), "{err}");
+
+    // The run against itself, trial against trial: nothing moved.
+    let whole_path = dir.join("whole.json");
+    std::fs::write(&whole_path, &whole).expect("the whole run");
+    let whole_path = whole_path.display().to_string();
+    let same = sim_team(&["compare-results", &whole_path, &whole_path, "--json"]);
+    assert!(same.status.success(), "{}", String::from_utf8_lossy(&same.stderr));
+    let same: serde_json::Value = serde_json::from_slice(&same.stdout).expect("JSON");
+    let row = &same["rows"][0];
+    assert_eq!(row["row"], "heads-on-ball sl-only");
+    assert_eq!(
+        (row["trials"].as_u64(), row["time_p"].as_f64()),
+        (Some(3), Some(1.0))
+    );
+    assert_eq!(row["changed"].as_array().map(Vec::len), Some(0));
+    // A shard is not the whole run: refused, naming both files.
+    let part = sim_team(&["compare-results", &whole_path, &files[0]]);
+    assert!(!part.status.success());
+    let err = String::from_utf8_lossy(&part.stderr);
+    assert!(
+        err.contains(&whole_path) && err.contains(&files[0]) && err.contains("merge the shards first"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
