@@ -35,6 +35,7 @@
 //! trial against trial by [`compare::compare`].
 
 pub mod compare;
+pub mod intervals;
 mod trial;
 
 use std::collections::BTreeMap;
@@ -246,10 +247,22 @@ pub struct ChallengeRow {
     pub correct: usize,
     pub median_s: Option<f64>,
     pub p95_s: Option<f64>,
+    /// 95 % confidence intervals ([`intervals`]): of the share correct, and
+    /// of the median and the p95 (a bound `None`: not bounded by these
+    /// trials; 50 trials never bound a p95 from above).
+    #[serde(default)]
+    pub correct_ci: [f64; 2],
+    #[serde(default)]
+    pub median_ci_s: [Option<f64>; 2],
+    #[serde(default)]
+    pub p95_ci_s: [Option<f64>; 2],
     pub wrong_signals: u32,
     pub robot_hours: f64,
     /// Wrong signals per robot-hour.
     pub wrong_per_robot_hour: f64,
+    /// Its 95 % confidence interval (Garwood's; `None` without robot time).
+    #[serde(default)]
+    pub wrong_per_robot_hour_ci: Option<[f64; 2]>,
     /// Share of head time (with the head on the ball as the mode) spent away
     /// from the ball.
     pub head_away_share: f64,
@@ -295,8 +308,13 @@ impl ChallengeRow {
             correct: times.iter().filter(|t| t.is_some()).count(),
             median_s: percentile(&times, 0.5),
             p95_s: percentile(&times, 0.95),
+            correct_ci: intervals::wilson(times.iter().filter(|t| t.is_some()).count(), times.len()),
+            median_ci_s: intervals::quantile_interval(&times, 0.5),
+            p95_ci_s: intervals::quantile_interval(&times, 0.95),
             wrong_signals,
             robot_hours: robot_s / 3600.0,
+            wrong_per_robot_hour_ci: (robot_s > 0.0)
+                .then(|| intervals::poisson_rate(wrong_signals, robot_s / 3600.0)),
             wrong_per_robot_hour: if robot_s > 0.0 {
                 f64::from(wrong_signals) / (robot_s / 3600.0)
             } else {
@@ -453,37 +471,46 @@ pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeErro
 /// The table for people: one line per row.
 pub fn table(rows: &[ChallengeRow]) -> String {
     let mut s = format!(
-        "{:<20} {:>8} {:<8} {:>4} {:>6} {:>8} {:>8} {:>6} {:>6} {:>9} {:>9} {:>9} {:>7} {:>15}\n",
+        "{:<20} {:>8} {:<8} {:>4} {:>6} {:>8} {:>13} {:>8} {:>6} {:>11} {:>6} {:>9} {:>9} {:>11} {:>9} {:>7} {:>15}\n",
         "condition",
         "likeness",
         "mode",
         "gaze",
         "trials",
         "correct",
+        "95% CI",
         "median s",
         "p95 s",
+        "p95 95% CI",
         "wrong",
         "robot-h",
         "wrong/r-h",
+        "95% CI",
         "head away",
         "glances",
         "others mirrored"
     );
     let secs = |v: Option<f64>| v.map_or_else(|| "never".to_string(), |x| format!("{x:.1}"));
+    // An interval's bound that the trials do not give: `?`.
+    let bound = |v: Option<f64>| v.map_or_else(|| "?".to_string(), |x| format!("{x:.1}"));
     for r in rows {
         s.push_str(&format!(
-            "{:<20} {:>8} {:<8} {:>4} {:>6} {:>7.1}% {:>8} {:>6} {:>6} {:>9.2} {:>9.2} {:>8.1}% {:>6.1}% {:>14.2}%\n",
+            "{:<20} {:>8} {:<8} {:>4} {:>6} {:>7.1}% {:>13} {:>8} {:>6} {:>11} {:>6} {:>9.2} {:>9.2} {:>11} {:>8.1}% {:>6.1}% {:>14.2}%\n",
             r.condition.name(),
             r.likeness.map_or_else(|| "-".to_string(), |l| format!("{l:.2}")),
             r.mode.name(),
             if r.active_gaze { "on" } else { "off" },
             r.trials,
             100.0 * r.correct as f64 / r.trials.max(1) as f64,
+            format!("{:.1}..{:.1}%", 100.0 * r.correct_ci[0], 100.0 * r.correct_ci[1]),
             secs(r.median_s),
             secs(r.p95_s),
+            format!("{}..{}", bound(r.p95_ci_s[0]), bound(r.p95_ci_s[1])),
             r.wrong_signals,
             r.robot_hours,
             r.wrong_per_robot_hour,
+            r.wrong_per_robot_hour_ci
+                .map_or_else(|| "?".to_string(), |[lo, hi]| format!("{lo:.2}..{hi:.2}")),
             100.0 * r.head_away_share,
             100.0 * r.glance_share,
             100.0 * r.others_mirrored_share
@@ -575,6 +602,15 @@ mod tests {
         assert!((whole[0].robot_hours - 1200.0 / 3600.0).abs() < 1e-12);
         // 12 s mirrored in the others' 960 s.
         assert!((whole[0].others_mirrored_share - 12.0 / 960.0).abs() < 1e-12);
+        // The intervals of the row's own trials: 3 of 4 correct, 1 wrong
+        // signal in a third of a robot-hour, a p95 of at least the third
+        // time (0, 1, 3 s and never) and not bounded above.
+        assert_eq!(whole[0].correct_ci, intervals::wilson(3, 4));
+        assert_eq!(
+            whole[0].wrong_per_robot_hour_ci,
+            Some(intervals::poisson_rate(1, 1200.0 / 3600.0))
+        );
+        assert_eq!(whole[0].p95_ci_s, [Some(3.0), None]);
         assert!(
             matches!(merge(std::slice::from_ref(&a)), Err(MergeError::Missing { missing, .. }) if missing == vec![1, 3])
         );
