@@ -369,12 +369,16 @@ enum Cmd {
     /// mode, trials, correct, median_s and p95_s (from the event to a correct
     /// pose, null when not reached), wrong_signals (flips of any robot of the
     /// team while its pose was right, whole trials), robot_hours, the share of
-    /// head time away from the ball, and every trial's outcome. The table goes
-    /// to stderr with --json, the JSON array to stdout.
+    /// head time away from the ball, 95 % confidence intervals of the share
+    /// correct, the median, the p95 and the wrong signals per robot-hour (the
+    /// `_ci` fields; null or `?`: not bounded by these trials, as 50 trials
+    /// never bound a p95 from above), and every trial's outcome. The table
+    /// goes to stderr with --json, the JSON array to stdout.
     ///
     /// A full run is many CPU-hours: `--shard I/N` runs the I-th of N disjoint
     /// parts of the same run (on N machines, a job array, GNU parallel), and
-    /// `sim_team merge-results` combines their JSON into the table one run gives.
+    /// `sim_team merge-results` combines their JSON into the table one run gives;
+    /// `sim_team compare-results` compares two runs of the same trials.
     ///
     /// Example: sim_team challenge --condition heads-on-ball --mode solo --trials 50 --json > rows.json
     Challenge {
