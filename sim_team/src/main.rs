@@ -460,7 +460,9 @@ enum Cmd {
     /// trials either way alike). Under each row every changed trial, with the
     /// `--shard` that runs it alone to trace it. Rows only one run has are
     /// named. Trials that differ in their event (another --seed) or are
-    /// missing from one run (a shard) are refused.
+    /// missing from one run (a shard) are refused. With
+    /// --gaze-off-against-on, one `--gaze both` run given twice: the rows
+    /// without the active gaze against those with it.
     ///
     /// Example: sim_team compare-results before.json after.json
     CompareResults {
@@ -471,6 +473,11 @@ enum Cmd {
         /// Print the comparison as JSON on stdout (the table goes to stderr).
         #[arg(long)]
         json: bool,
+        /// Compare the first run's rows without active gaze with the second
+        /// run's rows with it (give the JSON of one `--gaze both` run twice):
+        /// what the glances change, trial against trial.
+        #[arg(long)]
+        gaze_off_against_on: bool,
     },
     /// Draws the pictures of docs/how-it-works.md, like the paper's figures, from simulated
     /// trials of its protocol: confidence histories with the commands marked
@@ -1114,10 +1121,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string_pretty(&rows)?);
             Ok(())
         }
-        Cmd::CompareResults { before, after, json } => {
+        Cmd::CompareResults {
+            before,
+            after,
+            json,
+            gaze_off_against_on,
+        } => {
+            use sim_team::challenge::compare::Pairing;
+            let pairing = if gaze_off_against_on {
+                Pairing::GazeOffAgainstOn
+            } else {
+                Pairing::SameRows
+            };
             let c = sim_team::challenge::compare::compare(
                 &read_challenge_rows(&before)?,
                 &read_challenge_rows(&after)?,
+                pairing,
             )
             .map_err(|e| anyhow::anyhow!("{} against {}: {e}", before.display(), after.display()))?;
             let text = sim_team::challenge::compare::comparison_table(&c);

@@ -109,17 +109,46 @@ pub fn sign_test(a: usize, b: usize) -> f64 {
     (2.0 * tail).min(1.0)
 }
 
+/// Which rows of the two runs are compared.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Pairing {
+    /// Each row with the same row of the other run.
+    #[default]
+    SameRows,
+    /// The first run's rows without active gaze with the second run's rows
+    /// with it (the same file twice: `sim_team challenge --gaze both`), the
+    /// rest left out.
+    GazeOffAgainstOn,
+}
+
 /// Compares `after` with `before`, row by row (rows matched as the
-/// challenge's table orders them), trial by trial.
-pub fn compare(before: &[ChallengeRow], after: &[ChallengeRow]) -> Result<Comparison, CompareError> {
-    let index = |rows: &[ChallengeRow]| -> BTreeMap<RowKey, ChallengeRow> {
-        rows.iter().map(|r| (r.key(), r.clone())).collect()
+/// challenge's table orders them, or as `pairing` says), trial by trial.
+pub fn compare(
+    before: &[ChallengeRow],
+    after: &[ChallengeRow],
+    pairing: Pairing,
+) -> Result<Comparison, CompareError> {
+    let index = |rows: &[ChallengeRow], gaze: Option<bool>| -> BTreeMap<RowKey, ChallengeRow> {
+        rows.iter()
+            .filter(|r| gaze.is_none_or(|g| r.active_gaze == g))
+            .map(|r| {
+                let (c, l, m, g) = r.key();
+                ((c, l, m, g && gaze.is_none()), r.clone())
+            })
+            .collect()
     };
-    let (a, b) = (index(before), index(after));
+    let (a, b) = match pairing {
+        Pairing::SameRows => (index(before, None), index(after, None)),
+        Pairing::GazeOffAgainstOn => (index(before, Some(false)), index(after, Some(true))),
+    };
     let mut rows = Vec::new();
     for (key, ra) in &a {
         let Some(rb) = b.get(key) else { continue };
-        rows.push(compare_row(ra, rb)?);
+        let mut c = compare_row(ra, rb)?;
+        if pairing == Pairing::GazeOffAgainstOn {
+            c.row = format!("{}: gaze off → on", c.row);
+        }
+        rows.push(c);
     }
     let only = |x: &BTreeMap<RowKey, ChallengeRow>, y: &BTreeMap<RowKey, ChallengeRow>| {
         x.iter()
@@ -335,7 +364,7 @@ mod tests {
                 outcome(4, Some(1.0), 2),
             ],
         )];
-        let c = compare(&before, &after).expect("the same trials");
+        let c = compare(&before, &after, Pairing::SameRows).expect("the same trials");
         assert_eq!(c.rows.len(), 1);
         let r = &c.rows[0];
         assert_eq!(
@@ -360,13 +389,39 @@ mod tests {
     }
 
     #[test]
+    fn a_run_with_the_gaze_both_ways_compares_its_rows_without_it_against_those_with_it() {
+        let off = row(
+            Condition::HeadsOnBall,
+            vec![outcome(0, Some(3.0), 0), outcome(1, None, 0)],
+        );
+        let on = ChallengeRow {
+            active_gaze: true,
+            ..row(
+                Condition::HeadsOnBall,
+                vec![outcome(0, Some(1.0), 0), outcome(1, Some(2.0), 0)],
+            )
+        };
+        let run = vec![off, on];
+        let c = compare(&run, &run, Pairing::GazeOffAgainstOn).expect("the same trials");
+        assert_eq!(c.rows.len(), 1);
+        let r = &c.rows[0];
+        assert_eq!(r.row, "heads-on-ball team: gaze off → on");
+        assert_eq!((r.gained, r.sooner, r.lost, r.later), (1, 1, 0, 0));
+        assert!(c.only_before.is_empty() && c.only_after.is_empty());
+        // Row by row, each row meets itself: nothing moved.
+        let same = compare(&run, &run, Pairing::SameRows).expect("the same run");
+        assert_eq!(same.rows.len(), 2);
+        assert!(same.rows.iter().all(|r| r.changed.is_empty()));
+    }
+
+    #[test]
     fn rows_of_one_run_only_are_named_and_other_trials_or_a_missing_one_are_refused() {
         let before = vec![
             row(Condition::AnotherDay, vec![outcome(0, Some(1.0), 0)]),
             row(Condition::Crowded, vec![outcome(0, Some(1.0), 0)]),
         ];
         let after = vec![row(Condition::AnotherDay, vec![outcome(0, Some(1.0), 0)])];
-        let c = compare(&before, &after).expect("comparable");
+        let c = compare(&before, &after, Pairing::SameRows).expect("comparable");
         assert_eq!(c.only_before, vec!["crowded team".to_string()]);
         assert!(c.only_after.is_empty());
         assert!(comparison_table(&c).contains("crowded team: only in the first run, not compared"));
@@ -374,7 +429,7 @@ mod tests {
         let mut other = after.clone();
         other[0].outcomes[0].event = EventKind::Substitute;
         assert!(matches!(
-            compare(&before, &other),
+            compare(&before, &other, Pairing::SameRows),
             Err(CompareError::OtherTrials { index: 0, .. })
         ));
         // A shard against the whole run.
@@ -385,7 +440,7 @@ mod tests {
         let mut shard = two.clone();
         shard[0].outcomes.truncate(1);
         assert!(matches!(
-            compare(&two, &shard),
+            compare(&two, &shard, Pairing::SameRows),
             Err(CompareError::Missing {
                 index: 1,
                 which: "second",
@@ -393,7 +448,7 @@ mod tests {
             })
         ));
         assert!(matches!(
-            compare(&two, &after),
+            compare(&two, &after, Pairing::SameRows),
             Err(CompareError::Planned { a: 2, b: 1, .. })
         ));
     }
