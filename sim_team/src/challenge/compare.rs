@@ -99,12 +99,13 @@ pub enum CompareError {
 pub fn sign_test(a: usize, b: usize) -> f64 {
     let n = a + b;
     let k = a.min(b);
-    // Sum of C(n, i) / 2^n for i <= k, in floating point term by term.
-    let mut term = 0.5f64.powi(n as i32);
+    // Sum of C(n, i) / 2^n for i <= k, each term from its logarithm, so that
+    // none underflows while it still counts (2^-n does beyond 1074 trials).
+    let mut ln_term = n as f64 * 0.5f64.ln();
     let mut tail = 0.0;
     for i in 0..=k {
-        tail += term;
-        term *= (n - i) as f64 / (i + 1) as f64;
+        tail += ln_term.exp();
+        ln_term += ((n - i) as f64 / (i + 1) as f64).ln();
     }
     (2.0 * tail).min(1.0)
 }
@@ -337,9 +338,11 @@ mod tests {
         assert!((sign_test(0, 5) - 0.0625).abs() < 1e-12);
         // 8 against 1: 2 · (1 + 9) / 512.
         assert!((sign_test(8, 1) - 20.0 / 512.0).abs() < 1e-12);
-        // Large splits stay finite and in [0, 1].
+        // Large splits stay finite and in [0, 1], beyond where 2^-n underflows.
         let p = sign_test(300, 200);
         assert!(p > 0.0 && p < 1e-4, "{p}");
+        assert!(sign_test(1500, 1500) > 0.95, "a balanced split of 3000");
+        assert!(sign_test(1600, 1400) < 0.001);
     }
 
     #[test]
