@@ -292,6 +292,7 @@ impl ChallengeRow {
     ) -> Self {
         outcomes.sort_by_key(|o| o.index);
         let times: Vec<Option<f64>> = outcomes.iter().map(|o| o.time_s).collect();
+        let correct = times.iter().filter(|t| t.is_some()).count();
         let robot_s: f64 = outcomes.iter().map(|o| o.robot_s).sum();
         let wrong_signals = outcomes.iter().map(|o| o.wrong_signals).sum();
         let on_ball: f64 = outcomes.iter().map(|o| o.head_on_ball_s).sum();
@@ -305,10 +306,10 @@ impl ChallengeRow {
             mode,
             active_gaze,
             trials: outcomes.len(),
-            correct: times.iter().filter(|t| t.is_some()).count(),
+            correct,
             median_s: percentile(&times, 0.5),
             p95_s: percentile(&times, 0.95),
-            correct_ci: intervals::wilson(times.iter().filter(|t| t.is_some()).count(), times.len()),
+            correct_ci: intervals::wilson(correct, times.len()),
             median_ci_s: intervals::quantile_interval(&times, 0.5),
             p95_ci_s: intervals::quantile_interval(&times, 0.95),
             wrong_signals,
