@@ -129,15 +129,18 @@ pub fn compare(
     after: &[ChallengeRow],
     pairing: Pairing,
 ) -> Result<Comparison, CompareError> {
-    let index = |rows: &[ChallengeRow], gaze: Option<bool>| -> BTreeMap<RowKey, ChallengeRow> {
+    type Rows<'a> = BTreeMap<RowKey, &'a ChallengeRow>;
+    /// The rows by key; with `gaze`, only those with that gaze, keyed
+    /// without it.
+    fn index(rows: &[ChallengeRow], gaze: Option<bool>) -> Rows<'_> {
         rows.iter()
             .filter(|r| gaze.is_none_or(|g| r.active_gaze == g))
             .map(|r| {
                 let (c, l, m, g) = r.key();
-                ((c, l, m, g && gaze.is_none()), r.clone())
+                ((c, l, m, g && gaze.is_none()), r)
             })
             .collect()
-    };
+    }
     let (a, b) = match pairing {
         Pairing::SameRows => (index(before, None), index(after, None)),
         Pairing::GazeOffAgainstOn => (index(before, Some(false)), index(after, Some(true))),
@@ -151,7 +154,7 @@ pub fn compare(
         }
         rows.push(c);
     }
-    let only = |x: &BTreeMap<RowKey, ChallengeRow>, y: &BTreeMap<RowKey, ChallengeRow>| {
+    let only = |x: &Rows<'_>, y: &Rows<'_>| {
         x.iter()
             .filter(|(k, _)| !y.contains_key(k))
             .map(|(_, r)| row_name(r))
@@ -173,9 +176,9 @@ fn compare_row(a: &ChallengeRow, b: &ChallengeRow) -> Result<RowComparison, Comp
             b: b.planned_trials,
         });
     }
-    let by_index = |r: &ChallengeRow| -> BTreeMap<usize, ChallengeOutcome> {
-        r.outcomes.iter().map(|o| (o.index, o.clone())).collect()
-    };
+    fn by_index(r: &ChallengeRow) -> BTreeMap<usize, &ChallengeOutcome> {
+        r.outcomes.iter().map(|o| (o.index, o)).collect()
+    }
     let (oa, ob) = (by_index(a), by_index(b));
     for (have, other, which) in [(&oa, &ob, "second"), (&ob, &oa, "first")] {
         if let Some(index) = have.keys().find(|i| !other.contains_key(i)) {
@@ -205,7 +208,7 @@ fn compare_row(a: &ChallengeRow, b: &ChallengeRow) -> Result<RowComparison, Comp
         changed: Vec::new(),
     };
     for (index, x) in &oa {
-        let y = &ob[index];
+        let y = ob[index];
         if x.event != y.event {
             return Err(CompareError::OtherTrials {
                 row,
