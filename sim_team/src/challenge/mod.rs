@@ -294,6 +294,7 @@ impl ChallengeRow {
         let times: Vec<Option<f64>> = outcomes.iter().map(|o| o.time_s).collect();
         let correct = times.iter().filter(|t| t.is_some()).count();
         let robot_s: f64 = outcomes.iter().map(|o| o.robot_s).sum();
+        let hours = robot_s / 3600.0;
         let wrong_signals = outcomes.iter().map(|o| o.wrong_signals).sum();
         let on_ball: f64 = outcomes.iter().map(|o| o.head_on_ball_s).sum();
         let away: f64 = outcomes.iter().map(|o| o.head_away_s).sum();
@@ -313,11 +314,10 @@ impl ChallengeRow {
             median_ci_s: intervals::quantile_interval(&times, 0.5),
             p95_ci_s: intervals::quantile_interval(&times, 0.95),
             wrong_signals,
-            robot_hours: robot_s / 3600.0,
-            wrong_per_robot_hour_ci: (robot_s > 0.0)
-                .then(|| intervals::poisson_rate(wrong_signals, robot_s / 3600.0)),
-            wrong_per_robot_hour: if robot_s > 0.0 {
-                f64::from(wrong_signals) / (robot_s / 3600.0)
+            robot_hours: hours,
+            wrong_per_robot_hour_ci: (hours > 0.0).then(|| intervals::poisson_rate(wrong_signals, hours)),
+            wrong_per_robot_hour: if hours > 0.0 {
+                f64::from(wrong_signals) / hours
             } else {
                 0.0
             },
