@@ -1,7 +1,8 @@
 //! Per-frame cost on the real NAO frame `../shared/data/htwk/image.yuv422`:
 //! (a) histogram extraction of all visible tiles at stride 1, (b) the whole
 //! per-frame step, (c) a plain pass summing every byte of the frame. After the
-//! criterion groups it prints (a)'s throughput per byte read relative to (c)'s.
+//! criterion groups it prints (a)'s throughput per byte read relative to (c)'s,
+//! and (a)'s time with the dithered thresholds against the paper's hard ones.
 //!
 //! Run: `cargo bench -p robot_agent --bench frame`
 #![allow(clippy::unwrap_used)]
@@ -148,6 +149,26 @@ fn ratios() {
     println!(
         "(a)/(c) throughput per byte read: {:.3} (target >= 0.25)",
         thr_a / thr_c
+    );
+    // (a) with the paper's hard thresholds, measured beside the dithered ones.
+    let hard = HistogramParams {
+        stride: 1,
+        dither_y: 0.0,
+        dither_chroma: 0.0,
+        ..HistogramParams::default()
+    };
+    let mut ex_hard = HistogramExtractor::new(&hard, &params(1).tiles);
+    let t_hard = median_time(
+        || {
+            black_box(ex_hard.extract(&img.view(), &intr, &cam, &[]).len());
+        },
+        200,
+        21,
+    );
+    println!(
+        "(a) with hard thresholds: {:>8.1} us; dithered/hard time: {:.3}",
+        t_hard.as_secs_f64() * 1e6,
+        ta.as_secs_f64() / t_hard.as_secs_f64()
     );
     for stride in [1u32, 2] {
         let mut ra = RoomAwareness::new(&params(stride));

@@ -8,9 +8,25 @@
 //! `2 + slice + 3·q` with `q` 0 for (Cb+, Cr+), 1 for (Cb−, Cr+), 2 for (Cb+, Cr−),
 //! 3 for (Cb−, Cr−), which is the figure's numbering.
 //!
+//! Hard thresholds make a histogram jump: a uniform wall one level inside a
+//! threshold moves wholly to the next bin when the lighting, or the photometric
+//! correction, moves by a level. Under a hall's slow drift of lighting that made
+//! robots' own tiles of the far end fail against the frames right after a fall,
+//! and the robots flipped right poses (`sim_team challenge --condition
+//! heads-on-ball --mode team --trials 550`, `docs/challenge.md`, twenty-seventh
+//! session). So by default the thresholds are *dithered*: each sampled pixel pair
+//! takes one of [`DITHER_PHASES`] offsets of the Y thresholds (within
+//! ±`dither_y`) and of the grey point (within ±`dither_chroma`), neighbours
+//! taking different ones. A uniform colour near a threshold is then counted on
+//! both sides in proportion to its distance from it, and the histogram ramps
+//! over the dither's width instead of stepping; colours far from every
+//! threshold are counted as before. `dither_y = dither_chroma = 0` is the
+//! paper's hard cut.
+//!
 //! The inner loop reads one YUYV pixel pair at a time and counts it in one of 144
 //! joint classes (slice of Y0 × slice of Y1 × four chroma flags) through four
-//! 256-entry tables; the classes are folded into the 14 bins once per tile.
+//! 256-entry tables, one set per dither phase; the classes are folded into the
+//! 14 bins once per tile. The dithering costs a table set's choice per pair.
 
 use serde::{Deserialize, Serialize};
 
@@ -51,6 +67,12 @@ pub struct HistogramParams {
     /// A tile with fewer sampled pixels is skipped (at any resolution: what makes
     /// a histogram noisy is the number of pixels it counts).
     pub min_pixels: u32,
+    /// Half-width, in Y levels, over which the slice thresholds `c1` and `c2`
+    /// are dithered (0: the paper's hard cut). See [`DITHER_PHASES`].
+    pub dither_y: f64,
+    /// Half-width, in chroma levels, over which the grey point and the
+    /// achromatic radius `c3` are dithered (0: the paper's hard cut).
+    pub dither_chroma: f64,
 }
 
 impl Default for HistogramParams {
@@ -64,6 +86,8 @@ impl Default for HistogramParams {
             max_view_angle_deg: 70.0,
             max_occluded_share: 0.4,
             min_pixels: 200,
+            dither_y: 4.0,
+            dither_chroma: 3.0,
         }
     }
 }
@@ -86,6 +110,13 @@ impl HistogramParams {
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(format!("{name} {v} must lie in [0, 1]"));
+            }
+        }
+        for (name, v) in [("dither_y", self.dither_y), ("dither_chroma", self.dither_chroma)] {
+            if !(v.is_finite() && (0.0..=32.0).contains(&v)) {
+                return bad(format!(
+                    "{name} {v} must lie in [0, 32] levels (0: hard thresholds)"
+                ));
             }
         }
         if !(0.0..=90.0).contains(&self.max_view_angle_deg) {
@@ -119,7 +150,8 @@ pub struct Percept {
     pub view_angle: f32,
 }
 
-/// The bin of a pixel from its Y, Cb, Cr (reference implementation of the layout).
+/// The bin of a pixel from its Y, Cb, Cr with the hard thresholds, no
+/// dithering (reference implementation of the layout).
 pub fn bin_of(params: &HistogramParams, y: u8, cb: u8, cr: u8) -> usize {
     let slice = slice_of(params, y);
     let near = |c: u8| (i16::from(c) - 128).unsigned_abs() <= u16::from(params.c3);
@@ -127,6 +159,53 @@ pub fn bin_of(params: &HistogramParams, y: u8, cb: u8, cr: u8) -> usize {
         return if slice == 0 { 0 } else { 1 };
     }
     let q = usize::from(cb < 128) + 2 * usize::from(cr < 128);
+    2 + slice + 3 * q
+}
+
+/// Number of threshold offsets the dithering cycles through. The pixel pair
+/// sampled `m`-th in its row, in the `r`-th sampled row (both counted in
+/// sampling steps), takes phase `(m + 2r) mod 4`: neighbours along and across
+/// rows take different ones, so a tile of some tens of pixels meets all four.
+pub const DITHER_PHASES: usize = 4;
+
+/// The phase of the pair sampled `m`-th in the `r`-th sampled row.
+pub fn dither_phase(m: u32, r: u32) -> usize {
+    (m.wrapping_add(r.wrapping_mul(2)) as usize) % DITHER_PHASES
+}
+
+/// The threshold offset of `phase`, as a share of the dither's full width, in
+/// (−½, ½): −3/8, −1/8, 1/8, 3/8. A uniform colour `x` levels from a
+/// threshold dithered over ±`b` then falls on the other side in about
+/// `(b − x) / 2b` of its pixels: the histogram ramps instead of stepping.
+pub fn dither_share(phase: usize) -> f64 {
+    (2 * (phase % DITHER_PHASES) + 1) as f64 / (2 * DITHER_PHASES) as f64 - 0.5
+}
+
+/// The bin of a pixel under `correction` (see [`crate::photometric`]) at
+/// dither `phase` (reference implementation of the extractor's tables): the
+/// thresholds move by the correction and by the phase's offsets of
+/// `dither_y` and `dither_chroma`. With both 0 and no correction,
+/// [`bin_of`].
+pub fn dithered_bin_of(
+    params: &HistogramParams,
+    correction: Correction,
+    phase: usize,
+    y: u8,
+    cb: u8,
+    cr: u8,
+) -> usize {
+    let share = dither_share(phase);
+    let (oy, oc) = (2.0 * params.dither_y * share, 2.0 * params.dither_chroma * share);
+    let scale = correction.y_scale.max(1e-3);
+    let y = (f64::from(y) / scale + oy).round().clamp(0.0, 255.0) as u8;
+    let slice = slice_of(params, y);
+    let cb = (f64::from(cb) - 128.0 - correction.cb_shift - oc).round();
+    let cr = (f64::from(cr) - 128.0 - correction.cr_shift - oc).round();
+    let c3 = f64::from(params.c3);
+    if slice != 1 && cb.abs() <= c3 && cr.abs() <= c3 {
+        return if slice == 0 { 0 } else { 1 };
+    }
+    let q = usize::from(cb < 0.0) + 2 * usize::from(cr < 0.0);
     2 + slice + 3 * q
 }
 
@@ -146,10 +225,11 @@ fn slice_of(params: &HistogramParams, y: u8) -> usize {
 pub struct HistogramExtractor {
     params: HistogramParams,
     tiles: TileParams,
-    y0_table: [u8; 256],
-    y1_table: [u8; 256],
-    u_table: [u8; 256],
-    v_table: [u8; 256],
+    /// Per dither phase: the class parts of Y0, Y1, U and V.
+    y0_table: [[u8; 256]; DITHER_PHASES],
+    y1_table: [[u8; 256]; DITHER_PHASES],
+    u_table: [[u8; 256]; DITHER_PHASES],
+    v_table: [[u8; 256]; DITHER_PHASES],
     fold: [[u8; 2]; CLASSES],
     views: Vec<TileView>,
     percepts: Vec<Percept>,
@@ -180,10 +260,10 @@ impl HistogramExtractor {
         let mut e = Self {
             params: params.clone(),
             tiles: tiles.clone(),
-            y0_table: [0; 256],
-            y1_table: [0; 256],
-            u_table: [0; 256],
-            v_table: [0; 256],
+            y0_table: [[0; 256]; DITHER_PHASES],
+            y1_table: [[0; 256]; DITHER_PHASES],
+            u_table: [[0; 256]; DITHER_PHASES],
+            v_table: [[0; 256]; DITHER_PHASES],
             fold,
             views: Vec::with_capacity(tiles.count()),
             percepts: Vec::with_capacity(tiles.count()),
@@ -209,16 +289,21 @@ impl HistogramExtractor {
         let scale = k.y_scale.max(1e-3);
         let (cb0, cr0) = (128.0 + k.cb_shift, 128.0 + k.cr_shift);
         let c3 = f64::from(p.c3);
-        for i in 0..256 {
-            // The Y this pixel would have under the model's lighting.
-            let y = (i as f64 / scale).round().clamp(0.0, 255.0) as u8;
-            let s = slice_of(p, y) as u8;
-            self.y0_table[i] = s * 48;
-            self.y1_table[i] = s * 16;
-            let c = i as f64;
-            let (cb, cr) = ((c - cb0).round(), (c - cr0).round());
-            self.u_table[i] = u8::from(cb < 0.0) | (u8::from(cb.abs() <= c3) << 1);
-            self.v_table[i] = (u8::from(cr < 0.0) << 2) | (u8::from(cr.abs() <= c3) << 3);
+        for j in 0..DITHER_PHASES {
+            let share = dither_share(j);
+            let (oy, oc) = (2.0 * p.dither_y * share, 2.0 * p.dither_chroma * share);
+            for i in 0..256 {
+                // The Y this pixel would have under the model's lighting, and
+                // the phase's offset of the thresholds.
+                let y = (i as f64 / scale + oy).round().clamp(0.0, 255.0) as u8;
+                let s = slice_of(p, y) as u8;
+                self.y0_table[j][i] = s * 48;
+                self.y1_table[j][i] = s * 16;
+                let c = i as f64;
+                let (cb, cr) = ((c - cb0 - oc).round(), (c - cr0 - oc).round());
+                self.u_table[j][i] = u8::from(cb < 0.0) | (u8::from(cb.abs() <= c3) << 1);
+                self.v_table[j][i] = (u8::from(cr < 0.0) << 2) | (u8::from(cr.abs() <= c3) << 3);
+            }
         }
     }
 
@@ -304,33 +389,40 @@ impl HistogramExtractor {
         let data = image.data();
         let row_bytes = image.width() as usize * 2;
         let (t0, t1, tu, tv) = (&self.y0_table, &self.y1_table, &self.u_table, &self.v_table);
-        let class = |p: &[u8]| -> u8 {
-            t0[usize::from(p[0])] + t1[usize::from(p[2])] + tu[usize::from(p[1])] + tv[usize::from(p[3])]
+        let class = |p: &[u8], j: usize| -> u8 {
+            t0[j][usize::from(p[0])]
+                + t1[j][usize::from(p[2])]
+                + tu[j][usize::from(p[1])]
+                + tv[j][usize::from(p[3])]
         };
         for &(v, k0, k1) in &self.spans {
             let start = v as usize * row_bytes + k0 as usize * 4;
             let end = v as usize * row_bytes + k1 as usize * 4;
             let row = &data[start..end];
+            // Spans start on the sampling grid (`push_unoccluded`).
+            let first = dither_phase(k0 / stride as u32, v / stride as u32);
             if stride == 1 {
+                // A quad advances four phases: each of its pairs keeps its own.
+                let [j0, j1, j2, j3] = std::array::from_fn(|i| (first + i) % DITHER_PHASES);
                 let mut quads = row.chunks_exact(16);
                 for q in &mut quads {
                     let [a, b, c, d] = [
-                        class(&q[0..4]),
-                        class(&q[4..8]),
-                        class(&q[8..12]),
-                        class(&q[12..16]),
+                        class(&q[0..4], j0),
+                        class(&q[4..8], j1),
+                        class(&q[8..12], j2),
+                        class(&q[12..16], j3),
                     ];
                     banks[0][usize::from(a)] += 1;
                     banks[1][usize::from(b)] += 1;
                     banks[2][usize::from(c)] += 1;
                     banks[3][usize::from(d)] += 1;
                 }
-                for p in quads.remainder().chunks_exact(4) {
-                    banks[0][usize::from(class(p))] += 1;
+                for (i, p) in quads.remainder().chunks_exact(4).enumerate() {
+                    banks[0][usize::from(class(p, (first + i) % DITHER_PHASES))] += 1;
                 }
             } else {
-                for p in row.chunks_exact(4).step_by(stride) {
-                    banks[0][usize::from(class(p))] += 1;
+                for (i, p) in row.chunks_exact(4).step_by(stride).enumerate() {
+                    banks[0][usize::from(class(p, (first + i) % DITHER_PHASES))] += 1;
                 }
             }
         }
@@ -436,14 +528,34 @@ mod tests {
 
     #[test]
     fn the_table_driven_extractor_agrees_with_the_reference_bins() {
+        let correction = Correction {
+            y_scale: 1.07,
+            cb_shift: -2.4,
+            cr_shift: 3.2,
+        };
+        for (stride, dither, correction) in [
+            (1, true, Correction::IDENTITY),
+            (1, false, Correction::IDENTITY),
+            (2, true, correction),
+            (3, true, correction),
+        ] {
+            agrees_with_the_reference(stride, dither, correction);
+        }
+    }
+
+    fn agrees_with_the_reference(stride: u32, dither: bool, correction: Correction) {
+        let base = HistogramParams::default();
         let params = HistogramParams {
-            stride: 1,
+            stride,
             min_pixels: 1,
             min_in_image_share: 0.0,
-            ..HistogramParams::default()
+            dither_y: if dither { base.dither_y } else { 0.0 },
+            dither_chroma: if dither { base.dither_chroma } else { 0.0 },
+            ..base
         };
         let tiles = TileParams::default();
         let mut ex = HistogramExtractor::new(&params, &tiles);
+        ex.set_correction(correction);
         // A pseudo-random image.
         let mut img = YuyvBuffer::filled(64, 48, [0, 0, 0]).unwrap();
         let mut s = 12345u32;
@@ -469,11 +581,16 @@ mod tests {
         for p in &percepts {
             let tv = ex.views().iter().find(|t| t.id == p.tile).unwrap();
             let mut bins = [0u32; BINS];
-            for_each_row_span(&tv.polygon, 64, 48, 1, |v, k0, k1| {
-                for k in k0..k1 {
+            for_each_row_span(&tv.polygon, 64, 48, stride, |v, k0, k1| {
+                for k in (k0.div_ceil(stride) * stride..k1).step_by(stride as usize) {
+                    let phase = dither_phase(k / stride, v / stride);
                     for u in [2 * k, 2 * k + 1] {
                         let [y, cb, cr] = view.pixel(u, v);
-                        bins[bin_of(&params, y, cb, cr)] += 1;
+                        let bin = dithered_bin_of(&params, correction, phase, y, cb, cr);
+                        if !dither && correction == Correction::IDENTITY {
+                            assert_eq!(bin, bin_of(&params, y, cb, cr));
+                        }
+                        bins[bin] += 1;
                     }
                 }
             });
@@ -485,6 +602,65 @@ mod tests {
             total += n;
         }
         assert!(total > 0);
+    }
+
+    /// The share of bright achromatic pixels (bin 1) in the tiles a camera sees
+    /// of a uniform wall of colour `pixel`, under a chroma shift of `cb_shift`.
+    fn bright_grey_share(params: &HistogramParams, pixel: [u8; 3], cb_shift: f64) -> f32 {
+        let tiles = TileParams::default();
+        let mut ex = HistogramExtractor::new(params, &tiles);
+        ex.set_correction(Correction {
+            cb_shift,
+            ..Correction::IDENTITY
+        });
+        let img = YuyvBuffer::filled(320, 240, pixel).unwrap();
+        let intr = Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240);
+        let cam = camera_pose_at_height(
+            &RobotPose::new(0.0, 0.0, 0.0),
+            HeadAngles::default(),
+            TorsoTilt::default(),
+            0.5,
+            0.0,
+        );
+        let percepts = ex.extract(&img.view(), &intr, &cam, &[]);
+        assert!(!percepts.is_empty());
+        percepts.iter().map(|p| p.histogram[1]).sum::<f32>() / percepts.len() as f32
+    }
+
+    #[test]
+    fn a_wall_at_the_grey_threshold_moves_a_share_of_its_pixels_per_level_of_correction_not_all_of_them() {
+        // A bright wall 12.5 levels below grey in Cb: at the edge of the
+        // achromatic radius c3 = 12.
+        let wall = [220, 128 - 12, 128];
+        let hard = HistogramParams {
+            dither_y: 0.0,
+            dither_chroma: 0.0,
+            ..HistogramParams::default()
+        };
+        let dithered = HistogramParams::default();
+        assert!(dithered.dither_chroma >= 2.0);
+        // Hard thresholds: one level of correction moves the whole wall out of
+        // the achromatic bin.
+        assert_relative_eq!(bright_grey_share(&hard, wall, 0.0), 1.0);
+        assert_relative_eq!(bright_grey_share(&hard, wall, 1.0), 0.0);
+        // Dithered: a level moves at most a quarter of it (one phase), and the
+        // share falls step by step over the dither's width as the shift grows.
+        let shifts: Vec<f64> = (-4..=6).map(f64::from).collect();
+        let shares: Vec<f32> = shifts
+            .iter()
+            .map(|&k| bright_grey_share(&dithered, wall, k))
+            .collect();
+        for w in shares.windows(2) {
+            assert!(
+                w[1] <= w[0] + 1e-6 && w[0] - w[1] <= 0.26,
+                "a level of shift moved more than a phase: {shares:?}"
+            );
+        }
+        let steps = shares.windows(2).filter(|w| w[0] - w[1] > 0.1).count();
+        assert!(steps >= 3, "the wall left the bin in {steps} steps: {shares:?}");
+        let (first, last) = (shares[0], shares[shares.len() - 1]);
+        assert_relative_eq!(first, 1.0);
+        assert_relative_eq!(last, 0.0);
     }
 
     #[test]

@@ -282,14 +282,21 @@ mod tests {
         assert!(c.purge_min_reflection_share <= 0.01);
         assert!(c.confirmed_hold_s <= c.hold_s);
         assert_eq!((c.flip_min_contradiction, c.flip_min_mirror_contrast), (0.0, 0.0));
+        // The paper's hard histogram thresholds.
+        assert_eq!(
+            (paper.histogram.dither_y, paper.histogram.dither_chroma),
+            (0.0, 0.0)
+        );
+        assert!(default.histogram.dither_y > 0.0 && default.histogram.dither_chroma > 0.0);
         // Where the paper is silent, this project's values.
+        let undithered = HistogramParams {
+            dither_y: 0.0,
+            dither_chroma: 0.0,
+            ..default.histogram.clone()
+        };
         assert_eq!(
             (paper.tiles, paper.histogram, paper.camera),
-            (
-                default.tiles.clone(),
-                default.histogram.clone(),
-                default.camera.clone()
-            )
+            (default.tiles.clone(), undithered, default.camera.clone())
         );
         assert_eq!(paper.filter, default.filter);
         assert_eq!(paper.confidence, default.confidence);
