@@ -604,6 +604,17 @@ mod tests {
         assert!(total > 0);
     }
 
+    /// A camera 0.5 m above the centre spot, looking level along +x.
+    fn centre_camera() -> CameraToField {
+        camera_pose_at_height(
+            &RobotPose::new(0.0, 0.0, 0.0),
+            HeadAngles::default(),
+            TorsoTilt::default(),
+            0.5,
+            0.0,
+        )
+    }
+
     /// The share of bright achromatic pixels (bin 1) in the tiles a camera sees
     /// of a uniform wall of colour `pixel`, under a chroma shift of `cb_shift`.
     fn bright_grey_share(params: &HistogramParams, pixel: [u8; 3], cb_shift: f64) -> f32 {
@@ -615,13 +626,7 @@ mod tests {
         });
         let img = YuyvBuffer::filled(320, 240, pixel).unwrap();
         let intr = Intrinsics::from_params(&CameraParams::default()).scaled_to(320, 240);
-        let cam = camera_pose_at_height(
-            &RobotPose::new(0.0, 0.0, 0.0),
-            HeadAngles::default(),
-            TorsoTilt::default(),
-            0.5,
-            0.0,
-        );
+        let cam = centre_camera();
         let percepts = ex.extract(&img.view(), &intr, &cam, &[]);
         assert!(!percepts.is_empty());
         percepts.iter().map(|p| p.histogram[1]).sum::<f32>() / percepts.len() as f32
@@ -674,13 +679,7 @@ mod tests {
         let mut ex = HistogramExtractor::new(&params, &tiles);
         let img = YuyvBuffer::filled(640, 480, [200, 128, 128]).unwrap();
         let intr = Intrinsics::from_params(&CameraParams::default());
-        let cam = camera_pose_at_height(
-            &RobotPose::new(0.0, 0.0, 0.0),
-            HeadAngles::default(),
-            TorsoTilt::default(),
-            0.5,
-            0.0,
-        );
+        let cam = centre_camera();
         let free: Vec<Percept> = ex.extract(&img.view(), &intr, &cam, &[]).to_vec();
         let everything = PixelRect {
             u0: 0,
@@ -710,13 +709,7 @@ mod tests {
         let tiles = TileParams::default();
         let img = YuyvBuffer::filled(640, 480, [100, 140, 100]).unwrap();
         let intr = Intrinsics::from_params(&CameraParams::default());
-        let cam = camera_pose_at_height(
-            &RobotPose::new(0.0, 0.0, 0.0),
-            HeadAngles::default(),
-            TorsoTilt::default(),
-            0.5,
-            0.0,
-        );
+        let cam = centre_camera();
         let count = |stride| {
             let mut ex = HistogramExtractor::new(
                 &HistogramParams {
