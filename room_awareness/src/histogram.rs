@@ -289,17 +289,20 @@ impl HistogramExtractor {
         let scale = k.y_scale.max(1e-3);
         let (cb0, cr0) = (128.0 + k.cb_shift, 128.0 + k.cr_shift);
         let c3 = f64::from(p.c3);
-        for j in 0..DITHER_PHASES {
+        // The phases' offsets of the Y thresholds and of the grey point.
+        let offsets: [(f64, f64); DITHER_PHASES] = std::array::from_fn(|j| {
             let share = dither_share(j);
-            let (oy, oc) = (2.0 * p.dither_y * share, 2.0 * p.dither_chroma * share);
-            for i in 0..256 {
-                // The Y this pixel would have under the model's lighting, and
-                // the phase's offset of the thresholds.
-                let y = (i as f64 / scale + oy).round().clamp(0.0, 255.0) as u8;
+            (2.0 * p.dither_y * share, 2.0 * p.dither_chroma * share)
+        });
+        for i in 0..256 {
+            // The Y this pixel would have under the model's lighting.
+            let y_model = i as f64 / scale;
+            let c = i as f64;
+            for (j, &(oy, oc)) in offsets.iter().enumerate() {
+                let y = (y_model + oy).round().clamp(0.0, 255.0) as u8;
                 let s = slice_of(p, y) as u8;
                 self.y0_table[j][i] = s * 48;
                 self.y1_table[j][i] = s * 16;
-                let c = i as f64;
                 let (cb, cr) = ((c - cb0 - oc).round(), (c - cr0 - oc).round());
                 self.u_table[j][i] = u8::from(cb < 0.0) | (u8::from(cb.abs() <= c3) << 1);
                 self.v_table[j][i] = (u8::from(cr < 0.0) << 2) | (u8::from(cr.abs() <= c3) << 3);
@@ -634,8 +637,8 @@ mod tests {
 
     #[test]
     fn a_wall_at_the_grey_threshold_moves_a_share_of_its_pixels_per_level_of_correction_not_all_of_them() {
-        // A bright wall 12.5 levels below grey in Cb: at the edge of the
-        // achromatic radius c3 = 12.
+        // A bright wall 12 levels below grey in Cb: on the edge of the
+        // achromatic radius c3 = 12, still inside it.
         let wall = [220, 128 - 12, 128];
         let hard = HistogramParams {
             dither_y: 0.0,
