@@ -11,8 +11,7 @@
 //!
 //! A model loaded from disk (an earlier session's merge) takes part as one more
 //! contributor, trusted like two robots. Only robots confident in their pose
-//! contribute; what a robot withdraws (a tile with count 0: its model was
-//! replaced) is taken whatever its state.
+//! contribute.
 //!
 //! The mirror check is a vote, so the first robot to speak does not decide: every
 //! robot's statistics are kept, and after each contribution every robot is
@@ -95,9 +94,7 @@ impl Default for MergeParams {
 pub enum Outcome {
     /// Merged; these merged tiles changed.
     Accepted(Vec<TileId>),
-    /// Not confident in its pose (or no status yet): what it learned is
-    /// ignored, not held against it; what it no longer knows (tiles with
-    /// count 0) leaves its contribution.
+    /// Not confident in its pose (or no status yet): ignored, not held against it.
     NotConfident,
     /// It learned while mirrored: rejected, the robot is flagged.
     Mirrored,
@@ -122,9 +119,6 @@ pub struct Merger {
     merged: BackgroundModel,
     version: u32,
     flagged: BTreeSet<u8>,
-    /// Flagged robots that withdrew what they taught: flagged until they teach
-    /// again sure of their pose (see [`Merger::forget`]).
-    held_flags: BTreeSet<u8>,
     rejected: u64,
     /// The players the stored model was learned from (its provenance).
     stored_contributors: BTreeSet<u8>,
@@ -163,7 +157,6 @@ impl Merger {
             merged: BackgroundModel::new(geometry),
             version: 0,
             flagged: BTreeSet::new(),
-            held_flags: BTreeSet::new(),
             rejected: 0,
             stored_contributors: BTreeSet::new(),
         }
@@ -242,10 +235,8 @@ impl Merger {
                 && !s.penalised
         });
         if !confident {
-            self.forget(player, delta);
             return Outcome::NotConfident;
         }
-        self.held_flags.remove(&player);
         let count = self.geometry.count();
         let tiles = self
             .contributions
@@ -263,70 +254,12 @@ impl Merger {
         if self.merged.carpet().is_none() {
             self.merged.set_carpet(delta.carpet);
         }
-        let changed: Vec<TileId> = delta
-            .tiles
-            .iter()
-            .map(|u| u.index)
-            .filter(|&i| usize::from(i) < count)
-            .collect();
-        let standing = self.rejudge(player, &changed);
-        match standing {
-            Some(Standing::Accepted) => Outcome::Accepted(changed),
-            Some(Standing::Mirrored) => {
-                self.rejected += 1;
-                Outcome::Mirrored
-            }
-            _ => Outcome::Undecided,
-        }
-    }
-
-    /// What a robot not confident in its pose no longer knows (the tiles of
-    /// its delta with count 0) leaves its contribution; nothing it learned is
-    /// taken. A robot whose model the team found mirrored replaces it with
-    /// the team's and withdraws what it taught, mostly while unsure of its
-    /// pose: dropped with the rest of such a delta, the withdrawal was lost
-    /// (the robot's tracker counts it sent), and its turned statistics stayed
-    /// in the vote on everybody and against what it taught next. A flagged
-    /// robot stays flagged until it teaches again sure of its pose: the flag
-    /// says that what it taught last was the room turned, and that is still
-    /// so (cleared at the withdrawal, it took the team's support from a
-    /// mirrored robot before it had flipped: `sim_team scenario
-    /// mirrored-teammate --rate-hz 30`, `docs/challenge.md`, twenty-eighth
-    /// session).
-    fn forget(&mut self, player: u8, delta: &ModelDelta) {
-        let Some(tiles) = self.contributions.get_mut(&player) else {
-            return;
-        };
-        let mut forgotten = Vec::new();
-        for u in delta.tiles.iter().filter(|u| u.count == 0) {
-            if let Some(t) = tiles.get_mut(usize::from(u.index)) {
-                if t.count > 0 {
-                    *t = TileStats::default();
-                    forgotten.push(u.index);
-                }
-            }
-        }
-        if !forgotten.is_empty() {
-            if self.flagged.contains(&player) {
-                self.held_flags.insert(player);
-            }
-            self.rejudge(player, &forgotten);
-        }
-    }
-
-    /// After `player`'s tiles `changed` changed: every contributor judged
-    /// again (the change moves the others' pool too; a held flag holds), the
-    /// merge redone where the accepted set or an accepted contributor's tiles
-    /// changed; `player`'s standing.
-    fn rejudge(&mut self, player: u8, changed: &[TileId]) -> Option<Standing> {
-        let mut standings: BTreeMap<u8, Standing> = self
+        // Everybody again: this contribution changes the others' pool too.
+        let standings: BTreeMap<u8, Standing> = self
             .contributions
             .keys()
             .map(|&p| (p, self.standing(p)))
             .collect();
-        for p in &self.held_flags {
-            standings.insert(*p, Standing::Mirrored);
-        }
         let accepted: BTreeSet<u8> = standings
             .iter()
             .filter(|(_, s)| **s == Standing::Accepted)
@@ -337,11 +270,17 @@ impl Merger {
             .filter(|(_, s)| **s == Standing::Mirrored)
             .map(|(p, _)| *p)
             .collect();
+        let changed: Vec<TileId> = delta
+            .tiles
+            .iter()
+            .map(|u| u.index)
+            .filter(|&i| usize::from(i) < count)
+            .collect();
         if accepted != self.accepted {
             self.accepted = accepted;
             self.remerge_all();
         } else if self.accepted.contains(&player) {
-            self.remerge(changed);
+            self.remerge(&changed);
         }
         if self.distrust_stored_if_flagged() {
             tracing::warn!(
@@ -349,7 +288,14 @@ impl Merger {
                 "a robot the stored model was learned from is flagged as mirrored: the stored model leaves the merge"
             );
         }
-        standings.get(&player).copied()
+        match standings.get(&player) {
+            Some(Standing::Accepted) => Outcome::Accepted(changed),
+            Some(Standing::Mirrored) => {
+                self.rejected += 1;
+                Outcome::Mirrored
+            }
+            _ => Outcome::Undecided,
+        }
     }
 
     /// How much a contributor's word weighs in the vote.
@@ -675,54 +621,6 @@ mod tests {
             Outcome::Accepted(_)
         ));
         assert!(!m.flagged().contains(&3));
-    }
-
-    #[test]
-    fn a_flagged_robot_that_withdraws_its_tiles_leaves_the_vote_and_stays_flagged_until_it_teaches_again() {
-        let g = TileParams::default();
-        let mut m = Merger::new(&MergeParams::default(), &g);
-        for p in [1, 2] {
-            m.contribute(p, &around(&g, false, 20), Some(&confident()));
-        }
-        m.contribute(3, &delta(&g, 0..10, true, 20), Some(&confident()));
-        assert!(m.flagged().contains(&3));
-        let unsure = RobotStatus {
-            confidence_current: 0.1,
-            confidence_mirrored: 0.2,
-            ..confident()
-        };
-        let v = m.version();
-        // What it learns while unsure is not taken.
-        assert_eq!(
-            m.contribute(3, &delta(&g, 10..14, false, 20), Some(&unsure)),
-            Outcome::NotConfident
-        );
-        assert!(m.flagged().contains(&3));
-        // Its model replaced by the team's, it withdraws its tiles (count 0).
-        assert_eq!(
-            m.contribute(3, &delta(&g, 0..10, true, 0), Some(&unsure)),
-            Outcome::NotConfident
-        );
-        assert!(
-            m.contributions[&3].iter().all(|t| t.count == 0),
-            "nothing of what it taught is left in the vote"
-        );
-        assert_eq!(
-            m.flagged().iter().copied().collect::<Vec<_>>(),
-            vec![3],
-            "what it taught last was the room turned"
-        );
-        assert_eq!(m.version(), v, "the merge is as it was");
-        assert_eq!(m.merged().tile(3).mean, room_tile(3));
-        m.contribute(1, &around(&g, false, 30), Some(&confident()));
-        assert!(m.flagged().contains(&3), "a teammate's word does not clear it");
-        // Sure of its pose again, what it learns right is merged: on fewer
-        // tiles than it had, its old ones would have outvoted them.
-        assert!(matches!(
-            m.contribute(3, &delta(&g, 0..5, false, 20), Some(&confident())),
-            Outcome::Accepted(_)
-        ));
-        assert!(m.flagged().is_empty());
     }
 
     /// A hall whose two ends look alike (column c as c + 18), seen by a robot
