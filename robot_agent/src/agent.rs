@@ -162,6 +162,9 @@ pub struct Agent {
     model_mirrored: bool,
     /// The last verdict said this robot's model is mirrored.
     flagged: bool,
+    /// Frame time (ms) when the verdicts began to say so: the flag is about
+    /// what the robot learned before, at the pose it had then.
+    flagged_at_ms: u64,
     /// What the GameController says: the game is being played, this robot is
     /// penalised.
     gc_playing: bool,
@@ -350,6 +353,7 @@ impl Agent {
             needs_model: venue.is_none() && config.match_mode.is_none(),
             model_mirrored: false,
             flagged: false,
+            flagged_at_ms: 0,
             gc_playing: true,
             gc_penalised: false,
             gc_host: None,
@@ -746,10 +750,22 @@ impl Agent {
             info!("the team server says this robot's model is mirrored; taking the team's");
             self.needs_model = true;
             self.model_mirrored = true;
+            self.flagged_at_ms = self.time_ms();
         }
         self.flagged = v.model_mirrored;
         if v.ball_time_ms >= self.jumped_at_ms {
-            self.team_support = f64::from(v.mirrored_support);
+            // The flag says this robot learned while mirrored: the pose it had
+            // then, not the one after a jump since (its flip): a flag the
+            // server had not yet cleared lent a pose the robot had set right
+            // the support to flip it back (`sim_team scenario
+            // mirrored-teammate --rate-hz 30`, `docs/challenge.md`). Its ball
+            // found mirrored still counts.
+            let stale_flag = v.model_mirrored && self.jumped_at_ms > self.flagged_at_ms;
+            self.team_support = if stale_flag && v.ball != BallCheck::Mirrored {
+                0.0
+            } else {
+                f64::from(v.mirrored_support)
+            };
             self.team_confirms = v.ball == BallCheck::Agrees;
             if self.team_confirms {
                 self.team_agreed_ball_s = self.team_agreed_ball_s.max(v.ball_time_ms as f64 / 1000.0);
@@ -1245,6 +1261,50 @@ mod tests {
             vec![Effect::AskModel]
         );
         assert_eq!(agent.counters().verdicts, 1);
+    }
+
+    #[test]
+    fn the_flag_on_its_model_supports_a_mirrored_pose_until_the_pose_jumps_and_a_mirrored_ball_after_it() {
+        let mut agent = Agent::new(AgentConfig::new(TEAM, PLAYER, RoomAwarenessParams::default()));
+        let _ = agent.handle(Event::Start);
+        let _ = agent.handle(Event::NoModel);
+        let _ = play(&mut agent, 1, 0.5);
+        let verdict = |ball, support, ball_time_ms| {
+            protocol::encode(&Envelope::new(
+                TEAM,
+                protocol::auth::SERVER,
+                ball_time_ms,
+                Body::Verdict(Verdict {
+                    player: PLAYER,
+                    ball,
+                    model_mirrored: true,
+                    mirrored_support: support,
+                    ball_time_ms,
+                }),
+            ))
+            .unwrap()
+        };
+        let _ = agent.handle(Event::Verdict(&verdict(BallCheck::Unknown, 0.5, 400)));
+        assert_eq!(agent.team_support, 0.5, "learned mirrored at the pose it has");
+        // The robot flips: its pose turns by half a circle.
+        let mut flipped = frame(16);
+        flipped.pose.theta -= std::f32::consts::PI;
+        let _ = agent.handle(Event::Frame {
+            msg: flipped,
+            time_ms: 533,
+            wall_ms: 533,
+        });
+        let _ = agent.handle(Event::Verdict(&verdict(BallCheck::Unknown, 0.5, 533)));
+        assert_eq!(
+            agent.team_support, 0.0,
+            "the flag the server still holds is about the pose before the flip"
+        );
+        let _ = agent.handle(Event::Verdict(&verdict(BallCheck::Mirrored, 0.95, 533)));
+        assert_eq!(
+            agent.team_support,
+            f64::from(0.95f32),
+            "its ball seen mirrored since still counts"
+        );
     }
 
     #[test]
