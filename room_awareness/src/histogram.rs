@@ -405,15 +405,22 @@ impl HistogramExtractor {
             // Spans start on the sampling grid (`push_unoccluded`).
             let first = dither_phase(k0 / stride as u32, v / stride as u32);
             if stride == 1 {
-                // A quad advances four phases: each of its pairs keeps its own.
-                let [j0, j1, j2, j3] = std::array::from_fn(|i| (first + i) % DITHER_PHASES);
-                let mut quads = row.chunks_exact(16);
+                // The pairs before the first of phase 0 one by one; then quads
+                // whose pairs take phases 0, 1, 2, 3 in turn, so that each pair's
+                // tables are at fixed places (the four tables of a phase in
+                // registers, not sixteen).
+                let lead = ((DITHER_PHASES - first) % DITHER_PHASES).min(row.len() / 4);
+                let (head, rest) = row.split_at(lead * 4);
+                for (i, p) in head.chunks_exact(4).enumerate() {
+                    banks[0][usize::from(class(p, first + i))] += 1;
+                }
+                let mut quads = rest.chunks_exact(16);
                 for q in &mut quads {
                     let [a, b, c, d] = [
-                        class(&q[0..4], j0),
-                        class(&q[4..8], j1),
-                        class(&q[8..12], j2),
-                        class(&q[12..16], j3),
+                        class(&q[0..4], 0),
+                        class(&q[4..8], 1),
+                        class(&q[8..12], 2),
+                        class(&q[12..16], 3),
                     ];
                     banks[0][usize::from(a)] += 1;
                     banks[1][usize::from(b)] += 1;
@@ -421,11 +428,23 @@ impl HistogramExtractor {
                     banks[3][usize::from(d)] += 1;
                 }
                 for (i, p) in quads.remainder().chunks_exact(4).enumerate() {
-                    banks[0][usize::from(class(p, (first + i) % DITHER_PHASES))] += 1;
+                    banks[0][usize::from(class(p, i))] += 1;
                 }
             } else {
-                for (i, p) in row.chunks_exact(4).step_by(stride).enumerate() {
-                    banks[0][usize::from(class(p, (first + i) % DITHER_PHASES))] += 1;
+                // As above: the pairs before phase 0, then phases 0 to 3 in turn.
+                let mut pairs = row.chunks_exact(4).step_by(stride);
+                let lead = (DITHER_PHASES - first) % DITHER_PHASES;
+                for (i, p) in pairs.by_ref().take(lead).enumerate() {
+                    banks[0][usize::from(class(p, first + i))] += 1;
+                }
+                while let Some(a) = pairs.next() {
+                    banks[0][usize::from(class(a, 0))] += 1;
+                    let Some(b) = pairs.next() else { break };
+                    banks[1][usize::from(class(b, 1))] += 1;
+                    let Some(c) = pairs.next() else { break };
+                    banks[2][usize::from(class(c, 2))] += 1;
+                    let Some(d) = pairs.next() else { break };
+                    banks[3][usize::from(class(d, 3))] += 1;
                 }
             }
         }
