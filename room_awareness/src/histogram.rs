@@ -407,8 +407,8 @@ impl HistogramExtractor {
             if stride == 1 {
                 // The pairs before the first of phase 0 one by one; then quads
                 // whose pairs take phases 0, 1, 2, 3 in turn, so that each pair's
-                // tables are at fixed places (the four tables of a phase in
-                // registers, not sixteen).
+                // tables are at fixed places, not chosen per span (measured
+                // faster: `docs/results.md`, twenty-ninth session).
                 let lead = ((DITHER_PHASES - first) % DITHER_PHASES).min(row.len() / 4);
                 let (head, rest) = row.split_at(lead * 4);
                 for (i, p) in head.chunks_exact(4).enumerate() {
