@@ -17,7 +17,10 @@ use serde::{Deserialize, Serialize};
 pub struct CrossCheckParams {
     /// Balls within this distance agree, metres.
     pub agreement_m: f32,
-    /// A team ball nearer the centre spot than this says nothing, metres.
+    /// A team ball nearer the centre spot than this says nothing, metres: a
+    /// ball and its mirror image lie twice this apart, and the agreement
+    /// circles around them must not touch (B-Human's 2014 side confidence
+    /// ignores balls within 1.2 m of the centre, rUNSWift within 1.3 m).
     pub min_centre_distance_m: f32,
     /// Teammates needed for a team ball.
     pub min_supporters: usize,
@@ -39,7 +42,7 @@ impl Default for CrossCheckParams {
     fn default() -> Self {
         Self {
             agreement_m: 1.0,
-            min_centre_distance_m: 1.5,
+            min_centre_distance_m: 1.2,
             min_supporters: 2,
             max_ball_age_ms: 2000,
             min_confidence: 0.6,
@@ -283,6 +286,22 @@ mod tests {
         assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Unknown);
         let c = team(&[(1, [2.5, 1.0]), (2, [2.7, 1.1]), (3, [-2.6, -1.0])]);
         assert_eq!(c.verdict(3, 10_000, false).ball, BallCheck::Unknown);
+    }
+
+    #[test]
+    fn a_ball_beyond_one_and_a_fifth_metres_from_the_centre_tells_the_mirror_and_one_nearer_does_not() {
+        // 1.3 m out: the ball and its mirror image lie 2.6 m apart, so the
+        // 1 m agreement around each leaves 0.6 m between them.
+        let c = team(&[(1, [1.25, 0.35]), (2, [1.2, 0.45]), (3, [-1.3, -0.3])]);
+        assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Mirrored);
+        assert_eq!(
+            c.verdict(1, 1500, false).ball,
+            BallCheck::Unknown,
+            "the two teammates left disagree"
+        );
+        // 1.1 m out: 2.2 m apart, too near to tell.
+        let c = team(&[(1, [1.05, 0.3]), (2, [1.0, 0.4]), (3, [-1.1, -0.3])]);
+        assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Unknown);
     }
 
     #[test]

@@ -658,6 +658,9 @@ impl World {
             truth_theta = r.truth.theta(),
             believed_theta = r.localization.estimate().theta(),
             mirrored = r.is_mirrored(),
+            ball_x = self.ball[0],
+            ball_y = self.ball[1],
+            sees_ball = frame.ball.is_some(),
             "truth"
         );
         if r.remote {
