@@ -51,6 +51,35 @@ impl Default for CrossCheckParams {
     }
 }
 
+impl CrossCheckParams {
+    /// Checks the parameters: positive finite distances, a ball and its
+    /// mirror image told apart beyond [`Self::min_centre_distance_m`] (it must
+    /// exceed [`Self::agreement_m`], or a ball near the centre would agree
+    /// with both), a confidence in [0, 1], at least one supporter.
+    pub fn validate(&self) -> Result<(), room_awareness::ParamError> {
+        let bad = |msg: String| Err(room_awareness::ParamError::Invalid(format!("crosscheck: {msg}")));
+        if !(self.agreement_m.is_finite() && self.agreement_m > 0.0) {
+            return bad(format!("agreement_m {} must be positive", self.agreement_m));
+        }
+        if !(self.min_centre_distance_m.is_finite() && self.min_centre_distance_m > self.agreement_m) {
+            return bad(format!(
+                "min_centre_distance_m {} must exceed agreement_m {}: nearer the centre a ball would agree with its own mirror image",
+                self.min_centre_distance_m, self.agreement_m
+            ));
+        }
+        if self.min_supporters == 0 {
+            return bad("min_supporters must be at least 1".to_string());
+        }
+        if !(0.0..=1.0).contains(&self.min_confidence) {
+            return bad(format!(
+                "min_confidence {} must lie in [0, 1]",
+                self.min_confidence
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Seen {
     ball: BallObservation,
@@ -302,6 +331,36 @@ mod tests {
         // 1.1 m out: 2.2 m apart, too near to tell.
         let c = team(&[(1, [1.05, 0.3]), (2, [1.0, 0.4]), (3, [-1.1, -0.3])]);
         assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Unknown);
+    }
+
+    #[test]
+    fn parameters_that_would_let_a_ball_agree_with_its_own_mirror_image_are_refused() {
+        assert!(CrossCheckParams::default().validate().is_ok());
+        let near = CrossCheckParams {
+            agreement_m: 1.5,
+            ..CrossCheckParams::default()
+        };
+        let e = near.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("min_centre_distance_m") && e.contains("agreement_m"),
+            "{e}"
+        );
+        for bad in [
+            CrossCheckParams {
+                agreement_m: f32::NAN,
+                ..CrossCheckParams::default()
+            },
+            CrossCheckParams {
+                min_supporters: 0,
+                ..CrossCheckParams::default()
+            },
+            CrossCheckParams {
+                min_confidence: 1.5,
+                ..CrossCheckParams::default()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
     }
 
     #[test]

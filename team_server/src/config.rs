@@ -44,6 +44,7 @@ impl ServiceParams {
         };
         let params: Self = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
         params.tiles.validate().map_err(|e| invalid(e.to_string()))?;
+        params.crosscheck.validate().map_err(|e| invalid(e.to_string()))?;
         Ok(params)
     }
 
@@ -79,5 +80,11 @@ mod tests {
         );
         let e = ServiceParams::from_toml("[tiles]\ncolumns = 0\n", "server.toml").unwrap_err();
         assert!(e.to_string().contains("server.toml"), "{e}");
+        let e = ServiceParams::from_toml("[crosscheck]\nmin_centre_distance_m = 0.8\n", "server.toml")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("server.toml") && e.to_string().contains("min_centre_distance_m"),
+            "{e}"
+        );
     }
 }
