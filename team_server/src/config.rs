@@ -72,7 +72,7 @@ mod tests {
     }
 
     #[test]
-    fn an_unknown_field_or_a_bad_geometry_is_an_error_naming_the_file() {
+    fn an_unknown_field_a_bad_geometry_or_a_bad_cross_check_is_an_error_naming_the_file() {
         let e = ServiceParams::from_toml("[tiles]\ncolumn = 36\n", "server.toml").unwrap_err();
         assert!(
             e.to_string().contains("server.toml") && e.to_string().contains("column"),
