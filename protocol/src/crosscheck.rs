@@ -6,7 +6,7 @@
 //! the team server runs it on its robots' statuses, and in match mode every robot
 //! agent runs it on its teammates' team-message parts.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 use crate::{BallCheck, BallObservation, RobotStatus, TeamBall, Verdict};
 use serde::{Deserialize, Serialize};
@@ -89,12 +89,26 @@ struct Seen {
     sent_ms: u64,
 }
 
+impl Seen {
+    /// Server time when the robot saw it: received, less its age.
+    fn seen_ms(&self) -> u64 {
+        self.at_ms.saturating_sub(u64::from(self.ball.age_ms))
+    }
+}
+
+/// Most balls kept per robot: what it sent within [`CrossCheckParams::max_ball_age_ms`],
+/// at most this many however often it sends.
+const MAX_BALLS_KEPT: usize = 16;
+
 /// Latest statuses and balls of a team's robots.
 #[derive(Clone, Debug, Default)]
 pub struct CrossCheck {
     params: CrossCheckParams,
     statuses: BTreeMap<u8, RobotStatus>,
-    balls: BTreeMap<u8, Seen>,
+    /// Each robot's balls, oldest first, the latest last: a robot is judged
+    /// on its latest ball against its teammates' balls seen nearest the same
+    /// time (a ball moves; see [`CrossCheck::verdict`]).
+    balls: BTreeMap<u8, VecDeque<Seen>>,
 }
 
 fn dist(a: [f32; 2], b: [f32; 2]) -> f32 {
@@ -109,7 +123,17 @@ impl CrossCheck {
         }
     }
 
+    /// A robot's status. A robot whose pose comes into doubt (a fall, a
+    /// penalty, a reset, a flip) keeps only its latest ball: those it saw
+    /// before may lie in the frame of a pose it left.
     pub fn status(&mut self, player: u8, status: RobotStatus) {
+        let was_in_doubt = self.statuses.get(&player).is_some_and(|s| s.pose_in_doubt);
+        if status.pose_in_doubt && !was_in_doubt {
+            if let Some(kept) = self.balls.get_mut(&player) {
+                let keep = kept.len().saturating_sub(1);
+                kept.drain(..keep);
+            }
+        }
         self.statuses.insert(player, status);
     }
 
@@ -120,14 +144,17 @@ impl CrossCheck {
     /// A robot's ball, received at `now_ms` (server time), sent at `sent_ms` (the
     /// robot's time).
     pub fn ball(&mut self, player: u8, ball: BallObservation, now_ms: u64, sent_ms: u64) {
-        self.balls.insert(
-            player,
-            Seen {
-                ball,
-                at_ms: now_ms,
-                sent_ms,
-            },
-        );
+        let max_age = self.params.max_ball_age_ms;
+        let kept = self.balls.entry(player).or_default();
+        kept.retain(|s| now_ms.saturating_sub(s.seen_ms()) <= max_age);
+        while kept.len() >= MAX_BALLS_KEPT {
+            kept.pop_front();
+        }
+        kept.push_back(Seen {
+            ball,
+            at_ms: now_ms,
+            sent_ms,
+        });
     }
 
     /// Forgets a robot's ball (it sees none, or saw it from a pose it left).
@@ -155,24 +182,46 @@ impl CrossCheck {
         self.statuses.get(&player).is_some_and(|s| !s.pose_in_doubt)
     }
 
+    fn is_fresh(&self, s: &Seen, now_ms: u64) -> bool {
+        now_ms.saturating_sub(s.seen_ms()) <= self.params.max_ball_age_ms
+    }
+
+    /// Each robot's latest ball, if it is fresh at `now_ms`.
     fn fresh(&self, now_ms: u64) -> impl Iterator<Item = (u8, [f32; 2])> + '_ {
-        self.balls.iter().filter_map(move |(&p, s)| {
-            let age = now_ms.saturating_sub(s.at_ms) + u64::from(s.ball.age_ms);
-            (age <= self.params.max_ball_age_ms).then_some((p, s.ball.field))
+        self.balls.iter().filter_map(move |(&p, kept)| {
+            let s = kept.back()?;
+            self.is_fresh(s, now_ms).then_some((p, s.ball.field))
+        })
+    }
+
+    /// Each robot's fresh ball at `now_ms` seen nearest `seen_ms` (server time).
+    fn fresh_near(&self, now_ms: u64, seen_ms: u64) -> impl Iterator<Item = (u8, [f32; 2])> + '_ {
+        self.balls.iter().filter_map(move |(&p, kept)| {
+            kept.iter()
+                .filter(|s| self.is_fresh(s, now_ms))
+                .min_by_key(|s| s.seen_ms().abs_diff(seen_ms))
+                .map(|s| (p, s.ball.field))
         })
     }
 
     /// The team ball from the reliable robots other than `except`: the mean of the
     /// largest group of balls within `agreement_m` of one another's median.
     pub fn team_ball(&self, now_ms: u64, except: Option<u8>) -> Option<TeamBall> {
-        self.team_ball_of(now_ms, except, false)
+        let balls: Vec<_> = self.fresh(now_ms).collect();
+        self.team_ball_of(&balls, except, false)
     }
 
-    /// [`Self::team_ball`], with `confirmed_only` from the robots whose pose
-    /// is not in doubt.
-    fn team_ball_of(&self, now_ms: u64, except: Option<u8>, confirmed_only: bool) -> Option<TeamBall> {
-        let balls: Vec<[f32; 2]> = self
-            .fresh(now_ms)
+    /// [`Self::team_ball`] of the robots' `balls`, with `confirmed_only`
+    /// from the robots whose pose is not in doubt.
+    fn team_ball_of(
+        &self,
+        balls: &[(u8, [f32; 2])],
+        except: Option<u8>,
+        confirmed_only: bool,
+    ) -> Option<TeamBall> {
+        let balls: Vec<[f32; 2]> = balls
+            .iter()
+            .copied()
             .filter(|(p, _)| Some(*p) != except && self.reliable(*p))
             .filter(|(p, _)| !confirmed_only || self.confirmed(*p))
             .map(|(_, b)| b)
@@ -217,7 +266,29 @@ impl CrossCheck {
         self.fresh(now_ms).find(|(p, _)| *p == player).map(|(_, b)| b)
     }
 
-    /// The verdict on one robot: its ball against its teammates' ball.
+    /// The team ball robot `player`'s latest ball is judged against: its
+    /// reliable teammates' balls seen nearest the time it saw its own. A robot
+    /// that has not seen the ball for a while is judged on where its teammates
+    /// saw it then, not where a kick has taken it since (a ball seen at the
+    /// centre spot 1.3 s before its teammates' balls 1.24 m out was once
+    /// called their ball mirrored, `docs/challenge.md`, thirty-first session).
+    /// `None` without a fresh ball of `player` or enough supporters.
+    pub fn team_ball_judged(&self, player: u8, now_ms: u64) -> Option<TeamBall> {
+        self.team_ball_judged_of(player, now_ms, false)
+    }
+
+    fn team_ball_judged_of(&self, player: u8, now_ms: u64, confirmed_only: bool) -> Option<TeamBall> {
+        let own = self
+            .balls
+            .get(&player)?
+            .back()
+            .filter(|s| self.is_fresh(s, now_ms))?;
+        let balls: Vec<_> = self.fresh_near(now_ms, own.seen_ms()).collect();
+        self.team_ball_of(&balls, Some(player), confirmed_only)
+    }
+
+    /// The verdict on one robot: its ball against its teammates' ball
+    /// ([`Self::team_ball_judged`]).
     /// A ball that agrees with the reliable teammates' confirms the robot's
     /// pose; one that is their ball mirrored says "mirrored" only if the
     /// teammates whose poses are not in doubt say so too
@@ -237,9 +308,9 @@ impl CrossCheck {
             }
             _ => BallCheck::Unknown,
         };
-        let ball = match check(self.team_ball_of(now_ms, Some(player), false)) {
+        let ball = match check(self.team_ball_judged_of(player, now_ms, false)) {
             BallCheck::Mirrored if self.params.witnesses_confirmed => {
-                check(self.team_ball_of(now_ms, Some(player), true))
+                check(self.team_ball_judged_of(player, now_ms, true))
             }
             b => b,
         };
@@ -254,7 +325,11 @@ impl CrossCheck {
             ball,
             model_mirrored,
             mirrored_support,
-            ball_time_ms: self.balls.get(&player).map_or(0, |s| s.sent_ms),
+            ball_time_ms: self
+                .balls
+                .get(&player)
+                .and_then(VecDeque::back)
+                .map_or(0, |s| s.sent_ms),
         }
     }
 }
@@ -331,6 +406,70 @@ mod tests {
         // 1.1 m out: 2.2 m apart, too near to tell.
         let c = team(&[(1, [1.05, 0.3]), (2, [1.0, 0.4]), (3, [-1.1, -0.3])]);
         assert_eq!(c.verdict(3, 1500, false).ball, BallCheck::Unknown);
+    }
+
+    #[test]
+    fn a_robot_is_judged_against_where_its_teammates_saw_the_ball_when_it_last_saw_it() {
+        // Robot 3 last saw the ball near the centre spot at 1 s; robots 1 and
+        // 2 saw it there too, then 1.3 s later out where a kick took it.
+        let mut c = CrossCheck::new(&CrossCheckParams::default());
+        for p in [1, 2, 3] {
+            c.status(p, sure());
+        }
+        c.ball(1, ball(0.2, 0.0), 1000, 1000);
+        c.ball(2, ball(0.25, 0.05), 1000, 1000);
+        c.ball(3, ball(-0.4, -0.1), 1000, 1000);
+        c.ball(1, ball(1.3, 0.2), 2300, 2300);
+        c.ball(2, ball(1.35, 0.25), 2300, 2300);
+        // Against their latest balls robot 3's would be their ball mirrored.
+        let latest = c.team_ball(2500, Some(3)).unwrap();
+        assert!(dist(latest.field, [1.325, 0.225]) < 1e-5);
+        assert!(dist([-0.4, -0.1], [-latest.field[0], -latest.field[1]]) <= 1.0);
+        let judged = c.team_ball_judged(3, 2500).unwrap();
+        assert!(dist(judged.field, [0.225, 0.025]) < 1e-5, "{judged:?}");
+        assert_eq!(
+            c.verdict(3, 2500, false).ball,
+            BallCheck::Unknown,
+            "at the time it saw it the ball was at the centre spot"
+        );
+        // A ball that stays put is still judged, however old the robot's sighting.
+        let mut c = CrossCheck::new(&CrossCheckParams::default());
+        for p in [1, 2, 3] {
+            c.status(p, sure());
+        }
+        c.ball(3, ball(-2.5, -1.0), 1000, 1000);
+        for at in [1000, 1500, 2000] {
+            c.ball(1, ball(2.5, 1.0), at, at);
+        }
+        c.ball(2, ball(2.6, 1.1), 2300, 2300);
+        assert_eq!(c.verdict(3, 2500, false).ball, BallCheck::Mirrored);
+        // A fresh sighting is judged against the latest balls.
+        c.ball(3, ball(2.4, 0.9), 2400, 2400);
+        assert_eq!(c.verdict(3, 2500, false).ball, BallCheck::Agrees);
+        // A teammate whose pose comes into doubt keeps only its latest ball.
+        c.status(
+            1,
+            RobotStatus {
+                pose_in_doubt: true,
+                ..sure()
+            },
+        );
+        assert_eq!(c.balls[&1].len(), 1);
+        assert_eq!(c.fresh_ball(1, 2500), Some([2.5, 1.0]));
+    }
+
+    #[test]
+    fn a_robot_sending_balls_without_pause_is_kept_to_a_bounded_few() {
+        let mut c = CrossCheck::new(&CrossCheckParams::default());
+        c.status(1, sure());
+        for i in 0..1000u64 {
+            c.ball(1, ball(2.5, 1.0), 1000 + i, 1000 + i);
+        }
+        assert_eq!(c.balls[&1].len(), MAX_BALLS_KEPT);
+        // Balls older than the age limit are let go as new ones come.
+        c.ball(1, ball(2.5, 1.0), 10_000, 10_000);
+        assert_eq!(c.balls[&1].len(), 1);
+        assert_eq!(c.fresh_ball(1, 10_500), Some([2.5, 1.0]));
     }
 
     #[test]

@@ -274,7 +274,7 @@ impl TeamService {
                 ball = ?v.ball,
                 mirrored_support = v.mirrored_support,
                 own_ball = ?self.crosscheck.fresh_ball(player, now_ms),
-                team_ball = ?self.crosscheck.team_ball(now_ms, Some(player)).map(|b| b.field),
+                team_ball = ?self.crosscheck.team_ball_judged(player, now_ms).map(|b| b.field),
                 "verdict"
             );
             out.push((keys::crosscheck(team, player), Body::Verdict(v)));
