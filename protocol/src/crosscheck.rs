@@ -100,7 +100,8 @@ impl Seen {
 /// at most this many however often it sends.
 const MAX_BALLS_KEPT: usize = 16;
 
-/// Latest statuses and balls of a team's robots.
+/// Latest statuses of a team's robots and their balls of the last
+/// [`CrossCheckParams::max_ball_age_ms`].
 #[derive(Clone, Debug, Default)]
 pub struct CrossCheck {
     params: CrossCheckParams,
@@ -110,6 +111,9 @@ pub struct CrossCheck {
     /// time (a ball moves; see [`CrossCheck::verdict`]).
     balls: BTreeMap<u8, VecDeque<Seen>>,
 }
+
+/// A robot's ball on the field: player, position in metres.
+type PlayerBall = (u8, [f32; 2]);
 
 fn dist(a: [f32; 2], b: [f32; 2]) -> f32 {
     (a[0] - b[0]).hypot(a[1] - b[1])
@@ -187,7 +191,7 @@ impl CrossCheck {
     }
 
     /// Each robot's latest ball, if it is fresh at `now_ms`.
-    fn fresh(&self, now_ms: u64) -> impl Iterator<Item = (u8, [f32; 2])> + '_ {
+    fn fresh(&self, now_ms: u64) -> impl Iterator<Item = PlayerBall> + '_ {
         self.balls.iter().filter_map(move |(&p, kept)| {
             let s = kept.back()?;
             self.is_fresh(s, now_ms).then_some((p, s.ball.field))
@@ -195,7 +199,7 @@ impl CrossCheck {
     }
 
     /// Each robot's fresh ball at `now_ms` seen nearest `seen_ms` (server time).
-    fn fresh_near(&self, now_ms: u64, seen_ms: u64) -> impl Iterator<Item = (u8, [f32; 2])> + '_ {
+    fn fresh_near(&self, now_ms: u64, seen_ms: u64) -> impl Iterator<Item = PlayerBall> + '_ {
         self.balls.iter().filter_map(move |(&p, kept)| {
             kept.iter()
                 .filter(|s| self.is_fresh(s, now_ms))
@@ -215,7 +219,7 @@ impl CrossCheck {
     /// from the robots whose pose is not in doubt.
     fn team_ball_of(
         &self,
-        balls: &[(u8, [f32; 2])],
+        balls: &[PlayerBall],
         except: Option<u8>,
         confirmed_only: bool,
     ) -> Option<TeamBall> {
@@ -274,17 +278,19 @@ impl CrossCheck {
     /// called their ball mirrored, `docs/challenge.md`, thirty-first session).
     /// `None` without a fresh ball of `player` or enough supporters.
     pub fn team_ball_judged(&self, player: u8, now_ms: u64) -> Option<TeamBall> {
-        self.team_ball_judged_of(player, now_ms, false)
+        let (_, balls) = self.judged_balls(player, now_ms)?;
+        self.team_ball_of(&balls, Some(player), false)
     }
 
-    fn team_ball_judged_of(&self, player: u8, now_ms: u64, confirmed_only: bool) -> Option<TeamBall> {
+    /// Robot `player`'s latest ball, if fresh, and every robot's fresh ball
+    /// seen nearest the time it saw it.
+    fn judged_balls(&self, player: u8, now_ms: u64) -> Option<([f32; 2], Vec<PlayerBall>)> {
         let own = self
             .balls
             .get(&player)?
             .back()
             .filter(|s| self.is_fresh(s, now_ms))?;
-        let balls: Vec<_> = self.fresh_near(now_ms, own.seen_ms()).collect();
-        self.team_ball_of(&balls, Some(player), confirmed_only)
+        Some((own.ball.field, self.fresh_near(now_ms, own.seen_ms()).collect()))
     }
 
     /// The verdict on one robot: its ball against its teammates' ball
@@ -294,24 +300,27 @@ impl CrossCheck {
     /// teammates whose poses are not in doubt say so too
     /// ([`CrossCheckParams::witnesses_confirmed`]).
     pub fn verdict(&self, player: u8, now_ms: u64, model_mirrored: bool) -> Verdict {
-        let own = self.fresh_ball(player, now_ms);
-        let check = |team: Option<TeamBall>| match (own, team) {
-            (Some(own), Some(team)) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {
-                let mirrored = [-team.field[0], -team.field[1]];
-                if dist(own, team.field) <= self.params.agreement_m {
-                    BallCheck::Agrees
-                } else if dist(own, mirrored) <= self.params.agreement_m {
-                    BallCheck::Mirrored
-                } else {
-                    BallCheck::Disagrees
+        let judged = self.judged_balls(player, now_ms);
+        let check = |confirmed_only: bool| {
+            let Some((own, balls)) = &judged else {
+                return BallCheck::Unknown;
+            };
+            match self.team_ball_of(balls, Some(player), confirmed_only) {
+                Some(team) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {
+                    let mirrored = [-team.field[0], -team.field[1]];
+                    if dist(*own, team.field) <= self.params.agreement_m {
+                        BallCheck::Agrees
+                    } else if dist(*own, mirrored) <= self.params.agreement_m {
+                        BallCheck::Mirrored
+                    } else {
+                        BallCheck::Disagrees
+                    }
                 }
+                _ => BallCheck::Unknown,
             }
-            _ => BallCheck::Unknown,
         };
-        let ball = match check(self.team_ball_judged_of(player, now_ms, false)) {
-            BallCheck::Mirrored if self.params.witnesses_confirmed => {
-                check(self.team_ball_judged_of(player, now_ms, true))
-            }
+        let ball = match check(false) {
+            BallCheck::Mirrored if self.params.witnesses_confirmed => check(true),
             b => b,
         };
         let mirrored_support = match (ball, model_mirrored) {
