@@ -426,6 +426,13 @@ enum Cmd {
         /// Longest time measured after the event, simulated seconds.
         #[arg(long, default_value_t = 60.0)]
         limit_s: f64,
+        /// After the pose has counted as correct (right for 3 s), go on
+        /// playing this many simulated seconds and count the wrong signals
+        /// then too, as a game goes on (0: the trial ends there). The rows
+        /// say how many came after the correction and how many corrected
+        /// trials ended wrong; runs with other values do not merge.
+        #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+        watch_after_s: f64,
         /// Room-awareness configuration of the simulated robots (TOML, repeat
         /// for layers), over each mode's own.
         #[arg(long, value_name = "FILE")]
@@ -1005,6 +1012,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             venue,
             rate_hz,
             limit_s,
+            watch_after_s,
             config,
             measured_walls,
         } => {
@@ -1017,6 +1025,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             if !(limit_s.is_finite() && (1.0..=3600.0).contains(&limit_s)) {
                 anyhow::bail!("--limit-s {limit_s} must lie in 1..=3600");
+            }
+            if !(watch_after_s.is_finite() && (0.0..=3600.0).contains(&watch_after_s)) {
+                anyhow::bail!("--watch-after-s {watch_after_s} must lie in 0..=3600");
             }
             if !(rate_hz.is_finite() && (1.0..=100.0).contains(&rate_hz)) {
                 anyhow::bail!("--rate-hz {rate_hz} must lie in 1..=100");
@@ -1043,6 +1054,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 measured_walls,
                 layers,
                 limit_s,
+                watch_after_s,
                 world: WorldParams {
                     rate_hz,
                     seed,

@@ -323,6 +323,9 @@ mod tests {
             simulated_s: 60.0,
             others_robot_s: 240.0,
             others_mirrored_s: 0.0,
+            watch_after_s: 0.0,
+            wrong_after_correct: 0,
+            wrong_at_end: false,
         }
     }
 

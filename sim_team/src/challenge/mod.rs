@@ -132,6 +132,12 @@ pub struct ChallengeSettings {
     pub limit_s: f64,
     /// How long the pose must stay correct to count, seconds.
     pub settle_s: f64,
+    /// After the pose has counted as correct, the trial goes on this long,
+    /// its wrong signals counted as any others, seconds (0: it ends there).
+    /// A game does not stop when a robot is set right: a room that flips the
+    /// right pose 0.1 s after the settle ended went uncounted (another
+    /// camera's trial 14, `docs/challenge.md`, thirty-second session).
+    pub watch_after_s: f64,
     /// A pose within these is correct.
     pub correct_m: f64,
     pub correct_rad: f64,
@@ -176,6 +182,7 @@ impl Default for ChallengeSettings {
             event_after_s: [5.0, 40.0],
             limit_s: 60.0,
             settle_s: 3.0,
+            watch_after_s: 0.0,
             correct_m: 0.5,
             correct_rad: 30f64.to_radians(),
             hall_seed: 1,
@@ -230,6 +237,28 @@ pub struct ChallengeOutcome {
     pub others_robot_s: f64,
     #[serde(default)]
     pub others_mirrored_s: f64,
+    /// How long the trial was to go on after the pose counted as correct
+    /// ([`ChallengeSettings::watch_after_s`]; 0: not at all).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub watch_after_s: f64,
+    /// Of the wrong signals, those after the pose counted as correct.
+    #[serde(default, skip_serializing_if = "is_zero_u32")]
+    pub wrong_after_correct: u32,
+    /// The pose counted as correct but was wrong when the trial ended.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub wrong_at_end: bool,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+fn is_zero_u32(x: &u32) -> bool {
+    *x == 0
+}
+
+fn is_zero_usize(x: &usize) -> bool {
+    *x == 0
 }
 
 /// One row of the table: a condition (and likeness) and a method.
@@ -272,6 +301,16 @@ pub struct ChallengeRow {
     /// test that they spent mirrored.
     #[serde(default)]
     pub others_mirrored_share: f64,
+    /// How long each trial went on after the pose counted as correct
+    /// (`--watch-after-s`; 0: not at all).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub watch_after_s: f64,
+    /// Of the wrong signals, those after the pose counted as correct.
+    #[serde(default, skip_serializing_if = "is_zero_u32")]
+    pub wrong_after_correct: u32,
+    /// Trials whose pose counted as correct but was wrong at their end.
+    #[serde(default, skip_serializing_if = "is_zero_usize")]
+    pub wrong_at_end: usize,
     /// Trials the run meant this row to have (a merge of too few shards falls short).
     pub planned_trials: usize,
     /// Every trial, in index order: what a merge of shards combines.
@@ -301,6 +340,7 @@ impl ChallengeRow {
         let glances: f64 = outcomes.iter().map(|o| o.head_glance_s).sum();
         let others_s: f64 = outcomes.iter().map(|o| o.others_robot_s).sum();
         let others_mirrored_s: f64 = outcomes.iter().map(|o| o.others_mirrored_s).sum();
+        let watch_after_s = outcomes.iter().map(|o| o.watch_after_s).fold(0.0, f64::max);
         Self {
             condition,
             likeness,
@@ -328,6 +368,9 @@ impl ChallengeRow {
             } else {
                 0.0
             },
+            watch_after_s,
+            wrong_after_correct: outcomes.iter().map(|o| o.wrong_after_correct).sum(),
+            wrong_at_end: outcomes.iter().filter(|o| o.wrong_at_end).count(),
             planned_trials,
             outcomes,
         }
@@ -397,6 +440,8 @@ pub enum MergeError {
     Conflict { row: String, index: usize },
     #[error("{row}: planned with {a} trials in one file and {b} in another")]
     Planned { row: String, a: usize, b: usize },
+    #[error("{row}: trials watched {a} s after their correction in one file and {b} s in another (--watch-after-s)")]
+    Watched { row: String, a: f64, b: f64 },
     #[error("{row}: {have} of {planned} trials; missing {missing:?} (a shard left out?)")]
     Missing {
         row: String,
@@ -431,6 +476,15 @@ pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeErro
             });
         }
         for o in &row.outcomes {
+            if let Some(w) = entry.1.values().next().map(|w| w.watch_after_s) {
+                if w != o.watch_after_s {
+                    return Err(MergeError::Watched {
+                        row: row_name(row),
+                        a: w,
+                        b: o.watch_after_s,
+                    });
+                }
+            }
             match entry.1.get(&o.index) {
                 Some(seen) if seen != o => {
                     return Err(MergeError::Conflict {
@@ -517,6 +571,17 @@ pub fn table(rows: &[ChallengeRow]) -> String {
             100.0 * r.others_mirrored_share
         ));
     }
+    for r in rows.iter().filter(|r| r.watch_after_s > 0.0) {
+        s.push_str(&format!(
+            "{}: watched {} s after each correction: {} of the {} wrong signals after it; {} of the {} trials corrected ended wrong\n",
+            row_name(r),
+            r.watch_after_s,
+            r.wrong_after_correct,
+            r.wrong_signals,
+            r.wrong_at_end,
+            r.correct
+        ));
+    }
     s
 }
 
@@ -537,6 +602,9 @@ mod tests {
             simulated_s: 60.0,
             others_robot_s: 240.0,
             others_mirrored_s: if index == 3 { 12.0 } else { 0.0 },
+            watch_after_s: 0.0,
+            wrong_after_correct: 0,
+            wrong_at_end: false,
         }
     }
 
@@ -618,8 +686,59 @@ mod tests {
         let mut changed = b.clone();
         changed[0].outcomes[0].time_s = Some(9.0);
         assert!(matches!(
-            merge(&[a, b, changed]),
+            merge(&[a.clone(), b.clone(), changed]),
             Err(MergeError::Conflict { index: 1, .. })
         ));
+        // A shard whose trials went on after their correction is another run.
+        let mut watched = b.clone();
+        for o in &mut watched[0].outcomes {
+            o.watch_after_s = 20.0;
+        }
+        assert!(matches!(
+            merge(&[a, watched]),
+            Err(MergeError::Watched { a, b, .. }) if a == 0.0 && b == 20.0
+        ));
+    }
+
+    #[test]
+    fn a_row_counts_the_wrong_signals_after_the_corrections_and_the_trials_that_ended_wrong() {
+        let outcomes = (0..4)
+            .map(|i| ChallengeOutcome {
+                watch_after_s: 20.0,
+                wrong_signals: 2,
+                wrong_after_correct: u32::from(i % 2 == 0),
+                wrong_at_end: i == 0,
+                ..outcome(i, Some(1.0))
+            })
+            .collect();
+        let row = ChallengeRow::new(Condition::HeadsOnBall, None, (Method::Team, false), 4, outcomes);
+        assert_eq!(
+            (
+                row.watch_after_s,
+                row.wrong_signals,
+                row.wrong_after_correct,
+                row.wrong_at_end
+            ),
+            (20.0, 8, 2, 1)
+        );
+        assert!(
+            table(std::slice::from_ref(&row))
+                .contains("watched 20 s after each correction: 2 of the 8 wrong signals after it; 1 of the 4 trials corrected ended wrong"),
+            "{}",
+            table(std::slice::from_ref(&row))
+        );
+        // A row of trials not watched reads as before.
+        let plain = ChallengeRow::new(
+            Condition::HeadsOnBall,
+            None,
+            (Method::Team, false),
+            1,
+            vec![outcome(0, Some(1.0))],
+        );
+        let json = serde_json::to_string(&plain).expect("json");
+        assert!(
+            !json.contains("watch_after_s") && !json.contains("wrong_at_end"),
+            "{json}"
+        );
     }
 }

@@ -333,6 +333,18 @@ pub fn run_trial(
         .streak_since
         .filter(|_| held(&watch, now))
         .map(|s| (s - t0).max(0.0));
+    // The game goes on after the pose counted as correct: what the robots do
+    // then counts too.
+    let wrong_before = watch.wrong_signals;
+    let mut wrong_at_end = false;
+    if time_s.is_some() && settings.watch_after_s > 0.0 {
+        let end = now + settings.watch_after_s;
+        while world.time() < end - 1e-9 {
+            step(&mut world, &mut watch)?;
+        }
+        wrong_at_end = !correct(&world);
+    }
+    let now = world.time();
     let (mut on_ball, mut away, mut glances) = (0.0, 0.0, 0.0);
     for r in world.robots().iter().filter(|r| r.team == 0) {
         on_ball += r.gaze.on_ball_mode_s;
@@ -361,6 +373,9 @@ pub fn run_trial(
         simulated_s: now,
         others_robot_s: watch.others_robot_s,
         others_mirrored_s,
+        watch_after_s: settings.watch_after_s,
+        wrong_after_correct: watch.wrong_signals - wrong_before,
+        wrong_at_end,
     })
 }
 

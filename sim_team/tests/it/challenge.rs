@@ -76,3 +76,34 @@ fn with_heads_on_the_ball_the_room_awareness_corrects_a_lost_pose_that_the_self_
         assert_eq!(again, solo, "trial {index} repeats");
     }
 }
+
+#[test]
+fn a_trial_watched_after_its_correction_keeps_its_time_and_counts_what_came_after() {
+    let plain = settings(EventKind::LostPose);
+    let watched = ChallengeSettings {
+        watch_after_s: 5.0,
+        ..settings(EventKind::LostPose)
+    };
+    let options = TeamOptions::default();
+    let run = |s: &ChallengeSettings| {
+        run_trial(Condition::HeadsOnBall, None, Method::Solo, s, None, &options, 0).expect("solo trial")
+    };
+    let (a, b) = (run(&plain), run(&watched));
+    assert!(a.time_s.is_some(), "{a:?}");
+    assert_eq!(b.time_s, a.time_s, "the same trial up to its correction");
+    assert!(b.simulated_s >= a.simulated_s + 5.0 - 1e-6, "{a:?} {b:?}");
+    assert!(
+        b.robot_s > a.robot_s,
+        "the robots' time after it counts: {a:?} {b:?}"
+    );
+    assert_eq!(b.watch_after_s, 5.0);
+    assert_eq!(
+        b.wrong_signals - b.wrong_after_correct,
+        a.wrong_signals,
+        "the signals before the correction are the unwatched trial's: {a:?} {b:?}"
+    );
+    assert_eq!(
+        (a.watch_after_s, a.wrong_after_correct, a.wrong_at_end),
+        (0.0, 0, false)
+    );
+}
