@@ -293,36 +293,59 @@ impl CrossCheck {
         Some((own.ball.field, self.fresh_near(now_ms, own.seen_ms()).collect()))
     }
 
-    /// The verdict on one robot: its ball against its teammates' ball
-    /// ([`Self::team_ball_judged`]).
-    /// A ball that agrees with the reliable teammates' confirms the robot's
+    /// The verdict on one robot: its ball against its teammates' ball seen
+    /// nearest the time it saw it ([`Self::team_ball_judged`] for the latest),
+    /// on the robot's latest ball that tells (agrees, is mirrored or
+    /// disagrees) of those of the last `max_ball_age_ms`, from the latest
+    /// back: a ball now near the centre spot says nothing, one seen a second
+    /// before farther out may. [`Verdict::ball_time_ms`] names the ball
+    /// judged. A ball that agrees with the reliable teammates' confirms the robot's
     /// pose; one that is their ball mirrored says "mirrored" only if the
     /// teammates whose poses are not in doubt say so too
     /// ([`CrossCheckParams::witnesses_confirmed`]).
     pub fn verdict(&self, player: u8, now_ms: u64, model_mirrored: bool) -> Verdict {
-        let judged = self.judged_balls(player, now_ms);
-        let check = |confirmed_only: bool| {
-            let Some((own, balls)) = &judged else {
-                return BallCheck::Unknown;
-            };
-            match self.team_ball_of(balls, Some(player), confirmed_only) {
-                Some(team) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {
-                    let mirrored = [-team.field[0], -team.field[1]];
-                    if dist(*own, team.field) <= self.params.agreement_m {
-                        BallCheck::Agrees
-                    } else if dist(*own, mirrored) <= self.params.agreement_m {
-                        BallCheck::Mirrored
-                    } else {
-                        BallCheck::Disagrees
-                    }
+        let check = |own: [f32; 2], balls: &[PlayerBall], confirmed_only: bool| match self.team_ball_of(
+            balls,
+            Some(player),
+            confirmed_only,
+        ) {
+            Some(team) if dist(team.field, [0.0, 0.0]) >= self.params.min_centre_distance_m => {
+                let mirrored = [-team.field[0], -team.field[1]];
+                if dist(own, team.field) <= self.params.agreement_m {
+                    BallCheck::Agrees
+                } else if dist(own, mirrored) <= self.params.agreement_m {
+                    BallCheck::Mirrored
+                } else {
+                    BallCheck::Disagrees
                 }
-                _ => BallCheck::Unknown,
             }
+            _ => BallCheck::Unknown,
         };
-        let ball = match check(false) {
-            BallCheck::Mirrored if self.params.witnesses_confirmed => check(true),
-            b => b,
-        };
+        let latest_ms = self
+            .balls
+            .get(&player)
+            .and_then(VecDeque::back)
+            .map_or(0, |s| s.sent_ms);
+        let mut judged = (BallCheck::Unknown, latest_ms);
+        for s in self
+            .balls
+            .get(&player)
+            .into_iter()
+            .flatten()
+            .rev()
+            .filter(|s| self.is_fresh(s, now_ms))
+        {
+            let balls: Vec<_> = self.fresh_near(now_ms, s.seen_ms()).collect();
+            let b = match check(s.ball.field, &balls, false) {
+                BallCheck::Mirrored if self.params.witnesses_confirmed => check(s.ball.field, &balls, true),
+                b => b,
+            };
+            if b != BallCheck::Unknown {
+                judged = (b, s.sent_ms);
+                break;
+            }
+        }
+        let (ball, ball_time_ms) = judged;
         let mirrored_support = match (ball, model_mirrored) {
             (BallCheck::Mirrored, true) => 0.95,
             (BallCheck::Mirrored, false) => 0.8,
@@ -334,11 +357,7 @@ impl CrossCheck {
             ball,
             model_mirrored,
             mirrored_support,
-            ball_time_ms: self
-                .balls
-                .get(&player)
-                .and_then(VecDeque::back)
-                .map_or(0, |s| s.sent_ms),
+            ball_time_ms,
         }
     }
 }
@@ -465,6 +484,31 @@ mod tests {
         );
         assert_eq!(c.balls[&1].len(), 1);
         assert_eq!(c.fresh_ball(1, 2500), Some([2.5, 1.0]));
+    }
+
+    #[test]
+    fn a_robot_whose_latest_ball_cannot_tell_is_judged_on_an_earlier_one_that_can() {
+        // Robot 3 saw the ball 1.5 m out at 1 s, mirrored, and then near the
+        // centre spot at 2 s, where its teammates saw it too.
+        let mut c = CrossCheck::new(&CrossCheckParams::default());
+        for p in [1, 2, 3] {
+            c.status(p, sure());
+        }
+        c.ball(1, ball(1.5, 0.3), 1000, 1000);
+        c.ball(2, ball(1.6, 0.2), 1000, 1000);
+        c.ball(3, ball(-1.5, -0.3), 1000, 1000);
+        c.ball(1, ball(0.3, 0.1), 2000, 2000);
+        c.ball(2, ball(0.2, 0.0), 2000, 2000);
+        c.ball(3, ball(-0.25, -0.05), 2000, 2000);
+        let v = c.verdict(3, 2100, false);
+        assert_eq!(v.ball, BallCheck::Mirrored);
+        assert_eq!(v.ball_time_ms, 1000, "the verdict names the ball it judged");
+        // Its latest ball decides when it can tell.
+        c.ball(1, ball(1.4, 0.3), 2200, 2200);
+        c.ball(2, ball(1.5, 0.2), 2200, 2200);
+        c.ball(3, ball(1.45, 0.25), 2200, 2200);
+        let v = c.verdict(3, 2300, false);
+        assert_eq!((v.ball, v.ball_time_ms), (BallCheck::Agrees, 2200));
     }
 
     #[test]
