@@ -321,15 +321,10 @@ impl CrossCheck {
             }
             _ => BallCheck::Unknown,
         };
-        let latest_ms = self
-            .balls
-            .get(&player)
-            .and_then(VecDeque::back)
-            .map_or(0, |s| s.sent_ms);
+        let kept = self.balls.get(&player);
+        let latest_ms = kept.and_then(VecDeque::back).map_or(0, |s| s.sent_ms);
         let mut judged = (BallCheck::Unknown, latest_ms);
-        for s in self
-            .balls
-            .get(&player)
+        for s in kept
             .into_iter()
             .flatten()
             .rev()

@@ -273,8 +273,9 @@ impl TeamService {
                 player,
                 ball = ?v.ball,
                 mirrored_support = v.mirrored_support,
-                own_ball = ?self.crosscheck.fresh_ball(player, now_ms),
-                team_ball = ?self.crosscheck.team_ball_judged(player, now_ms).map(|b| b.field),
+                ball_time_ms = v.ball_time_ms,
+                latest_ball = ?self.crosscheck.fresh_ball(player, now_ms),
+                team_ball_of_latest = ?self.crosscheck.team_ball_judged(player, now_ms).map(|b| b.field),
                 "verdict"
             );
             out.push((keys::crosscheck(team, player), Body::Verdict(v)));

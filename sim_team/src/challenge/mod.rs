@@ -475,16 +475,14 @@ pub fn merge(parts: &[Vec<ChallengeRow>]) -> Result<Vec<ChallengeRow>, MergeErro
                 b: row.planned_trials,
             });
         }
+        if entry.0.watch_after_s != row.watch_after_s {
+            return Err(MergeError::Watched {
+                row: row_name(row),
+                a: entry.0.watch_after_s,
+                b: row.watch_after_s,
+            });
+        }
         for o in &row.outcomes {
-            if let Some(w) = entry.1.values().next().map(|w| w.watch_after_s) {
-                if w != o.watch_after_s {
-                    return Err(MergeError::Watched {
-                        row: row_name(row),
-                        a: w,
-                        b: o.watch_after_s,
-                    });
-                }
-            }
             match entry.1.get(&o.index) {
                 Some(seen) if seen != o => {
                     return Err(MergeError::Conflict {
@@ -690,10 +688,19 @@ mod tests {
             Err(MergeError::Conflict { index: 1, .. })
         ));
         // A shard whose trials went on after their correction is another run.
-        let mut watched = b.clone();
-        for o in &mut watched[0].outcomes {
-            o.watch_after_s = 20.0;
-        }
+        let watched = vec![ChallengeRow::new(
+            Condition::HeadsOnBall,
+            None,
+            (Method::Solo, false),
+            4,
+            b[0].outcomes
+                .iter()
+                .map(|o| ChallengeOutcome {
+                    watch_after_s: 20.0,
+                    ..o.clone()
+                })
+                .collect(),
+        )];
         assert!(matches!(
             merge(&[a, watched]),
             Err(MergeError::Watched { a, b, .. }) if a == 0.0 && b == 20.0
