@@ -435,13 +435,7 @@ mod tests {
     fn a_robot_is_judged_against_where_its_teammates_saw_the_ball_when_it_last_saw_it() {
         // Robot 3 last saw the ball near the centre spot at 1 s; robots 1 and
         // 2 saw it there too, then 1.3 s later out where a kick took it.
-        let mut c = CrossCheck::new(&CrossCheckParams::default());
-        for p in [1, 2, 3] {
-            c.status(p, sure());
-        }
-        c.ball(1, ball(0.2, 0.0), 1000, 1000);
-        c.ball(2, ball(0.25, 0.05), 1000, 1000);
-        c.ball(3, ball(-0.4, -0.1), 1000, 1000);
+        let mut c = team(&[(1, [0.2, 0.0]), (2, [0.25, 0.05]), (3, [-0.4, -0.1])]);
         c.ball(1, ball(1.3, 0.2), 2300, 2300);
         c.ball(2, ball(1.35, 0.25), 2300, 2300);
         // Against their latest balls robot 3's would be their ball mirrored.
@@ -485,13 +479,7 @@ mod tests {
     fn a_robot_whose_latest_ball_cannot_tell_is_judged_on_an_earlier_one_that_can() {
         // Robot 3 saw the ball 1.5 m out at 1 s, mirrored, and then near the
         // centre spot at 2 s, where its teammates saw it too.
-        let mut c = CrossCheck::new(&CrossCheckParams::default());
-        for p in [1, 2, 3] {
-            c.status(p, sure());
-        }
-        c.ball(1, ball(1.5, 0.3), 1000, 1000);
-        c.ball(2, ball(1.6, 0.2), 1000, 1000);
-        c.ball(3, ball(-1.5, -0.3), 1000, 1000);
+        let mut c = team(&[(1, [1.5, 0.3]), (2, [1.6, 0.2]), (3, [-1.5, -0.3])]);
         c.ball(1, ball(0.3, 0.1), 2000, 2000);
         c.ball(2, ball(0.2, 0.0), 2000, 2000);
         c.ball(3, ball(-0.25, -0.05), 2000, 2000);

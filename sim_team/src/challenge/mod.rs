@@ -239,26 +239,20 @@ pub struct ChallengeOutcome {
     pub others_mirrored_s: f64,
     /// How long the trial was to go on after the pose counted as correct
     /// ([`ChallengeSettings::watch_after_s`]; 0: not at all).
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub watch_after_s: f64,
     /// Of the wrong signals, those after the pose counted as correct.
-    #[serde(default, skip_serializing_if = "is_zero_u32")]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub wrong_after_correct: u32,
     /// The pose counted as correct but was wrong when the trial ended.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub wrong_at_end: bool,
 }
 
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
-}
-
-fn is_zero_u32(x: &u32) -> bool {
-    *x == 0
-}
-
-fn is_zero_usize(x: &usize) -> bool {
-    *x == 0
+/// A field at its default is left out of the JSON (rows of runs without
+/// `--watch-after-s` read as before).
+fn is_default<T: Default + PartialEq>(x: &T) -> bool {
+    *x == T::default()
 }
 
 /// One row of the table: a condition (and likeness) and a method.
@@ -303,13 +297,13 @@ pub struct ChallengeRow {
     pub others_mirrored_share: f64,
     /// How long each trial went on after the pose counted as correct
     /// (`--watch-after-s`; 0: not at all).
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub watch_after_s: f64,
     /// Of the wrong signals, those after the pose counted as correct.
-    #[serde(default, skip_serializing_if = "is_zero_u32")]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub wrong_after_correct: u32,
     /// Trials whose pose counted as correct but was wrong at their end.
-    #[serde(default, skip_serializing_if = "is_zero_usize")]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub wrong_at_end: usize,
     /// Trials the run meant this row to have (a merge of too few shards falls short).
     pub planned_trials: usize,
